@@ -1,0 +1,227 @@
+"""Expression text -> typed IR, via Python's `ast` and a whitelist. Nothing is evaluated.
+
+Every node is type-checked as it is built; a problem raises ExprError naming the
+smallest offending subexpression, which the spec loader turns into a SpecError.
+"""
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass, field
+from typing import Callable
+
+from .nodes import Node, const
+from .types import BOOL, INT, REAL, STR, Type, join_numeric
+
+FUNCTIONS = ("abs", "min", "max", "sqrt", "implies")
+_BINOP = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
+_CMP = {ast.Lt: "lt", ast.LtE: "le", ast.Gt: "gt", ast.GtE: "ge", ast.Eq: "eq", ast.NotEq: "ne"}
+
+
+class ExprError(Exception):
+    def __init__(self, message: str, segment: str | None = None, col: int | None = None):
+        super().__init__(message)
+        self.message, self.segment, self.col = message, segment, col
+
+
+@dataclass
+class Scope:
+    """What names an expression may use."""
+    variables: dict[str, Type]
+    parameters: dict[str, Type]
+    define: Callable[[str], Node | None] = lambda name: None     # resolves a defined name
+    extras: dict[str, Type] = field(default_factory=dict)          # e.g. decision, candidate
+    allow_state: bool = True
+
+
+def parse(text: str, scope: Scope) -> Node:
+    """Parse one expression of the envelope language into a typed IR node."""
+    if not isinstance(text, str):
+        raise ExprError(f"expected an expression string, got {type(text).__name__}")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise ExprError(f"syntax error: {e.msg}", text.strip(), (e.offset or 1) - 1) from None
+    return _Builder(text.strip(), scope).build(tree.body)
+
+
+class _Builder:
+    def __init__(self, text: str, scope: Scope):
+        self.text, self.scope = text, scope
+
+    def fail(self, node: ast.AST, message: str):
+        seg = ast.get_source_segment(self.text, node) or self.text
+        raise ExprError(message, seg, getattr(node, "col_offset", None))
+
+    def seg(self, node: ast.AST) -> str:
+        return ast.get_source_segment(self.text, node) or ""
+
+    def build(self, node: ast.AST) -> Node:
+        method = getattr(self, "b_" + type(node).__name__, None)
+        if method is None:
+            self.fail(node, f"`{type(node).__name__}` is not part of the envelope language "
+                            "(allowed: numbers, names, + - * / **, comparisons, and/or/not, "
+                            f"`a if c else b`, {', '.join(FUNCTIONS)})")
+        out = method(node)
+        if out.text:            # a defined name: keep the shared node (backends share its work)
+            return out
+        return Node(out.op, out.args, out.value, out.type, self.seg(node))
+
+    # leaves ---------------------------------------------------------------
+    def b_Constant(self, node: ast.Constant) -> Node:
+        v = node.value
+        if isinstance(v, bool):
+            return const(v, BOOL)
+        if isinstance(v, int):
+            return const(v, INT)
+        if isinstance(v, float):
+            return const(v, REAL)
+        if isinstance(v, str):
+            return const(v, STR)
+        self.fail(node, f"literal {v!r} is not allowed")
+
+    def b_Name(self, node: ast.Name) -> Node:
+        name = node.id
+        if name in self.scope.extras:
+            return Node("var", (), name, self.scope.extras[name])
+        d = self.scope.define(name)
+        if d is not None:
+            return d
+        if name in FUNCTIONS:
+            self.fail(node, f"`{name}` is a function; call it as {name}(...)")
+        hint = ""
+        if name == "P" or name in {v.split(".")[0] for v in self.scope.variables}:
+            hint = f"; `{name}` needs a member, e.g. {name}.something"
+        self.fail(node, f"unknown name `{name}`{hint}")
+
+    def b_Attribute(self, node: ast.Attribute) -> Node:
+        if not isinstance(node.value, ast.Name):
+            self.fail(node, "only `group.variable` and `P.parameter` are allowed here")
+        group, attr = node.value.id, node.attr
+        if group == "P":
+            if attr not in self.scope.parameters:
+                self.fail(node, f"unknown parameter `P.{attr}` (known: "
+                                f"{', '.join(sorted(self.scope.parameters)) or 'none'})")
+            return Node("param", (), attr, self.scope.parameters[attr])
+        name = f"{group}.{attr}"
+        if name not in self.scope.variables:
+            self.fail(node, f"unknown variable `{name}`")
+        if not self.scope.allow_state:
+            self.fail(node, f"`{name}` is a state variable; only parameters may appear here")
+        return Node("var", (), name, self.scope.variables[name])
+
+    # operators ------------------------------------------------------------
+    def numeric(self, node: ast.AST, n: Node) -> Node:
+        if not n.type.numeric:
+            self.fail(node, f"expected a number, got {n.type}")
+        return n
+
+    def boolean(self, node: ast.AST, n: Node) -> Node:
+        if n.type.kind != "bool":
+            self.fail(node, f"expected a condition (bool), got {n.type}")
+        return n
+
+    def b_BinOp(self, node: ast.BinOp) -> Node:
+        if isinstance(node.op, ast.Pow):
+            base = self.numeric(node.left, self.build(node.left))
+            exp = node.right
+            neg = isinstance(exp, ast.UnaryOp) and isinstance(exp.op, ast.USub)
+            inner = exp.operand if neg else exp
+            if not (isinstance(inner, ast.Constant) and type(inner.value) is int):
+                self.fail(node, "exponents must be integer literals (use sqrt(...) for roots)")
+            k = -inner.value if neg else inner.value
+            if k < 0:
+                return Node("div", (const(1.0), Node("pow", (base,), -k, base.type)), None, REAL)
+            return Node("pow", (base,), k, base.type)
+        op = _BINOP.get(type(node.op))
+        if op is None:
+            self.fail(node, f"operator `{type(node.op).__name__}` is not allowed")
+        a = self.numeric(node.left, self.build(node.left))
+        b = self.numeric(node.right, self.build(node.right))
+        t = REAL if op == "div" else join_numeric(a.type, b.type)
+        return Node(op, (a, b), None, t)
+
+    def b_UnaryOp(self, node: ast.UnaryOp) -> Node:
+        a = self.build(node.operand)
+        if isinstance(node.op, ast.Not):
+            return Node("not", (self.boolean(node.operand, a),), None, BOOL)
+        if isinstance(node.op, (ast.USub, ast.UAdd)):
+            self.numeric(node.operand, a)
+            if isinstance(node.op, ast.UAdd):
+                return a
+            if a.op == "const":
+                return const(-a.value, a.type)
+            return Node("neg", (a,), None, a.type)
+        self.fail(node, f"operator `{type(node.op).__name__}` is not allowed")
+
+    def b_BoolOp(self, node: ast.BoolOp) -> Node:
+        op = "and" if isinstance(node.op, ast.And) else "or"
+        return Node(op, tuple(self.boolean(v, self.build(v)) for v in node.values), None, BOOL)
+
+    def b_Compare(self, node: ast.Compare) -> Node:
+        items = [node.left, *node.comparators]
+        built = [self.build(x) for x in items]
+        parts = []
+        for i, cmp in enumerate(node.ops):
+            op = _CMP.get(type(cmp))
+            if op is None:
+                self.fail(node, f"comparison `{type(cmp).__name__}` is not allowed")
+            parts.append(self.compare(node, op, items[i], built[i], items[i + 1], built[i + 1]))
+        return parts[0] if len(parts) == 1 else Node("and", tuple(parts), None, BOOL)
+
+    def compare(self, node, op, la, a: Node, lb, b: Node) -> Node:
+        ta, tb = a.type, b.type
+        if ta.numeric and tb.numeric:
+            return Node(op, (a, b), None, BOOL)
+        if op not in ("eq", "ne"):
+            self.fail(node, f"`{self.seg(node)}` orders values of type {ta} and {tb}; "
+                            "only numbers can be ordered")
+        if ta.kind == "str" and tb.kind == "enum":
+            a, b, la, lb, ta, tb = b, a, lb, la, tb, ta
+        if ta.kind == "enum" and tb.kind == "str":
+            if b.value not in ta.values:
+                self.fail(lb, f"{b.value!r} is not a value of {ta.name} "
+                              f"(one of: {', '.join(ta.values)})")
+            return Node(op, (a, const(b.value, ta)), None, BOOL)
+        if ta.kind == "enum" and tb.kind == "enum":
+            if ta.values != tb.values:
+                self.fail(node, f"cannot compare {ta} with {tb}")
+            return Node(op, (a, b), None, BOOL)
+        if ta.kind == "bool" and tb.kind == "bool":
+            return Node(op, (a, b), None, BOOL)
+        if ta.kind == "str" and tb.kind == "str":
+            self.fail(node, "comparing two string literals says nothing about the state")
+        self.fail(node, f"cannot compare {ta} with {tb}")
+
+    def b_IfExp(self, node: ast.IfExp) -> Node:
+        c = self.boolean(node.test, self.build(node.test))
+        a, b = self.build(node.body), self.build(node.orelse)
+        if a.type.numeric and b.type.numeric:
+            t = join_numeric(a.type, b.type)
+        elif a.type == b.type and a.type.kind in ("bool", "enum"):
+            t = a.type
+        else:
+            self.fail(node, f"both branches must have the same type, got {a.type} and {b.type}")
+        return Node("ite", (c, a, b), None, t)
+
+    def b_Call(self, node: ast.Call) -> Node:
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            self.fail(node, f"call to `{self.seg(node.func)}` is not allowed "
+                            f"(allowed functions: {', '.join(FUNCTIONS)})")
+        if node.keywords:
+            self.fail(node, "keyword arguments are not allowed")
+        fn, args = node.func.id, node.args
+        built = [self.build(a) for a in args]
+        if fn == "implies":
+            if len(args) != 2:
+                self.fail(node, "implies(a, b) takes exactly two conditions")
+            return Node("implies", tuple(self.boolean(x, n) for x, n in zip(args, built)), None, BOOL)
+        for x, n in zip(args, built):
+            self.numeric(x, n)
+        if fn in ("abs", "sqrt"):
+            if len(args) != 1:
+                self.fail(node, f"{fn}(x) takes exactly one argument")
+            return Node(fn, tuple(built), None, REAL if fn == "sqrt" else built[0].type)
+        if len(args) < 2:
+            self.fail(node, f"{fn}(...) needs at least two arguments")
+        t = INT if all(n.type.kind == "int" for n in built) else REAL
+        return Node(fn, tuple(built), None, t)

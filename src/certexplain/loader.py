@@ -1,0 +1,439 @@
+"""TOML envelope spec -> typed `Spec`. Every problem is a SpecError naming file, place, text."""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from pathlib import Path
+
+from .errors import SpecError
+from .ir import BOOL, INT, REAL, ExprError, Node, Scope, enum, parameters, parse, variables
+from .spec import (Assumption, Behaviour, Constraint, Parameter, Problem, Property, Spec,
+                   Variable)
+from .template import placeholders
+
+SECTIONS = {"envelope", "parameters", "state", "define", "constraints", "behaviours", "policy",
+            "properties", "assumptions", "lexicon"}
+VAR_KEYS = {"type", "unit", "range", "values", "actionable", "cost", "doc"}
+PARAM_KEYS = {"value", "unit", "range", "doc", "type"}
+CONSTRAINT_KEYS = {"holds", "says", "about", "doc"}
+BEHAVIOUR_KEYS = {"requires", "fallback", "terminal", "doc"}
+RESERVED = {"P", "decision", "candidate", "abs", "min", "max", "sqrt", "implies", "True", "False"}
+NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def canonical_digest(data: dict) -> str:
+    """sha256 of the spec's content in canonical JSON (formatting and comments don't count)."""
+    blob = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=False, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+class _Locator:
+    """Finds the line of a section/key in the TOML text, for file:line:col messages."""
+
+    def __init__(self, text: str):
+        self.lines = text.splitlines()
+
+    def find(self, header: str | None, key: str | None = None, nth: int = 0,
+             needle: str | None = None) -> tuple[int | None, int | None]:
+        current, count, start = None, -1, None
+        for i, raw in enumerate(self.lines):
+            line = raw.strip()
+            if line.startswith("["):
+                current = line.strip("[]").split("#")[0].strip().strip("[]").strip()
+                if current == header:
+                    count += 1
+                    if count == nth and key is None:
+                        return i + 1, 1
+                continue
+            in_section = (header is None and current is None) or (current == header and count == nth)
+            if in_section and key is not None and re.match(rf"^\"?{re.escape(key)}\"?\s*=", line):
+                col = None
+                if needle and needle in raw:
+                    col = raw.index(needle) + 1
+                return i + 1, col or (raw.index(line[0]) + 1)
+        return None, None
+
+
+class _Loader:
+    def __init__(self, text: str, file: str, lenient: bool):
+        self.text, self.file, self.lenient = text, file, lenient
+        self.loc = _Locator(text)
+        self.problems: list[Problem] = []
+
+    # errors ----------------------------------------------------------------
+    def error(self, message: str, where: str, header: str | None = None, key: str | None = None,
+              nth: int = 0, expr: str | None = None, needle: str | None = None) -> SpecError:
+        line, col = self.loc.find(header, key, nth, needle or expr)
+        return SpecError(message, file=self.file, where=where, line=line, col=col, expr=expr)
+
+    def structural(self, check: str, subject: str, message: str, where: str, header=None, key=None):
+        """A fault that `check` reports as a finding; a strict load refuses it."""
+        if not self.lenient:
+            raise self.error(message, where, header, key)
+        self.problems.append(Problem(check, subject, message))
+
+    def expr(self, text, scope: Scope, where: str, header: str, key: str, nth: int = 0) -> Node:
+        try:
+            return parse(text, scope)
+        except ExprError as e:
+            line, col = self.loc.find(header, key, nth)
+            if line is not None and e.segment:
+                raw = self.loc.lines[line - 1]
+                pos = raw.find(e.segment)
+                col = pos + 1 if pos >= 0 else col
+            raise SpecError(e.message, file=self.file, where=where, line=line, col=col,
+                            expr=e.segment if e.segment and e.segment != str(text).strip()
+                            else str(text).strip()) from None
+
+    # sections --------------------------------------------------------------
+    def load(self, data: dict) -> Spec:
+        unknown = set(data) - SECTIONS
+        if unknown:
+            name = sorted(unknown)[0]
+            raise self.error(f"unknown section [{name}] (known: {', '.join(sorted(SECTIONS))})",
+                             f"[{name}]", name)
+        env = self.table(data, "envelope", required=True)
+        for k in ("id", "version"):
+            if not isinstance(env.get(k), str) or not env.get(k):
+                raise self.error(f"[envelope].{k} is required and must be a string",
+                                 "[envelope]", "envelope", None)
+        params = self.parameters(self.table(data, "parameters"))
+        variables_ = self.variables(self.table(data, "state"))
+        if not variables_:
+            raise self.error("the envelope declares no state variables ([state.<group>])", "[state]")
+        scope = Scope({v.name: v.type for v in variables_.values()},
+                      {p.name: p.type for p in params.values()})
+        defines, define_text = self.defines(self.table(data, "define"), scope, variables_)
+        scope.define = lambda name: defines.get(name)
+        constraints = self.constraints(self.table(data, "constraints"), scope, params, variables_,
+                                       defines)
+        behaviours = self.behaviours(self.table(data, "behaviours"), constraints)
+        policy = self.table(data, "policy")
+        nominal = policy.get("nominal")
+        if nominal not in behaviours:
+            raise self.error(f"[policy].nominal must name a behaviour (one of: "
+                             f"{', '.join(behaviours)}), got {nominal!r}", "[policy].nominal",
+                             "policy", "nominal")
+        extra = set(policy) - {"nominal", "doc"}
+        if extra:
+            raise self.error(f"unknown key {sorted(extra)[0]!r} in [policy]", "[policy]", "policy")
+        btype = enum("behaviour", list(behaviours))
+        pscope = Scope(scope.variables, scope.parameters, scope.define,
+                       {"decision": btype, "candidate": btype})
+        properties = self.properties(data.get("properties", []), pscope)
+        assumptions = self.assumptions(data.get("assumptions", []), scope)
+        lexicon = data.get("lexicon", {})
+        if not isinstance(lexicon, dict):
+            raise self.error("[lexicon] must be a table", "[lexicon]", "lexicon")
+        return Spec(id=env["id"], version=env["version"], description=env.get("description", ""),
+                    file=self.file, digest=canonical_digest(data), parameters=params,
+                    variables=variables_, defines=defines, define_text=define_text,
+                    constraints=constraints, behaviours=behaviours, nominal=nominal,
+                    properties=properties, assumptions=assumptions, lexicon=lexicon,
+                    problems=self.problems, raw=data, source=self.text)
+
+    def table(self, data: dict, name: str, required: bool = False) -> dict:
+        if name not in data:
+            if required:
+                raise self.error(f"missing section [{name}]", f"[{name}]")
+            return {}
+        t = data[name]
+        if not isinstance(t, dict):
+            raise self.error(f"[{name}] must be a table", f"[{name}]", None, name)
+        return t
+
+    def check_name(self, name: str, where: str, header: str | None, key: str | None):
+        if not NAME.match(name) or name in RESERVED:
+            raise self.error(f"{name!r} is not a usable name (letters, digits, _; not one of "
+                             f"{', '.join(sorted(RESERVED))})", where, header, key)
+
+    def parameters(self, table: dict) -> dict[str, Parameter]:
+        out = {}
+        for name, spec in table.items():
+            where = f"[parameters].{name}"
+            self.check_name(name, where, "parameters", name)
+            if not isinstance(spec, dict):
+                spec = {"value": spec}
+            bad = set(spec) - PARAM_KEYS
+            if bad:
+                raise self.error(f"unknown key {sorted(bad)[0]!r} (known: "
+                                 f"{', '.join(sorted(PARAM_KEYS))})", where, "parameters", name)
+            value = spec.get("value")
+            if isinstance(value, bool):
+                t = BOOL
+            elif isinstance(value, int):
+                t = INT if spec.get("type") == "int" else REAL
+            elif isinstance(value, float) and math.isfinite(value):
+                t = REAL
+            else:
+                raise self.error(f"parameter value must be a finite number or bool, got {value!r}",
+                                 where, "parameters", name)
+            rng = self.range(spec.get("range"), where, "parameters", name) if "range" in spec else None
+            if rng is not None and not (rng[0] <= value <= rng[1]):
+                self.structural("parameter_out_of_range", name,
+                                f"P.{name} = {value} lies outside its declared range "
+                                f"[{rng[0]}, {rng[1]}]", where, "parameters", name)
+            out[name] = Parameter(name, value, t, spec.get("unit"), rng, spec.get("doc", ""))
+        return out
+
+    def range(self, rng, where, header, key) -> tuple[float, float]:
+        if (not isinstance(rng, list) or len(rng) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                           and math.isfinite(x) for x in rng)):
+            raise self.error(f"range must be [low, high] with finite numbers, got {rng!r}",
+                             where, header, key)
+        if rng[0] > rng[1]:
+            raise self.error(f"range [{rng[0]}, {rng[1]}] is empty (low > high)", where, header, key)
+        return (rng[0], rng[1])
+
+    def variables(self, groups: dict) -> dict[str, Variable]:
+        out = {}
+        for group, table in groups.items():
+            header = f"state.{group}"
+            self.check_name(group, f"[{header}]", header, None)
+            if not isinstance(table, dict):
+                raise self.error("a state group must be a table of variables", f"[{header}]", header)
+            for name, spec in table.items():
+                where = f"[{header}].{name}"
+                self.check_name(name, where, header, name)
+                if not isinstance(spec, dict):
+                    raise self.error("a variable is declared as { type = ..., ... }", where, header, name)
+                bad = set(spec) - VAR_KEYS
+                if bad:
+                    raise self.error(f"unknown key {sorted(bad)[0]!r} (known: "
+                                     f"{', '.join(sorted(VAR_KEYS))})", where, header, name)
+                kind = spec.get("type")
+                rng = None
+                if kind in ("real", "int"):
+                    if "range" not in spec:
+                        raise self.error(f"a {kind} variable needs a range = [low, high]",
+                                         where, header, name)
+                    rng = self.range(spec["range"], where, header, name)
+                    t = REAL if kind == "real" else INT
+                    if kind == "int" and not all(float(x).is_integer() for x in rng):
+                        raise self.error("an int variable's range must be integers", where, header, name)
+                elif kind == "bool":
+                    t = BOOL
+                elif kind == "enum":
+                    values = spec.get("values")
+                    if (not isinstance(values, list) or not values
+                            or not all(isinstance(v, str) for v in values)
+                            or len(set(values)) != len(values)):
+                        raise self.error("an enum variable needs values = [distinct strings]",
+                                         where, header, name)
+                    t = enum(f"{group}.{name}", values)
+                else:
+                    raise self.error(f"type must be one of real, int, bool, enum; got {kind!r}",
+                                     where, header, name)
+                cost = spec.get("cost", 1.0)
+                if isinstance(cost, bool) or not isinstance(cost, (int, float)) or not cost > 0 \
+                        or not math.isfinite(cost):
+                    raise self.error(f"cost must be a positive number, got {cost!r}", where, header, name)
+                act = spec.get("actionable", False)
+                if not isinstance(act, bool):
+                    raise self.error(f"actionable must be true or false, got {act!r}", where, header, name)
+                full = f"{group}.{name}"
+                out[full] = Variable(full, group, t, spec.get("unit"), rng, act, float(cost),
+                                     spec.get("doc", ""))
+        return out
+
+    def defines(self, table: dict, scope: Scope, variables_) -> tuple[dict[str, Node], dict[str, str]]:
+        done: dict[str, Node] = {}
+        resolving: list[str] = []
+        groups = {v.group for v in variables_.values()}
+
+        for name in table:
+            self.check_name(name, f"[define].{name}", "define", name)
+            if name in groups:
+                raise self.error(f"definition {name!r} has the name of a state group",
+                                 f"[define].{name}", "define", name)
+            if not isinstance(table[name], str):
+                raise self.error("a definition is an expression string", f"[define].{name}",
+                                 "define", name)
+
+        def resolve(name: str) -> Node | None:
+            if name not in table:
+                return None
+            if name in done:
+                return done[name]
+            if name in resolving:
+                cycle = " -> ".join(resolving[resolving.index(name):] + [name])
+                raise self.error(f"definition refers to itself ({cycle})", f"[define].{name}",
+                                 "define", name, expr=table[name])
+            resolving.append(name)
+            sub = Scope(scope.variables, scope.parameters, resolve)
+            node = self.expr(table[name], sub, f"[define].{name}", "define", name)
+            resolving.pop()
+            node = Node(node.op, node.args, node.value, node.type, name)   # text = its name
+            done[name] = node
+            return node
+
+        for name in table:
+            resolve(name)
+        return done, dict(table)
+
+    def constraints(self, table, scope, params, variables_, defines) -> dict[str, Constraint]:
+        out = {}
+        if not table:
+            raise self.error("the envelope declares no constraints", "[constraints]")
+        for cid, spec in table.items():
+            header, where = f"constraints.{cid}", f"[constraints.{cid}]"
+            self.check_name(cid, where, header, None)
+            if cid in defines:
+                raise self.error(f"constraint id {cid!r} is also a definition name", where, header)
+            if not isinstance(spec, dict) or "holds" not in spec:
+                raise self.error("a constraint needs holds = \"<condition>\"", where, header)
+            bad = set(spec) - CONSTRAINT_KEYS
+            if bad:
+                raise self.error(f"unknown key {sorted(bad)[0]!r} (known: "
+                                 f"{', '.join(sorted(CONSTRAINT_KEYS))})", where, header)
+            node = self.expr(spec["holds"], scope, where + " holds", header, "holds")
+            if node.type.kind != "bool":
+                raise self.error(f"holds must be a condition, got a {node.type} expression",
+                                 where + " holds", header, "holds", expr=spec["holds"])
+            says = spec.get("says")
+            if says is not None:
+                if not isinstance(says, str):
+                    raise self.error("says must be a string template", where + " says", header, "says")
+                try:
+                    for name, _fmt in placeholders(says):
+                        if (name not in variables_ and name not in defines
+                                and not (name.startswith("P.") and name[2:] in params)):
+                            raise self.error(f"template names {{{name}}}, which is no variable, "
+                                             "parameter (P.name) or definition", where + " says",
+                                             header, "says", expr=says)
+                except ValueError as e:
+                    raise self.error(f"bad template: {e}", where + " says", header, "says",
+                                     expr=says) from None
+            about = spec.get("about", [])
+            if not isinstance(about, list) or not all(isinstance(a, str) for a in about):
+                raise self.error("about must be a list of variable or definition names",
+                                 where + " about", header, "about")
+            for a in about:
+                if a not in variables_ and a not in defines:
+                    raise self.error(f"about names {a!r}, which is no variable or definition",
+                                     where + " about", header, "about", needle=a)
+            out[cid] = Constraint(cid, node, spec["holds"], says, tuple(about), spec.get("doc", ""),
+                                  variables(node), parameters(node))
+        return out
+
+    def behaviours(self, table: dict, constraints) -> dict[str, Behaviour]:
+        if not table:
+            raise self.error("the envelope declares no behaviours", "[behaviours]")
+        out = {}
+        for bid, spec in table.items():
+            where = f"[behaviours].{bid}"
+            self.check_name(bid, where, "behaviours", bid)
+            if not isinstance(spec, dict):
+                raise self.error("a behaviour is { requires = [...], fallback = ... }", where,
+                                 "behaviours", bid)
+            bad = set(spec) - BEHAVIOUR_KEYS
+            if bad:
+                raise self.error(f"unknown key {sorted(bad)[0]!r} (known: "
+                                 f"{', '.join(sorted(BEHAVIOUR_KEYS))})", where, "behaviours", bid)
+            req = spec.get("requires", [])
+            if not isinstance(req, list) or not all(isinstance(r, str) for r in req):
+                raise self.error("requires must be a list of constraint ids", where, "behaviours", bid)
+            for r in req:
+                if r not in constraints:
+                    raise self.error(f"requires unknown constraint {r!r} (known: "
+                                     f"{', '.join(constraints)})", where, "behaviours", bid, needle=r)
+            if len(set(req)) != len(req):
+                raise self.error("requires lists a constraint twice", where, "behaviours", bid)
+            terminal = spec.get("terminal", False)
+            if not isinstance(terminal, bool):
+                raise self.error("terminal must be true or false", where, "behaviours", bid)
+            fb = spec.get("fallback")
+            if fb is not None and not isinstance(fb, str):
+                raise self.error("fallback must name a behaviour", where, "behaviours", bid)
+            if terminal and fb is not None:
+                raise self.error("a terminal behaviour has no fallback", where, "behaviours", bid)
+            out[bid] = Behaviour(bid, tuple(req), fb, terminal, spec.get("doc", ""))
+        terminals = [b for b in out.values() if b.terminal]
+        if len(terminals) != 1:
+            raise self.error(f"exactly one behaviour must be terminal = true, found "
+                             f"{len(terminals)}", "[behaviours]", "behaviours")
+        for b in out.values():
+            where = f"[behaviours].{b.id}"
+            if b.fallback is not None and b.fallback not in out:
+                self.structural("fallback_dangling", b.id,
+                                f"{b.id} falls back to {b.fallback!r}, which is no behaviour "
+                                f"(known: {', '.join(out)})", where, "behaviours", b.id)
+            elif b.fallback is None and not b.terminal:
+                self.structural("fallback_dangling", b.id,
+                                f"{b.id} is not terminal and has no fallback: its chain never "
+                                "reaches the terminal behaviour", where, "behaviours", b.id)
+        for b in out.values():
+            seen, cur = [], b.id
+            while cur in out and cur not in seen:
+                seen.append(cur)
+                cur = out[cur].fallback
+            if cur in seen and cur == b.id:
+                cyc = " -> ".join(seen[seen.index(cur):] + [cur])
+                self.structural("fallback_cycle", b.id, f"fallback chain loops: {cyc}",
+                                f"[behaviours].{b.id}", "behaviours", b.id)
+        return out
+
+    def properties(self, items, scope: Scope) -> list[Property]:
+        if not isinstance(items, list):
+            raise self.error("properties is written as [[properties]] tables", "[[properties]]")
+        out, seen = [], set()
+        for i, p in enumerate(items):
+            where = f"[[properties]] #{i + 1}"
+            if not isinstance(p, dict) or not isinstance(p.get("id"), str) or "claim" not in p:
+                raise self.error("a property needs id = \"...\" and claim = \"...\"", where,
+                                 "properties", None, nth=i)
+            if p["id"] in seen:
+                raise self.error(f"duplicate property id {p['id']!r}", where, "properties", "id", nth=i)
+            seen.add(p["id"])
+            node = self.expr(p["claim"], scope, f"{where} ({p['id']}) claim", "properties", "claim", i)
+            if node.type.kind != "bool":
+                raise self.error("claim must be a condition", where, "properties", "claim", nth=i)
+            out.append(Property(p["id"], node, p["claim"], p.get("doc", "")))
+        return out
+
+    def assumptions(self, items, scope: Scope) -> list[Assumption]:
+        if not isinstance(items, list):
+            raise self.error("assumptions are written as [[assumptions]] tables", "[[assumptions]]")
+        pscope = Scope(scope.variables, scope.parameters, allow_state=False)
+        out, seen = [], set()
+        for i, a in enumerate(items):
+            where = f"[[assumptions]] #{i + 1}"
+            if not isinstance(a, dict) or not isinstance(a.get("id"), str) or "holds" not in a:
+                raise self.error("an assumption needs id = \"...\" and holds = \"...\"", where,
+                                 "assumptions", None, nth=i)
+            if a["id"] in seen:
+                raise self.error(f"duplicate assumption id {a['id']!r}", where, "assumptions", "id", nth=i)
+            seen.add(a["id"])
+            node = self.expr(a["holds"], pscope, f"{where} ({a['id']}) holds", "assumptions", "holds", i)
+            if node.type.kind != "bool":
+                raise self.error("holds must be a condition", where, "assumptions", "holds", nth=i)
+            out.append(Assumption(a["id"], node, a["holds"], a.get("doc", "")))
+        return out
+
+
+def load_spec(path: str | Path, *, lenient: bool = False) -> Spec:
+    """Read and check a spec file. lenient=True records structural faults instead of raising."""
+    file = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as e:
+        raise SpecError(f"cannot read spec: {e.strerror}", file=file) from None
+    except UnicodeDecodeError:
+        raise SpecError("spec is not UTF-8 text", file=file) from None
+    return load_text(text, file, lenient=lenient)
+
+
+def load_text(text: str, file: str = "<spec>", *, lenient: bool = False) -> Spec:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(e))
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(e))
+        raise SpecError(f"TOML syntax: {msg}", file=file,
+                        line=int(m.group(1)) if m else None,
+                        col=int(m.group(2)) if m else None) from None
+    return _Loader(text, file, lenient).load(data)

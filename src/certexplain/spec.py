@@ -1,0 +1,116 @@
+"""The typed model of a loaded envelope spec (what the loader produces)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .ir import Node, Type
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str                      # dotted: group.var
+    group: str
+    type: Type
+    unit: str | None = None
+    range: tuple[float, float] | None = None
+    actionable: bool = False
+    cost: float = 1.0
+    doc: str = ""
+
+    @property
+    def domain(self) -> tuple:
+        """Values the variable may take: (lo, hi) for numbers, the values for enum/bool."""
+        if self.type.kind == "bool":
+            return (False, True)
+        if self.type.kind == "enum":
+            return self.type.values
+        return self.range
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    value: float | int | bool
+    type: Type
+    unit: str | None = None
+    range: tuple[float, float] | None = None
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Constraint:
+    id: str
+    holds: Node
+    text: str
+    says: str | None = None
+    about: tuple[str, ...] = ()
+    doc: str = ""
+    variables: frozenset[str] = frozenset()
+    parameters: frozenset[str] = frozenset()
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    id: str
+    requires: tuple[str, ...]
+    fallback: str | None = None
+    terminal: bool = False
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Property:
+    id: str
+    claim: Node
+    text: str
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Assumption:
+    id: str
+    holds: Node
+    text: str
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A structural fault the loader found; fatal in a strict load, a `check` finding otherwise."""
+    check: str
+    subject: str
+    message: str
+
+
+@dataclass
+class Spec:
+    id: str
+    version: str
+    description: str
+    file: str
+    digest: str
+    parameters: dict[str, Parameter]
+    variables: dict[str, Variable]
+    defines: dict[str, Node]
+    define_text: dict[str, str]
+    constraints: dict[str, Constraint]
+    behaviours: dict[str, Behaviour]
+    nominal: str
+    properties: list[Property] = field(default_factory=list)
+    assumptions: list[Assumption] = field(default_factory=list)
+    lexicon: dict = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+    raw: dict = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def terminal(self) -> str | None:
+        return next((b.id for b in self.behaviours.values() if b.terminal), None)
+
+    def chain(self, start: str) -> list[str]:
+        """The fallback chain from `start` (stops at a repeat or a dangling fallback)."""
+        out, b = [], start
+        while b in self.behaviours and b not in out:
+            out.append(b)
+            b = self.behaviours[b].fallback
+        return out
