@@ -100,3 +100,4 @@ def test_digest_ignores_formatting_not_content(construction):
     reformatted = text.replace("# The paper's", "#   comment changed: The paper's")
     assert load_text(reformatted).digest == construction.digest
     assert load_text(text.replace("value = 0.6", "value = 0.61")).digest != construction.digest
+

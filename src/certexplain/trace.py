@@ -29,14 +29,18 @@ def header(envelope) -> dict:
             "digest": envelope.digest}
 
 
-def record(decision: Decision, t: float) -> dict:
-    """The JSON record of one tick."""
-    return {"t": t, "state": {k: jsonable(v) for k, v in decision.state.items()},
-            "request": decision.request, "candidate": decision.candidate,
-            "behaviour": decision.behaviour, "active": list(decision.active),
-            "binding": list(decision.binding),
-            "margins": {c: margin_json(m) for c, m in zip(decision.ids, decision.values)},
-            **({"input_errors": decision.input_errors} if decision.input_errors else {})}
+def record(decision: Decision, t: float, *, sanitize: bool = True) -> dict:
+    """The JSON record of one tick (non-finite numbers become strings/null when sanitize)."""
+    state, margins = decision.state, dict(zip(decision.ids, decision.values))
+    if sanitize:
+        state = {k: jsonable(v) for k, v in state.items()}
+        margins = {c: margin_json(m) for c, m in margins.items()}
+    rec = {"t": t, "state": state, "request": decision.request, "candidate": decision.candidate,
+           "behaviour": decision.behaviour, "active": decision.active,
+           "binding": decision.binding, "margins": margins}
+    if decision.input_errors:
+        rec["input_errors"] = decision.input_errors
+    return rec
 
 
 class TraceWriter:
@@ -62,7 +66,12 @@ class TraceWriter:
         self._f.flush()
 
     def append(self, decision: Decision, t: float) -> None:
-        self._f.write(self._encode(record(decision, t)) + "\n")
+        """Write one tick and flush it (a crash loses at most the line being written)."""
+        try:                                   # fast path: every number finite
+            line = self._encode(record(decision, t, sanitize=False))
+        except ValueError:                     # -inf margins (fail-safe) or NaN readings
+            line = self._encode(record(decision, t))
+        self._f.write(line + "\n")
         self._f.flush()
 
     def fsync(self) -> None:

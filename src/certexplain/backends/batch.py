@@ -66,8 +66,10 @@ class NumpyEval(Walker):
     walk_or = _fold(np.logical_or)
 
 
-def prepare_columns(spec, columns: dict, n: int | None = None):
-    """Validate columns: returns (arrays, ok masks, n). Missing/bad entries get ok=False."""
+def prepare_columns(spec, columns: dict, n: int | None = None, needed=None):
+    """Validate columns: returns (arrays, ok masks, n). Missing/bad entries get ok=False.
+
+    Only the variables in `needed` (default: all) are converted and validated."""
     if n is None:
         lengths = {len(np.asarray(v).reshape(-1)) for v in columns.values()}
         if len(lengths) > 1:
@@ -75,6 +77,8 @@ def prepare_columns(spec, columns: dict, n: int | None = None):
         n = lengths.pop() if lengths else 0
     arrays, oks = {}, {}
     for name, var in spec.variables.items():
+        if needed is not None and name not in needed:
+            continue
         kind = var.type.kind
         col = columns.get(name)
         if col is None:
@@ -110,8 +114,10 @@ def prepare_columns(spec, columns: dict, n: int | None = None):
 
 
 def evaluate_batch(spec, columns: dict):
-    """Per-constraint (holds, margin) arrays and per-variable ok masks."""
-    arrays, oks, n = prepare_columns(spec, columns)
+    """Per-constraint (holds, margin) arrays and ok masks of the variables constraints read
+    (a column no constraint reads cannot change a decision, so it is not converted)."""
+    needed = set().union(*(c.variables for c in spec.constraints.values()))
+    arrays, oks, n = prepare_columns(spec, columns, needed=needed)
     params = {p.name: p.value for p in spec.parameters.values()}
     ev = NumpyEval(arrays, params)
     holds, margins = {}, {}

@@ -79,6 +79,47 @@ class SmtLibWriter(Walker):
     def holds(self, cid: str) -> str:
         return self.formula(self.spec.constraints[cid].holds)
 
+    # the decision function (mirrors Z3Encoder.permitted / decision_of / decision) -----
+    @property
+    def behaviour_type(self):
+        """The enum type of behaviour names, as the loader gives `decision` and `candidate`."""
+        from ..ir import enum
+        return enum("behaviour", list(self.spec.behaviours))
+
+    def extras(self) -> dict:
+        """Declarations for the `decision` and `candidate` constants of properties."""
+        t = self.behaviour_type
+        self._sort(t)
+        return {"decision": t, "candidate": t}
+
+    def behaviour(self, b: str) -> str:
+        t = self.behaviour_type
+        self._sort(t)
+        return self.ctor(t, b)
+
+    def permitted(self, b: str) -> str:
+        req = self.spec.behaviours[b].requires
+        if not req:
+            return "true"
+        parts = [self.holds(c) for c in req]
+        return parts[0] if len(parts) == 1 else f"(and {' '.join(parts)})"
+
+    def decision_of(self, candidate: str) -> str:
+        """First permitted behaviour along the candidate's chain, else the terminal."""
+        term = self.behaviour(self.spec.terminal)
+        for b in reversed(self.spec.chain(candidate)):
+            term = f"(ite {self.permitted(b)} {self.behaviour(b)} {term})"
+        return term
+
+    def decision(self, candidate: str | None = None) -> str:
+        """The decision as a function of a candidate term (default: the `candidate` const)."""
+        cand = sym("candidate") if candidate is None else candidate
+        names = list(self.spec.behaviours)
+        term = self.decision_of(names[-1])
+        for b in reversed(names[:-1]):
+            term = f"(ite (= {cand} {self.behaviour(b)}) {self.decision_of(b)} {term})"
+        return term
+
     # handlers ----------------------------------------------------------------
     def walk_const(self, n):
         k = n.type.kind
