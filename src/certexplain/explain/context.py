@@ -39,10 +39,13 @@ class Context:
                 lit = z3.Bool(f"dec!{cand}!{b}")
                 self.not_decision[cand, b] = lit
                 s.add(z3.Implies(lit, term != const))
-        self._axioms = 0
-        self.sync_axioms()
         self._optimize = None
         self._linear: dict[tuple, bool] = {}
+        self.verifier = z3.Solver()
+        for cid, lit in self.req.items():
+            self.verifier.add(z3.Implies(lit, self.holds[cid]))
+        self._axioms = 0
+        self.sync_axioms()
 
     @classmethod
     def of(cls, env) -> "Context":
@@ -56,6 +59,7 @@ class Context:
         new = self.enc.axioms[self._axioms:]
         if new:
             self.solver.add(*new)
+            self.verifier.add(*new)
             if self._optimize is not None:
                 self._optimize.add(*new)
             self._axioms = len(self.enc.axioms)

@@ -1,0 +1,133 @@
+"""`certexplain why / why-not / what-if / counterfactual` (contract §4)."""
+from __future__ import annotations
+
+from ..cli import emit
+from ..errors import QueryError
+from .common import add_spec, add_state, envelope, fmt, state
+
+
+def register(sub) -> None:
+    p = sub.add_parser("why", help="why this behaviour: binding constraints and a sufficient reason")
+    add_spec(p)
+    add_state(p)
+    p.add_argument("--request", metavar="B", help="requested behaviour (default: policy.nominal)")
+    p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
+    p.set_defaults(run=run_why)
+
+    p = sub.add_parser("why-not", help="why not behaviour B: violated requirements, blocking cores")
+    add_spec(p)
+    add_state(p)
+    p.add_argument("--behaviour", "--behavior", metavar="B", required=True, help="the alternative")
+    p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
+    p.set_defaults(run=run_why_not)
+
+    p = sub.add_parser("what-if", help="decide in a hypothetical state (P unchanged)")
+    add_spec(p)
+    add_state(p)
+    p.add_argument("--set", metavar="VAR=VALUE", action="append", required=True, dest="set",
+                   help="an assignment (repeatable; VAR+=D and VAR-=D change by D)")
+    p.add_argument("--target", metavar="B", help="is B permitted there? if not, how to reach it")
+    p.add_argument("--request", metavar="B", help="requested behaviour (default: policy.nominal)")
+    _add_search(p)
+    p.set_defaults(run=run_what_if)
+
+    p = sub.add_parser("counterfactual", help="the closest state permitting a target behaviour")
+    add_spec(p)
+    add_state(p)
+    p.add_argument("--target", metavar="B", required=True, help="the behaviour to reach")
+    _add_search(p)
+    p.set_defaults(run=run_counterfactual)
+
+
+def _add_search(p) -> None:
+    p.add_argument("--metric", choices=["l1", "l0", "linf", "l2"], default="l1",
+                   help="cost of a change (default l1)")
+    p.add_argument("--k", type=int, default=1, metavar="N", help="up to N answers changing different variables")
+    p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
+
+
+def _k(args) -> int:
+    if args.k < 1:
+        raise QueryError(f"--k must be at least 1, got {args.k}")
+    if args.timeout is not None and args.timeout <= 0:
+        raise QueryError(f"--timeout must be positive, got {args.timeout}")
+    return args.k
+
+
+def run_why(args) -> int:
+    env = envelope(args)
+    s = state(args, env)
+    if args.request is not None:
+        env.check_behaviour(args.request, "request")
+    from ..explain.why import why
+    a = why(env, s, args.request, timeout=args.timeout)
+    lines = [a.text, "", f"behaviour: {a.behaviour}   (candidate {a.candidate})"]
+    for f in a.binding:
+        lines.append(f"binding:   {f.id}  margin {fmt(f.margin)}  " + _facts(f))
+    rest = [f for f in a.active if f.id not in {b.id for b in a.binding}]
+    for f in rest:
+        lines.append(f"active:    {f.id}  margin {fmt(f.margin)}  " + _facts(f))
+    if a.sufficient_reason is not None:
+        facts = ", ".join(f"{k} = {fmt(v)}" for k, v in a.sufficient_reason.items()) or "(none: always)"
+        lines.append(f"sufficient reason{'' if a.sufficient_minimal else ' (maybe not minimal)'}: {facts}")
+    elif a.note:
+        lines.append(f"sufficient reason: {a.note}")
+    emit(args, a.to_json(), "\n".join(lines))
+    return 0
+
+
+def _facts(f) -> str:
+    vals = ", ".join(f"{k} = {fmt(v)}" for k, v in list(f.values.items()) + list(f.thresholds.items()))
+    return f"[{vals}]"
+
+
+def run_why_not(args) -> int:
+    env = envelope(args)
+    s = state(args, env)
+    from ..explain.why_not import why_not
+    a = why_not(env, s, args.behaviour, timeout=args.timeout)
+    lines = [a.text]
+    for f in a.violated:
+        lines.append(f"violated:  {f.id}  margin {fmt(f.margin)}  {_facts(f)}")
+    if a.blocking_cores:
+        lines.append("blocking cores: " + "  ".join("{" + ", ".join(c) + "}" for c in a.blocking_cores))
+    if not a.cores_complete:
+        lines.append("(core enumeration timed out: the list may be incomplete)")
+    emit(args, a.to_json(), "\n".join(lines))
+    return 0
+
+
+def _cf_lines(c) -> list[str]:
+    lines = [c.text, f"status: {c.status}   metric: {c.metric}"]
+    if c.cost is not None:
+        lines.append(f"cost: {c.cost:.6g}   proved lower bound: {c.lower_bound:.6g}")
+    for v, ch in c.changes.items():
+        lines.append(f"  {v}: {ch['from']} -> {ch['to']}")
+    for i, alt in enumerate(c.alternatives, 1):
+        moves = ", ".join(f"{v}: {ch['from']} -> {ch['to']}" for v, ch in alt.changes.items())
+        lines.append(f"alternative {i} ({alt.status}, cost {alt.cost:.6g}): {moves}")
+    if c.blocking_cores:
+        lines.append("blocking cores: " + "  ".join("{" + ", ".join(x) + "}" for x in c.blocking_cores))
+    return lines
+
+
+def run_counterfactual(args) -> int:
+    env = envelope(args)
+    s = state(args, env)
+    c = env.counterfactual(s, args.target, metric=args.metric, k=_k(args), timeout=args.timeout)
+    emit(args, c.to_json(), "\n".join(_cf_lines(c)))
+    return 0
+
+
+def run_what_if(args) -> int:
+    env = envelope(args)
+    s = state(args, env)
+    a = env.what_if(s, list(args.set), target=args.target, request=args.request,
+                    metric=args.metric, k=_k(args), timeout=args.timeout)
+    lines = [a.text, f"behaviour: {a.before} -> {a.decision.behaviour}"]
+    if a.decision.active:
+        lines.append(f"active:    {', '.join(a.decision.active)}")
+    if a.counterfactual is not None:
+        lines += [""] + _cf_lines(a.counterfactual)
+    emit(args, a.to_json(), "\n".join(lines))
+    return 0

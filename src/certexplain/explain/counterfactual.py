@@ -1,0 +1,345 @@
+"""Counterfactuals (contract §3): the cheapest state permitting a target behaviour, changing
+only actionable variables within their ranges, with P fixed - and a proof of how cheap.
+
+A candidate comes from z3's Optimize (linear requirements), IPOPT (smooth nonlinear ones,
+see nlp.py) or a plain model; the incremental solver then proves a lower bound by checking
+`cost < bound` unsat, bisecting where the candidate was not yet close. The answer is
+`optimal` only when that bound is within the tolerance (1e-6 absolute + 1e-4 relative) of
+the reported cost; the reported state is rounded outward and re-checked (rounding.py)."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import z3
+
+from ..errors import QueryError
+from .answers import Alternative, CounterfactualAnswer
+from .context import Context, Deadline, check
+from .cores import blocking_cores
+from .rounding import printable
+
+METRICS = ("l1", "l0", "linf", "l2")
+TOL_ABS, TOL_REL = Fraction(1, 10 ** 6), Fraction(1, 10 ** 4)
+DEFAULT_TIMEOUT = 5.0
+
+
+def tolerance(cost) -> Fraction:
+    return TOL_ABS + TOL_REL * abs(Fraction(cost))
+
+
+def _rv(f: Fraction) -> z3.ArithRef:
+    f = Fraction(f)
+    return z3.RealVal(f"{f.numerator}/{f.denominator}")
+
+
+class Problem:
+    """One counterfactual question: the variables that may move and the cost as z3 terms."""
+
+    def __init__(self, ctx: Context, state: dict, target: str, metric: str):
+        self.ctx, self.state, self.target, self.metric = ctx, state, target, metric
+        spec, enc = ctx.spec, ctx.enc
+        self.requirements = ctx.requirements(target)
+        reads = ctx.reads(self.requirements)
+        self.free = [v for v in reads if spec.variables[v].actionable]
+        self.pinned = [v for v in reads if not spec.variables[v].actionable]
+        self.numeric = [v for v in self.free if spec.variables[v].type.numeric]
+        self.discrete = [v for v in self.free if not spec.variables[v].type.numeric]
+        self.weight = {v: Fraction(spec.variables[v].cost) for v in self.free}
+        self.x0 = {v: (Fraction(state[v]) if v in self.numeric else state[v]) for v in self.free}
+        self.changed = {v: enc.vars[v] != enc.value(v, state[v]) for v in self.free}
+        self.defs: list[z3.BoolRef] = []
+        terms = {}
+        for v in self.numeric:
+            x = enc.vars[v]
+            x = z3.ToReal(x) if z3.is_int(x) else x
+            dv = z3.Real(f"cf!d!{v}")
+            self.defs += [dv >= x - _rv(self.x0[v]), dv >= _rv(self.x0[v]) - x]
+            terms[v] = _rv(self.weight[v]) * dv
+        for v in self.discrete:
+            terms[v] = z3.If(self.changed[v], _rv(self.weight[v]), z3.RealVal(0))
+        self.count = z3.Sum([z3.If(self.changed[v], 1, 0) for v in self.free])
+        if metric == "linf":
+            t = z3.Real("cf!linf")
+            self.defs += [t >= w for w in terms.values()] + [t >= 0]
+            self.objective = t
+        elif metric == "l2":
+            e = z3.Real("cf!l2")
+            sq = z3.Sum([(_rv(self.weight[v]) * (z3.ToReal(enc.vars[v]) if z3.is_int(enc.vars[v])
+                          else enc.vars[v]) - _rv(self.weight[v] * self.x0[v])) ** 2
+                         for v in self.numeric]) if self.numeric else z3.RealVal(0)
+            self.defs += [e >= 0, e * e == sq]
+            self.objective = e + z3.Sum([terms[v] for v in self.discrete] or [z3.RealVal(0)])
+        else:
+            self.objective = z3.Sum(list(terms.values()) or [z3.RealVal(0)])
+
+    # exact costs of assignments to the free variables --------------------------------
+    def cost(self, vals: dict) -> Fraction:
+        """The metric's cost (for l0 the l1 tie-break; see count_of)."""
+        num = {v: self.weight[v] * abs(Fraction(vals[v]) - self.x0[v]) for v in self.numeric}
+        disc = {v: self.weight[v] if vals[v] != self.x0[v] else Fraction(0) for v in self.discrete}
+        if self.metric == "linf":
+            return max(list(num.values()) + list(disc.values()) + [Fraction(0)])
+        if self.metric == "l2":
+            sq = sum((x * x for x in num.values()), Fraction(0))
+            return _sqrt_up(sq) + sum(disc.values(), Fraction(0))
+        return sum(num.values(), Fraction(0)) + sum(disc.values(), Fraction(0))
+
+    def count_of(self, vals: dict) -> int:
+        return sum(1 for v in self.free if (Fraction(vals[v]) if v in self.numeric else vals[v]) != self.x0[v])
+
+    def read(self, model) -> dict:
+        return {v: self.ctx.enc.read(model, v) for v in self.free}
+
+
+def _sqrt_up(q: Fraction) -> Fraction:
+    """A rational >= sqrt(q), within 1e-12 relative (costs are reported, not compared exactly)."""
+    if q == 0:
+        return Fraction(0)
+    r = Fraction(math.sqrt(q))
+    while r * r < q:
+        r = Fraction(math.nextafter(float(r), math.inf))
+    return r
+
+
+@dataclass
+class _Result:
+    status: str
+    state: dict | None = None
+    cost: Fraction | None = None
+    lower_bound: Fraction | None = None
+    count: int | None = None
+    changed: tuple[str, ...] = ()
+    reason: str = ""
+
+
+@dataclass
+class _Stats:
+    checks: int = 0
+    seed: str = ""
+    started: float = field(default_factory=time.perf_counter)
+
+    def to_json(self) -> dict:
+        return {"checks": self.checks, "seed": self.seed,
+                "seconds": round(time.perf_counter() - self.started, 6)}
+
+
+def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int = 1,
+                   timeout: float | None = DEFAULT_TIMEOUT, multistart: int = 4) -> CounterfactualAnswer:
+    """The closest state permitting `target`, and up to k-1 alternatives that each keep at
+    least one variable of every earlier answer unchanged (different ways to get there)."""
+    if metric not in METRICS:
+        raise QueryError(f"metric {metric!r} is not known (metrics: {', '.join(METRICS)})")
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
+        raise QueryError(f"k must be a positive integer, got {k!r}")
+    env.check_behaviour(target, "target")
+    state = env.state(state)
+    ctx = Context.of(env)
+    reqs = ctx.requirements(target)
+    margins = env.margins(state)
+    stats = _Stats()
+    if all(margins[c] >= 0 for c in reqs):
+        return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0), Fraction(0), 0),
+                       state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
+    bad = ctx.bad_readings(state, ctx.reads(reqs))
+    if bad:
+        errors = [{"variable": v, "problem": p, "constraints": [c for c in reqs if v in
+                   env.spec.constraints[c].variables]} for v, p in bad.items()]
+        reason = ("the requirements of " + target + " read unusable inputs (" +
+                  ", ".join(f"{v}: {p}" for v, p in bad.items()) +
+                  "); no counterfactual is computed from a guessed value")
+        ans = _answer(env, target, metric, _Result("unknown", reason=reason), state, [], [], stats,
+                      f"I cannot say how to reach {target}: {reason}.")
+        ans.input_errors = errors
+        return ans
+    prob = Problem(ctx, state, target, metric)
+    deadline = Deadline(timeout)
+    results: list[_Result] = []
+    extra: list[z3.BoolRef] = []
+    for i in range(k):
+        res = solve(prob, extra, deadline, stats, multistart)
+        if res.status in ("optimal", "feasible"):
+            results.append(res)
+            extra.append(z3.Or([z3.Not(prob.changed[v]) for v in res.changed]))
+            continue
+        if i == 0:
+            results.append(res)
+        break
+    main = results[0]
+    cores = []
+    if main.status == "infeasible":
+        cores = blocking_cores(env, state, target, timeout=max(deadline.left(), 0.5)
+                               if deadline.end is not None else None).cores
+    return _answer(env, target, metric, main, state, results[1:], cores, stats, None)
+
+
+def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multistart: int = 4) -> _Result:
+    """Find, certify and print one counterfactual under the extra constraints."""
+    ctx = prob.ctx
+    if not prob.free:
+        return _Result("infeasible", reason="no actionable variable is read by the requirements")
+    s = ctx.solver
+    assume = [ctx.req[c] for c in prob.requirements]
+    s.push()
+    try:
+        s.add(*ctx.pin(prob.state, prob.pinned))
+        s.add(*prob.defs)
+        s.add(*extra)
+        stats.checks += 1
+        r = check(s, deadline, *assume)
+        if r == z3.unsat:
+            return _Result("infeasible")
+        if r == z3.unknown:
+            return _Result("unknown", reason="the solver timed out before finding any state")
+        best = prob.read(s.model())
+        optimistic = False
+        linear = prob.metric != "l2" and ctx.is_linear(prob.requirements, prob.free)
+        if linear:
+            seed = _optimize(prob, extra, deadline)
+            if seed is not None:
+                best, optimistic, stats.seed = seed, True, "z3-optimize"
+        elif prob.numeric:
+            from .nlp import nlp_seed
+            seed = nlp_seed(prob, extra, deadline, multistart)
+            if seed is not None and _better(prob, seed, best):
+                best, optimistic, stats.seed = seed, True, "ipopt"
+        stats.seed = stats.seed or "z3-model"
+        proven = True
+        count = None
+        if prob.metric == "l0":
+            best, count, proven = _min_count(prob, best, assume, deadline, stats)
+            s.add(prob.count <= count)
+        best_cost = prob.cost(best)
+        lower = Fraction(0)
+        while proven:
+            tol = tolerance(best_cost)
+            if best_cost - lower <= tol / 2:
+                break
+            if optimistic:
+                mid, optimistic = best_cost - tol / 2, False
+            else:
+                mid = min(best_cost - tol / 2, (lower + best_cost) / 2)
+            stats.checks += 1
+            r = check(s, deadline, *assume, prob.objective < _rv(mid))
+            if r == z3.unsat:
+                lower = mid
+            elif r == z3.sat:
+                cand = prob.read(s.model())
+                c = prob.cost(cand)
+                if c >= best_cost:           # an algebraic model read back too coarsely
+                    proven = False
+                else:
+                    best, best_cost = cand, c
+            else:
+                proven = False
+        tol = tolerance(best_cost)
+    finally:
+        s.pop()
+    printed = printable(ctx, prob.state, best, prob.requirements, prob.cost, best_cost + tol / 2) \
+        or printable(ctx, prob.state, best, prob.requirements, prob.cost, math.inf)
+    if printed is None:
+        return _Result("unknown", reason="no printable state re-checks under the runtime evaluator")
+    full, cost = printed
+    status = "optimal" if proven and cost - lower <= tolerance(cost) else "feasible"
+    changed = tuple(v for v in prob.free if full[v] != prob.state[v])
+    lb = Fraction(count) if prob.metric == "l0" and count is not None else lower
+    return _Result(status, full, cost, lb, count, changed,
+                   "" if status == "optimal" else "timed out before the lower bound met the cost")
+
+
+def _better(prob, a, b) -> bool:
+    return prob.cost(a) < prob.cost(b)
+
+
+def _optimize(prob: Problem, extra: list, deadline: Deadline):
+    """z3 Optimize on the linear problem: an exact optimum (None on timeout)."""
+    ctx = prob.ctx
+    o = ctx.optimize
+    o.push()
+    try:
+        o.add(*ctx.pin(prob.state, prob.pinned))
+        o.add(*prob.defs)
+        o.add(*extra)
+        o.add(*(ctx.holds[c] for c in prob.requirements))
+        if prob.metric == "l0":
+            o.minimize(prob.count)
+        o.minimize(prob.objective)
+        if deadline.expired():
+            return None
+        o.set("timeout", deadline.ms() if deadline.end is not None else 4294967295)
+        if o.check() != z3.sat:
+            return None
+        return prob.read(o.model())
+    finally:
+        o.pop()
+
+
+def _min_count(prob: Problem, best: dict, assume, deadline, stats):
+    """The least number of changed variables (l0), proved by an unsat check below it."""
+    s = prob.ctx.solver
+    count = prob.count_of(best)
+    while count > 0:
+        stats.checks += 1
+        r = check(s, deadline, *assume, prob.count <= count - 1)
+        if r == z3.unsat:
+            return best, count, True
+        if r == z3.unknown:
+            return best, count, False
+        best = prob.read(s.model())
+        count = prob.count_of(best)
+    return best, count, True
+
+
+def _float(f: Fraction | None, down: bool = False):
+    if f is None:
+        return None
+    x = float(f)
+    if down and Fraction(x) > f:
+        x = math.nextafter(x, -math.inf)
+    return x
+
+
+def _changes(base: dict, full: dict | None, free) -> dict:
+    if full is None:
+        return {}
+    return {v: {"from": base.get(v), "to": full[v]} for v in full if full[v] != base.get(v)}
+
+
+def _alt(res: _Result, base: dict) -> Alternative:
+    return Alternative(res.status, _float(res.cost), _float(res.lower_bound, down=True),
+                       _changes(base, res.state, ()), res.state)
+
+
+def _answer(env, target, metric, main: _Result, base: dict, alts: list[_Result], cores, stats,
+            text) -> CounterfactualAnswer:
+    a = _alt(main, base)
+    if metric == "l0" and main.count is not None and main.state is not None:
+        a.cost = float(main.count)
+    if text is None:
+        text = _text(target, main, a, cores)
+    alternatives = []
+    for r in alts:
+        x = _alt(r, base)
+        if metric == "l0" and r.count is not None:
+            x.cost = float(r.count)
+        alternatives.append(x)
+    return CounterfactualAnswer(target, metric, main.status, a.cost, a.lower_bound, a.changes, a.state,
+                                list(cores), alternatives, text, main.reason, [], stats.to_json())
+
+
+def _text(target, main: _Result, a: Alternative, cores) -> str:
+    if main.status == "infeasible":
+        blocked = " and ".join("{" + ", ".join(c) + "}" for c in cores)
+        return f"No change of the actionable variables permits {target}" + \
+            (f": blocked by {blocked}." if blocked else ".")
+    if main.status == "unknown":
+        return f"I could not decide how to reach {target}: {main.reason}."
+    moves = ", ".join(f"{v} from {_show(c['from'])} to {_show(c['to'])}" for v, c in a.changes.items())
+    proof = "proved optimal" if main.status == "optimal" else "not proved optimal"
+    return f"To allow {target}: change {moves} (cost {a.cost:.6g}, {proof})."
+
+
+def _show(v) -> str:
+    return repr(v) if isinstance(v, float) else str(v)

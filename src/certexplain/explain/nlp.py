@@ -1,0 +1,3 @@
+"""placeholder"""
+def nlp_seed(prob, extra, deadline, multistart=4):
+    return None
