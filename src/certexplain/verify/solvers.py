@@ -93,6 +93,7 @@ def run_cvc5(text: str, timeout_ms: int = 10000) -> SolverResult:
     version = cvc5_version()
     s.setOption("produce-models", "true")
     s.setOption("tlimit-per", str(int(timeout_ms)))
+    s.setOption("nl-cov", "true")          # complete for nonlinear real arithmetic (sqrt axioms)
     sm = cvc5.SymbolManager(tm)
     parser = cvc5.InputParser(s, sm)
     answer = ""

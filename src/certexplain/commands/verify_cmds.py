@@ -1,0 +1,67 @@
+"""`certexplain check SPEC` and `certexplain prove SPEC [--out DIR]` / `prove --verify DIR`."""
+from __future__ import annotations
+
+from ..cli import emit
+from ..envelope import load
+from ..errors import CertexplainError
+from .common import add_spec
+
+
+def _timeout(p) -> None:
+    p.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                   help="per solver question, in seconds (a timeout is 'unknown', never a yes)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("check", help="find inconsistencies in an envelope (exit 1 on errors)")
+    add_spec(p)
+    _timeout(p)
+    p.set_defaults(run=run_check)
+
+    p = sub.add_parser("prove", help="prove the envelope's obligations with z3 and cvc5")
+    p.add_argument("spec", metavar="SPEC", nargs="?", help="envelope spec (TOML)")
+    p.add_argument("--out", metavar="DIR", default="proofs",
+                   help="write certificates to DIR/<envelope-id>/ (default: proofs)")
+    p.add_argument("--no-certificates", action="store_true", help="prove without writing files")
+    p.add_argument("--verify", metavar="DIR", help="re-check the certificates in DIR")
+    p.add_argument("--spec", dest="spec_option", metavar="SPEC",
+                   help="with --verify: the spec (default: the path the certificate records)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    _timeout(p)
+    p.set_defaults(run=run_prove)
+
+
+def _ms(args) -> int:
+    if not args.timeout > 0:
+        raise CertexplainError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+    return int(args.timeout * 1000)
+
+
+def run_check(args) -> int:
+    from ..verify.check import check
+    env = load(args.spec, lenient=True)
+    report = check(env, timeout_ms=_ms(args))
+    emit(args, report.to_json(), report.text())
+    return 0 if report.consistent else 1
+
+
+def run_prove(args) -> int:
+    from ..verify import certificate
+    from ..verify.prove import prove
+    ms = _ms(args)
+    if args.verify:
+        if args.spec and args.spec_option:
+            raise CertexplainError("give the spec once: either SPEC or --spec SPEC")
+        report = certificate.verify(args.verify, args.spec_option or args.spec, timeout_ms=ms)
+        emit(args, report.to_json(), report.text())
+        return 0 if report.ok else 1
+    if not args.spec:
+        raise CertexplainError("prove needs SPEC (or --verify DIR)")
+    if args.spec_option:
+        raise CertexplainError("--spec is for --verify; give the spec as SPEC")
+    env = load(args.spec, lenient=True)
+    report = prove(env, timeout_ms=ms)
+    if not args.no_certificates:
+        certificate.write(report, args.spec, args.out)
+    emit(args, report.to_json(), report.text())
+    return 0 if report.ok else 1

@@ -1,0 +1,311 @@
+"""`check`: find what is wrong with an envelope before a robot runs it (contract §4).
+
+Every question goes to one incremental z3 solver (`Oracle`); every witness printed is a
+complete state that the runtime evaluator (`Envelope.decide` / `margins`) confirms."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import z3
+
+from ..backends.runtime import compile_expr
+from .oracle import SAT, UNKNOWN, UNSAT, Oracle, condition_nodes
+from .units import unit_mismatches
+
+ERROR, WARNING, INFO = "error", "warning", "info"
+SEVERITY = {
+    "fallback_dangling": ERROR, "fallback_cycle": ERROR, "parameter_out_of_range": ERROR,
+    "assumption_violated": ERROR, "unit_mismatch": ERROR, "unsatisfiable_constraint": ERROR,
+    "terminal_not_always_permitted": ERROR, "unreachable_behaviour": ERROR,
+    "property_violated": ERROR, "vacuous_constraint": WARNING, "redundant_requirement": WARNING,
+    "non_monotone_fallback": WARNING, "inconclusive": WARNING, "unused_constraint": INFO,
+}
+_ORDER = {ERROR: 0, WARNING: 1, INFO: 2}
+
+
+@dataclass
+class Finding:
+    """One thing `check` found; `witness` is a complete state the runtime confirmed, or None."""
+    check: str
+    severity: str
+    subject: str
+    message: str
+    witness: dict | None = None
+    details: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"check": self.check, "severity": self.severity, "subject": self.subject,
+                "message": self.message, "witness": self.witness, **self.details}
+
+
+@dataclass
+class CheckReport:
+    """The `check` report: consistent iff no finding is an error."""
+    envelope: str
+    version: str
+    digest: str
+    findings: list[Finding]
+    questions: int = 0
+    seconds: float = 0.0
+
+    @property
+    def consistent(self) -> bool:
+        return not any(f.severity == ERROR for f in self.findings)
+
+    def count(self, severity: str) -> int:
+        return sum(f.severity == severity for f in self.findings)
+
+    def to_json(self) -> dict:
+        return {"consistent": self.consistent, "envelope": self.envelope, "version": self.version,
+                "digest": self.digest, "findings": [f.to_json() for f in self.findings],
+                "summary": {"errors": self.count(ERROR), "warnings": self.count(WARNING),
+                            "info": self.count(INFO), "questions": self.questions,
+                            "seconds": round(self.seconds, 3)}}
+
+    def text(self) -> str:
+        head = (f"{self.envelope} {self.version}: "
+                f"{'consistent' if self.consistent else 'NOT consistent'} "
+                f"({self.count(ERROR)} errors, {self.count(WARNING)} warnings, "
+                f"{self.count(INFO)} notes; {self.questions} solver questions, "
+                f"{self.seconds:.2f} s)")
+        lines = [head]
+        for f in self.findings:
+            lines.append(f"\n{f.severity}: {f.check}: {f.subject}")
+            lines.append(f"    {f.message}")
+            if f.details.get("core"):
+                lines.append(f"    conflicting requirements: {', '.join(f.details['core'])}")
+            if f.details.get("candidate"):
+                lines.append(f"    candidate: {f.details['candidate']}")
+            if f.witness:
+                lines.append("    witness: " + ", ".join(f"{k}={_fmt(v)}" for k, v in f.witness.items()))
+        return "\n".join(lines)
+
+
+def _fmt(v) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
+
+
+class _Checker:
+    def __init__(self, env, timeout_ms: int, incremental: bool):
+        self.env, self.spec = env, env.spec
+        self.o = Oracle(env, timeout_ms, incremental)
+        self.findings: list[Finding] = []
+        self.vacuous: set[str] = set()
+        self.unsat: set[str] = set()
+        self.unreachable: set[str] = set()
+
+    def add(self, check: str, subject: str, message: str, witness=None, **details):
+        self.findings.append(Finding(check, SEVERITY[check], subject, message, witness, details))
+
+    def inconclusive(self, subject: str, question: str):
+        self.add("inconclusive", subject, f"the solver could not decide {question} within "
+                 f"{self.o.timeout_ms / 1000:g} s; nothing is claimed about it")
+
+    # wording -------------------------------------------------------------------
+    def cond(self, cid: str) -> str:
+        return f"{cid} ({self.spec.constraints[cid].text})"
+
+    def params(self, cids) -> str:
+        names = sorted({p for c in cids for p in self.spec.constraints[c].parameters})
+        parts = []
+        for n in names:
+            p = self.spec.parameters[n]
+            parts.append(f"P.{n} = {p.value}{' ' + p.unit if p.unit else ''}")
+        return f" (with {', '.join(parts)})" if parts else ""
+
+    def ranges(self, cids) -> str:
+        names = sorted({v for c in cids for v in self.spec.constraints[c].variables})
+        parts = [f"{n} in [{self.spec.variables[n].range[0]}, {self.spec.variables[n].range[1]}]"
+                 for n in names if self.spec.variables[n].range is not None]
+        return f" given {', '.join(parts)}" if parts else ""
+
+    # checks ------------------------------------------------------------------
+    def run(self) -> None:
+        self.structural()
+        self.assumptions()
+        self.units()
+        self.constraints()
+        self.terminal()
+        self.behaviours()
+        self.properties()
+
+    def structural(self):
+        seen = set()
+        for p in self.spec.problems:
+            if (p.check, p.subject) not in seen:
+                seen.add((p.check, p.subject))
+                self.add(p.check, p.subject, p.message)
+
+    def assumptions(self):
+        for a in self.spec.assumptions:
+            r = self.o.ask(extra=[z3.Not(self.o.formula(a.holds))])
+            pnames = sorted({n.value for n in _params(a.holds)})
+            values = ", ".join(f"P.{n} = {self.spec.parameters[n].value}" for n in pnames)
+            if r == SAT:
+                self.add("assumption_violated", a.id, f"the parameters break the declared assumption "
+                         f"`{a.text}` ({values})", assumption=a.text)
+            elif r == UNKNOWN:
+                self.inconclusive(a.id, f"whether assumption `{a.text}` holds")
+
+    def units(self):
+        for subject, message in unit_mismatches(self.spec):
+            self.add("unit_mismatch", subject, message)
+
+    def constraints(self):
+        used = {c for b in self.spec.behaviours.values() for c in b.requires}
+        for cid, c in self.spec.constraints.items():
+            h = self.o.h[cid]
+            r = self.o.ask(h)
+            if r == UNSAT:
+                self.unsat.add(cid)
+                self.add("unsatisfiable_constraint", cid, f"{cid} can never hold: no state in the "
+                         f"domain satisfies `{c.text}`{self.params([cid])}{self.ranges([cid])}; every "
+                         f"behaviour that requires it is blocked everywhere")
+                continue
+            if r == UNKNOWN:
+                self.inconclusive(cid, f"whether {cid} can hold")
+            r = self.o.ask(z3.Not(h))
+            if r == UNSAT:
+                self.vacuous.add(cid)
+                self.add("vacuous_constraint", cid, f"{cid} holds in every state of the domain: "
+                         f"`{c.text}`{self.params([cid])}{self.ranges([cid])} can never be "
+                         f"violated, so it protects nothing")
+            elif r == UNKNOWN:
+                self.inconclusive(cid, f"whether {cid} can be violated")
+            if cid not in used:
+                self.add("unused_constraint", cid, f"no behaviour requires {cid}")
+
+    def terminal(self):
+        t = self.spec.terminal
+        if not self.spec.behaviours[t].requires:
+            return
+        conf = lambda s, m: not self.env.permitted(t, s)
+        w, _ = self.o.witness((z3.Not(self.o.p[t]),), conf,
+                              conditions=condition_nodes(self.spec, self.spec.behaviours[t].requires))
+        r = self.o.ask(z3.Not(self.o.p[t]))
+        if r == SAT:
+            self.add("terminal_not_always_permitted", t, f"the terminal behaviour {t} is blocked "
+                     f"where {' or '.join(self.cond(c) for c in self.spec.behaviours[t].requires)} "
+                     f"fails; the controller falls back to it anyway, so it must be permitted "
+                     f"everywhere" + ("" if w else " (no witness survived float rounding)"), w)
+        elif r == UNKNOWN:
+            self.inconclusive(t, f"whether the terminal behaviour {t} is always permitted")
+
+    def behaviours(self):
+        spec, o = self.spec, self.o
+        for b, beh in spec.behaviours.items():
+            if beh.terminal:
+                continue
+            lits = [o.h[c] for c in beh.requires]
+            r = o.ask(*lits)
+            if r == UNSAT:
+                self.unreachable.add(b)
+                core, minimal = o.minimal_core(lits)
+                names = [str(x)[2:] for x in core]
+                via = [c for c in spec.behaviours if b in spec.chain(c)]
+                what = (f"{names[0]} alone can never hold" if len(names) == 1 else
+                        f"its requirements {' and '.join(self.cond(c) for c in names)} never "
+                        f"hold together")
+                self.add("unreachable_behaviour", b, f"{b} can never be selected: {what} in any "
+                         f"state of the domain{self.params(names)}; so no "
+                         f"candidate whose chain reaches it ({', '.join(via)}) ever yields {b}",
+                         core=names, minimal=minimal, candidates=via)
+                continue
+            if r == UNKNOWN:
+                self.inconclusive(b, f"whether {b} can ever be permitted")
+                continue
+            self.redundant(b, beh)
+            self.monotone(b, beh)
+
+    def redundant(self, b, beh):
+        o = self.o
+        for r in beh.requires:
+            if r in self.vacuous or len(beh.requires) < 2:
+                continue
+            others = [o.h[c] for c in beh.requires if c != r]
+            ans = o.ask(*others, z3.Not(o.h[r]))
+            if ans == UNSAT:
+                core, _ = o.minimal_core(others, fixed=(z3.Not(o.h[r]),))
+                names = [str(x)[2:] for x in core]
+                self.add("redundant_requirement", f"{b}.{r}", f"{b}'s requirement {self.cond(r)} "
+                         f"is implied by its other requirements {', '.join(names)}"
+                         f"{self.params(names + [r])}: it never decides whether {b} is permitted",
+                         behaviour=b, constraint=r, implied_by=names)
+            elif ans == UNKNOWN:
+                self.inconclusive(f"{b}.{r}", f"whether {b}'s requirement {r} is redundant")
+
+    def monotone(self, b, beh):
+        f = beh.fallback
+        if f is None or f not in self.spec.behaviours or f == b:
+            return
+        o, env = self.o, self.env
+        conf = lambda s, m: env.permitted(b, s) and not env.permitted(f, s)
+        cids = set(beh.requires) | set(self.spec.behaviours[f].requires)
+        w, _ = o.witness((o.p[b], z3.Not(o.p[f])), conf,
+                         conditions=condition_nodes(self.spec, sorted(cids)))
+        if w is None and o.ask(o.p[b], z3.Not(o.p[f])) != SAT:
+            return
+        extra = ""
+        if w is not None:
+            m = env.margins(w)
+            blocked = [c for c in self.spec.behaviours[f].requires if not m[c] >= 0]
+            after = env.decide(w, request=f).behaviour
+            extra = (f"; e.g. in the witness {', '.join(blocked)} fails for {f}, so losing {b} "
+                     f"there lands on {after}")
+        self.add("non_monotone_fallback", b, f"{b}'s fallback {f} is blocked in states where {b} "
+                 f"itself is permitted{extra}", w, fallback=f)
+
+    def properties(self):
+        o, env, spec = self.o, self.env, self.spec
+        enc = o.enc
+        for p in spec.properties:
+            claim = o.formula(p.claim)
+            decided = enc.extras["decision"] == enc.decision()
+            self_extra = [decided, z3.Not(claim)]
+            fn = compile_expr(p.claim, spec)
+
+            def conf(state, model, fn=fn):
+                cand = o.behaviour_of(model, enc.extras["candidate"])
+                return claim_fails(env, fn, state, cand)
+
+            cids = sorted(spec.constraints)
+            w, model = o.witness((), conf, extra=self_extra,
+                                 conditions=[(p.claim, False)] + condition_nodes(spec, cids))
+            if w is not None:
+                cand = o.behaviour_of(model, enc.extras["candidate"])
+                dec = env.decide(w, request=cand).behaviour
+                self.add("property_violated", p.id, f"the claim `{p.text}` fails: with candidate "
+                         f"{cand} the controller decides {dec} in the witness state", w,
+                         candidate=cand, decision=dec)
+                continue
+            r = o.ask(extra=self_extra)
+            if r == SAT:
+                self.add("property_violated", p.id, f"the claim `{p.text}` fails in exact "
+                         "arithmetic, but no counterexample survived float rounding")
+            elif r == UNKNOWN:
+                self.inconclusive(p.id, f"whether the claim `{p.text}` holds")
+
+
+def claim_fails(env, fn, state: dict, candidate: str) -> bool:
+    """Runtime verdict: does the property's claim fail in state with this candidate?"""
+    d = env.decide(state, request=candidate)
+    try:
+        return not fn({**state, "decision": d.behaviour, "candidate": candidate})
+    except (ZeroDivisionError, ValueError, OverflowError):
+        return True          # undefined arithmetic: the claim does not hold
+
+
+def _params(node):
+    from ..ir import iter_nodes
+    return [n for n in iter_nodes(node) if n.op == "param"]
+
+
+def check(env, *, timeout_ms: int = 10000, incremental: bool = True) -> CheckReport:
+    """Run every consistency check on an envelope; see docs/verify.md for each finding."""
+    t0 = time.perf_counter()
+    c = _Checker(env, timeout_ms, incremental)
+    c.run()
+    findings = sorted(c.findings, key=lambda f: _ORDER[f.severity])
+    return CheckReport(env.id, env.version, env.digest, findings, c.o.questions,
+                       time.perf_counter() - t0)

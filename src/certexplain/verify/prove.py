@@ -1,0 +1,277 @@
+"""`prove`: obligations over the SMT encoding of the whole decision function.
+
+Each obligation is one SMT-LIB2 script asserting the negation of a claim; `unsat` means the
+claim holds in every state of the domain, for every candidate. The same text is discharged
+by z3 and by cvc5; `proved` needs both to say unsat, `refuted` needs a counterexample that
+the runtime evaluator confirms, and anything else (a timeout, a solver disagreement) is
+`unknown`. Disagreement is an error."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import z3
+
+from ..backends.runtime import compile_expr
+from ..backends.smtlib import SmtLibWriter, script, sym
+from .check import claim_fails
+from .oracle import Oracle, condition_nodes
+from .solvers import SolverResult, cvc5_version, run_z3, run_cvc5, z3_version
+
+PROVED, REFUTED, UNKNOWN = "proved", "refuted", "unknown"
+TERMINAL = "builtin.terminal-always-permitted"
+CHAINS = "builtin.chains-end-at-terminal"
+
+
+@dataclass
+class Obligation:
+    """One claim about the envelope and the SMT-LIB2 script that refutes its negation."""
+    id: str
+    kind: str                  # builtin / property / assumption
+    claim: str
+    smt2: str
+
+
+@dataclass
+class Outcome:
+    """The result of discharging one obligation with both solvers."""
+    obligation: Obligation
+    status: str
+    results: dict[str, SolverResult]
+    counterexample: dict | None = None
+    confirmed: bool | None = None
+    error: str = ""
+    certificate: str | None = None
+    note: str = ""
+
+    def to_json(self) -> dict:
+        return {"id": self.obligation.id, "kind": self.obligation.kind,
+                "claim": self.obligation.claim, "status": self.status,
+                "solver": {k: r.result for k, r in self.results.items()},
+                "seconds": {k: round(r.seconds, 4) for k, r in self.results.items()},
+                "certificate": self.certificate, "counterexample": self.counterexample,
+                **({"confirmed": self.confirmed} if self.counterexample is not None else {}),
+                **({"error": self.error} if self.error else {}),
+                **({"note": self.note} if self.note else {})}
+
+
+@dataclass
+class ProveReport:
+    envelope: str
+    version: str
+    digest: str
+    outcomes: list[Outcome]
+    solvers: dict[str, str] = field(default_factory=dict)
+    directory: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Every obligation proved and no solver disagreement."""
+        return all(o.status == PROVED and not o.error for o in self.outcomes)
+
+    def to_json(self) -> dict:
+        return {"envelope": self.envelope, "version": self.version, "digest": self.digest,
+                "proved": self.ok, "solvers": self.solvers, "certificates": self.directory,
+                "obligations": [o.to_json() for o in self.outcomes]}
+
+    def text(self) -> str:
+        n = sum(o.status == PROVED for o in self.outcomes)
+        lines = [f"{self.envelope} {self.version}: {n}/{len(self.outcomes)} obligations proved "
+                 f"(z3 {self.solvers.get('z3', '?')}, cvc5 {self.solvers.get('cvc5', '?')})"]
+        for o in self.outcomes:
+            res = ", ".join(f"{k} {r.result}" for k, r in o.results.items())
+            lines.append(f"  {o.status:8} {o.obligation.id}   [{res}]")
+            if o.obligation.kind != "builtin":
+                lines.append(f"           {o.obligation.claim}")
+            if o.error:
+                lines.append(f"           ERROR: {o.error}")
+            if o.note:
+                lines.append(f"           note: {o.note}")
+            if o.counterexample is not None:
+                ce = o.counterexample
+                if "state" in ce:
+                    lines.append("           counterexample: " + ", ".join(
+                        f"{k}={v!r}" for k, v in ce["state"].items()))
+                rest = {k: v for k, v in ce.items() if k != "state"}
+                if rest:
+                    lines.append("           " + ", ".join(f"{k}={v}" for k, v in rest.items()))
+        if self.directory:
+            lines.append(f"certificates: {self.directory}")
+        return "\n".join(lines)
+
+
+# obligations ------------------------------------------------------------------
+def obligations(env) -> list[Obligation]:
+    """The built-in obligations, then one per declared assumption and per property."""
+    spec = env.spec
+    out = []
+    w = SmtLibWriter(spec)
+    t = spec.terminal
+    out.append(Obligation(TERMINAL, "builtin", f"{t} is permitted in every state of the domain",
+                          script(w, w.domain() + [f"(not {w.permitted(t)})"],
+                                 comment=f"{spec.id}: {TERMINAL}\nsat = a state where {t} is blocked")))
+    out.append(Obligation(CHAINS, "builtin", f"every fallback chain ends at {t}",
+                          _chains_script(spec)))
+    for a in spec.assumptions:
+        w = SmtLibWriter(spec)
+        out.append(Obligation(f"assumption.{a.id}", "assumption", a.text,
+                              script(w, [f"(not {w.formula(a.holds)})"],
+                                     comment=f"{spec.id}: assumption {a.id}: {a.text}")))
+    for p in spec.properties:
+        w = SmtLibWriter(spec)
+        extras = w.extras()
+        claim = w.formula(p.claim)
+        asserts = w.domain() + [f"(= {sym('decision')} {w.decision()})", f"(not {claim})"]
+        out.append(Obligation(p.id, "property", p.text,
+                              script(w, asserts, extras=extras,
+                                     comment=f"{spec.id}: property {p.id}: {p.text}\n"
+                                             "decision = the controller's decision for candidate")))
+    return out
+
+
+def _chains_script(spec) -> str:
+    """`fallback` as a function on behaviours (a dangling fallback is stuck in place); every
+    candidate reaches the terminal within |behaviours| steps iff the negation is unsat."""
+    w = SmtLibWriter(spec)
+    extras = w.extras()
+    sort = w.sort_of(w.behaviour_type)
+    t = spec.terminal
+    body = w.behaviour(t)
+    for b, beh in reversed(list(spec.behaviours.items())):
+        nxt = beh.fallback if beh.fallback in spec.behaviours else b
+        if b == t:
+            continue
+        body = f"(ite (= b {w.behaviour(b)}) {w.behaviour(nxt)} {body})"
+    reach = sym("candidate")
+    for _ in range(len(spec.behaviours)):
+        reach = f"({sym('fallback')} {reach})"
+    text = script(w, [f"(not (= {reach} {w.behaviour(t)}))"], extras={"candidate": extras["candidate"]},
+                  comment=f"{spec.id}: {CHAINS}\nsat = a candidate whose chain never reaches {t}")
+    define = f"(define-fun {sym('fallback')} ((b {sort})) {sort} {body})"
+    return text.replace("(assert (not", define + "\n(assert (not", 1)
+
+
+# discharging -------------------------------------------------------------------
+def _state(env, model: dict) -> dict:
+    out = {}
+    for name, var in env.spec.variables.items():
+        v = model.get(name)
+        k = var.type.kind
+        if k == "real":
+            out[name] = float(v) if v is not None else float(var.range[0])
+        elif k == "int":
+            out[name] = int(v) if v is not None else int(var.range[0])
+        elif k == "bool":
+            out[name] = bool(v) if v is not None else False
+        else:
+            out[name] = str(v).split(":", 1)[1] if v is not None else var.type.values[0]
+    return out
+
+
+def _behaviour(model: dict, name: str) -> str | None:
+    v = model.get(name)
+    return str(v).split(":", 1)[1] if v is not None else None
+
+
+class _Confirm:
+    """Turns a solver model into a counterexample the runtime evaluator confirms, or None."""
+
+    def __init__(self, env, ob: Obligation):
+        self.env, self.ob = env, ob
+
+    def __call__(self, model: dict) -> dict | None:
+        env, spec, ob = self.env, self.env.spec, self.ob
+        if ob.id == CHAINS:
+            c = _behaviour(model, "candidate")
+            chain = spec.chain(c) if c else []
+            if c and chain[-1] != spec.terminal:
+                return {"candidate": c, "chain": chain}
+            return None
+        if ob.id == TERMINAL:
+            s = _state(env, model)
+            return {"state": s} if not env.permitted(spec.terminal, s) else None
+        if ob.kind == "assumption":
+            a = next(a for a in spec.assumptions if f"assumption.{a.id}" == ob.id)
+            try:
+                holds = bool(compile_expr(a.holds, spec)({}))
+            except (ZeroDivisionError, ValueError, OverflowError):
+                holds = False
+            return {"parameters": {f"P.{n}": p.value for n, p in spec.parameters.items()
+                                   if n in {x.value for x in _params(a.holds)}}} if not holds else None
+        p = next(p for p in spec.properties if p.id == ob.id)
+        s, c = _state(env, model), _behaviour(model, "candidate") or spec.nominal
+        if claim_fails(env, compile_expr(p.claim, spec), s, c):
+            return {"state": s, "candidate": c, "decision": env.decide(s, request=c).behaviour}
+        return None
+
+
+def _params(node):
+    from ..ir import iter_nodes
+    return [n for n in iter_nodes(node) if n.op == "param"]
+
+
+def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
+    """A float-robust counterexample found through the z3 API when the solvers' own models
+    round badly (same question, margins kept away from their boundaries)."""
+    spec = env.spec
+    o = Oracle(env, timeout_ms)
+    if ob.id == TERMINAL:
+        t = spec.terminal
+        conf = lambda s, m: not env.permitted(t, s)
+        w, _ = o.witness((z3.Not(o.p[t]),), conf,
+                         conditions=condition_nodes(spec, spec.behaviours[t].requires))
+        return {"state": w} if w else None
+    if ob.kind != "property":
+        return None
+    p = next(p for p in spec.properties if p.id == ob.id)
+    enc, fn = o.enc, compile_expr(p.claim, spec)
+    extra = [enc.extras["decision"] == enc.decision(), z3.Not(o.formula(p.claim))]
+    conf = lambda s, m: claim_fails(env, fn, s, o.behaviour_of(m, enc.extras["candidate"]))
+    w, model = o.witness((), conf, extra=extra,
+                         conditions=[(p.claim, False)] + condition_nodes(spec, list(spec.constraints)))
+    if w is None:
+        return None
+    c = o.behaviour_of(model, enc.extras["candidate"])
+    return {"state": w, "candidate": c, "decision": env.decide(w, request=c).behaviour}
+
+
+def discharge(env, ob: Obligation, timeout_ms: int = 10000) -> Outcome:
+    """Run the obligation's text through z3 and cvc5 and combine the answers."""
+    results = {"z3": run_z3(ob.smt2, timeout_ms), "cvc5": run_cvc5(ob.smt2, timeout_ms)}
+    return combine(env, ob, results, timeout_ms)
+
+
+def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: int) -> Outcome:
+    answers = {k: r.result for k, r in results.items()}
+    vals = set(answers.values())
+    if vals == {"unsat"}:
+        return Outcome(ob, PROVED, results)
+    error = ""
+    if {"sat", "unsat"} <= vals:
+        error = "solvers disagree: " + ", ".join(f"{k} says {v}" for k, v in answers.items())
+    if "sat" not in vals:
+        return Outcome(ob, UNKNOWN, results)
+    confirm = _Confirm(env, ob)
+    ce = None
+    for r in results.values():
+        if r.result == "sat" and r.model is not None:
+            ce = confirm(r.model)
+            if ce is not None:
+                break
+    if ce is None:
+        ce = _search(env, ob, timeout_ms)
+    if error:
+        return Outcome(ob, UNKNOWN, results, ce, True if ce else None, error)
+    if ce is not None:
+        return Outcome(ob, REFUTED, results, ce, True)
+    if vals == {"sat"}:
+        return Outcome(ob, REFUTED, results, None, None, note="both solvers refute the claim in "
+                       "exact arithmetic, but no counterexample survived float rounding")
+    return Outcome(ob, UNKNOWN, results)
+
+
+def prove(env, *, timeout_ms: int = 10000) -> ProveReport:
+    """Discharge every obligation of the envelope (no files are written; see certificate)."""
+    outs = [discharge(env, ob, timeout_ms) for ob in obligations(env)]
+    return ProveReport(env.id, env.version, env.digest, outs,
+                       {"z3": z3_version(), "cvc5": cvc5_version()})
+
