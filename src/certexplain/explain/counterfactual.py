@@ -175,42 +175,92 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
     return _answer(env, target, metric, main, state, results[1:], cores, stats, None)
 
 
+class _Prover:
+    """The checks of one counterfactual: `check(bound)` decides `requirements and bound`.
+
+    Linear problems use the envelope's incremental solver (facts pushed once, bounds as
+    assumptions). Nonlinear ones get the requirements with the pinned readings substituted,
+    in a fresh solver per check: z3's nlsat (used for a fresh, non-incremental problem) is
+    2-3x faster there than the incremental core (measured on the construction envelope)."""
+
+    def __init__(self, prob: Problem, extra: list, linear: bool, deadline: Deadline, stats):
+        self.prob, self.linear, self.deadline, self.stats = prob, linear, deadline, stats
+        ctx = prob.ctx
+        self.assume = [ctx.req[c] for c in prob.requirements]
+        self.facts: list = []
+        self.model = None
+        if linear:
+            s = ctx.solver
+            s.push()
+            s.add(*ctx.pin(prob.state, prob.pinned))
+            s.add(*prob.defs)
+            s.add(*extra)
+        else:
+            enc = ctx.enc
+            sub = [(enc.vars[v], enc.value(v, prob.state[v])) for v in prob.pinned]
+            body = [ctx.holds[c] for c in prob.requirements] + list(enc.axioms)
+            self.facts = [z3.substitute(f, *sub) if sub else f for f in body]
+            self.facts += prob.defs + list(extra) + enc.domain(prob.free)
+            self.logic = "QF_NRA" if not prob.discrete and all(
+                ctx.spec.variables[v].type.kind == "real" for v in prob.free) else None
+
+    def add(self, fact) -> None:
+        if self.linear:
+            self.prob.ctx.solver.add(fact)
+        else:
+            self.facts.append(fact)
+
+    def check(self, *bounds):
+        self.stats.checks += 1
+        if self.linear:
+            s = self.prob.ctx.solver
+            r = check(s, self.deadline, *self.assume, *bounds)
+        else:
+            if self.deadline.expired():
+                return z3.unknown
+            s = z3.SolverFor(self.logic) if self.logic else z3.Solver()
+            if self.deadline.end is not None:
+                s.set("timeout", self.deadline.ms())
+            s.add(*self.facts, *bounds)
+            r = s.check()
+        self.model = s.model() if r == z3.sat else None
+        return r
+
+    def close(self) -> None:
+        if self.linear:
+            self.prob.ctx.solver.pop()
+
+
 def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multistart: int = 4) -> _Result:
     """Find, certify and print one counterfactual under the extra constraints."""
     ctx = prob.ctx
     if not prob.free:
         return _Result("infeasible", reason="no actionable variable is read by the requirements")
-    s = ctx.solver
-    assume = [ctx.req[c] for c in prob.requirements]
-    s.push()
+    linear = prob.metric != "l2" and ctx.is_linear(prob.requirements, prob.free)
+    prover = _Prover(prob, extra, linear, deadline, stats)
     try:
-        s.add(*ctx.pin(prob.state, prob.pinned))
-        s.add(*prob.defs)
-        s.add(*extra)
-        stats.checks += 1
-        r = check(s, deadline, *assume)
+        r = prover.check()
         if r == z3.unsat:
             return _Result("infeasible")
         if r == z3.unknown:
             return _Result("unknown", reason="the solver timed out before finding any state")
-        best = prob.read(s.model())
+        best = prob.read(prover.model)
         optimistic = False
-        linear = prob.metric != "l2" and ctx.is_linear(prob.requirements, prob.free)
         if linear:
             seed = _optimize(prob, extra, deadline)
             if seed is not None:
                 best, optimistic, stats.seed = seed, True, "z3-optimize"
         elif prob.numeric:
             from .nlp import nlp_seed
-            seed = nlp_seed(prob, extra, deadline, multistart)
+            seed = nlp_seed(prob, extra, deadline, multistart, start=best)
             if seed is not None and _better(prob, seed, best):
                 best, optimistic, stats.seed = seed, True, "ipopt"
         stats.seed = stats.seed or "z3-model"
         proven = True
         count = None
         if prob.metric == "l0":
-            best, count, proven = _min_count(prob, best, assume, deadline, stats)
-            s.add(prob.count <= count)
+            best, count, proven = _min_count(prob, prover, best)
+            prover.add(prob.count <= count)
         best_cost = prob.cost(best)
         lower = Fraction(0)
         while proven:
@@ -221,12 +271,11 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
                 mid, optimistic = best_cost - tol / 2, False
             else:
                 mid = min(best_cost - tol / 2, (lower + best_cost) / 2)
-            stats.checks += 1
-            r = check(s, deadline, *assume, prob.objective < _rv(mid))
+            r = prover.check(prob.objective < _rv(mid))
             if r == z3.unsat:
                 lower = mid
             elif r == z3.sat:
-                cand = prob.read(s.model())
+                cand = prob.read(prover.model)
                 c = prob.cost(cand)
                 if c >= best_cost:           # an algebraic model read back too coarsely
                     proven = False
@@ -236,8 +285,9 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
                 proven = False
         tol = tolerance(best_cost)
     finally:
-        s.pop()
-    printed = printable(ctx, prob.state, best, prob.requirements, prob.cost, best_cost + tol / 2) \
+        prover.close()
+    printed = printable(ctx, prob.state, best, prob.requirements, prob.cost, best_cost + tol / 2,
+                        snap=True) \
         or printable(ctx, prob.state, best, prob.requirements, prob.cost, math.inf)
     if printed is None:
         return _Result("unknown", reason="no printable state re-checks under the runtime evaluator")
@@ -276,18 +326,16 @@ def _optimize(prob: Problem, extra: list, deadline: Deadline):
         o.pop()
 
 
-def _min_count(prob: Problem, best: dict, assume, deadline, stats):
+def _min_count(prob: Problem, prover: _Prover, best: dict):
     """The least number of changed variables (l0), proved by an unsat check below it."""
-    s = prob.ctx.solver
     count = prob.count_of(best)
     while count > 0:
-        stats.checks += 1
-        r = check(s, deadline, *assume, prob.count <= count - 1)
+        r = prover.check(prob.count <= count - 1)
         if r == z3.unsat:
             return best, count, True
         if r == z3.unknown:
             return best, count, False
-        best = prob.read(s.model())
+        best = prob.read(prover.model)
         count = prob.count_of(best)
     return best, count, True
 

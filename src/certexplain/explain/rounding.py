@@ -28,12 +28,25 @@ def round_away(x: Fraction, x0: Fraction, digits: int, lo: float, hi: float) -> 
     return float(r)
 
 
-def candidates(exact: dict, original: dict, spec):
-    """Printable versions of an exact assignment, shortest decimals first."""
+def candidates(exact: dict, original: dict, spec, snap=None):
+    """Printable versions of an exact assignment, shortest decimals first. With `snap`, a
+    variant that keeps every number moved by at most `snap` (weighted) at its original
+    value comes first at each length: solvers leave such dust, people should not see it."""
     seen = set()
-    for digits in DIGITS:
+    dust = set()
+    if snap is not None:
+        for v, x in exact.items():
+            var = spec.variables[v]
+            if var.type.numeric and Fraction(x) != Fraction(original[v]) and \
+                    Fraction(var.cost) * abs(Fraction(x) - Fraction(original[v])) <= snap:
+                dust.add(v)
+    variants = [dust, set()] if dust else [set()]
+    for digits, keep in ((d, k) for d in DIGITS for k in variants):
         out = {}
         for v, x in exact.items():
+            if v in keep:
+                out[v] = original[v]
+                continue
             var = spec.variables[v]
             if var.type.kind == "real":
                 lo, hi = var.range
@@ -49,29 +62,38 @@ def candidates(exact: dict, original: dict, spec):
     yield {v: (float(x) if spec.variables[v].type.kind == "real" else x) for v, x in exact.items()}
 
 
-def verified(ctx, state: dict, requirements) -> bool:
-    """Every requirement holds in `state`: runtime margins >= 0 and z3 on the exact floats."""
+def verified(ctx, state: dict, requirements, exact: bool = True) -> bool:
+    """Every requirement holds in `state`: runtime margins >= 0 and (with `exact`) z3 on the
+    exact values of the floats. z3 gets the requirements with every variable substituted,
+    in a fresh solver: for a closed formula that is several times faster than pinning
+    variables in the shared incremental solver (measured: 2 ms against 12 ms with sqrt)."""
     m = ctx.env.margins(state)
     if not all(m[c] >= 0 for c in requirements):
         return False
-    s = ctx.verifier
-    s.push()
-    try:
-        s.add(*ctx.pin(state, ctx.reads(requirements)))
-        s.set("timeout", 2000)
-        return s.check(*(ctx.req[c] for c in requirements)) == z3.sat
-    finally:
-        s.pop()
+    if not exact:
+        return True
+    enc = ctx.enc
+    sub = [(enc.vars[v], enc.value(v, state[v])) for v in ctx.reads(requirements)]
+    s = z3.Solver()
+    s.set("timeout", 5000)
+    s.add(z3.substitute(z3.And(*[ctx.holds[c] for c in requirements]), *sub))
+    s.add(*(z3.substitute(a, *sub) for a in enc.axioms))
+    return s.check() == z3.sat
 
 
-def printable(ctx, state: dict, exact: dict, requirements, cost, limit) -> tuple[dict, Fraction] | None:
-    """The shortest outward-rounded state whose cost stays <= limit and which re-checks."""
-    for vals in candidates(exact, state, ctx.spec):
+def printable(ctx, state: dict, values: dict, requirements, cost, limit,
+              snap: bool = False, exact: bool = True) -> tuple[dict, Fraction] | None:
+    """The shortest outward-rounded state whose cost stays <= limit and which re-checks
+    (by z3 too unless exact=False: callers that re-check the final answer skip it)."""
+    dust = None
+    if snap and limit != math.inf:
+        dust = max(limit - cost(values), Fraction(0)) + Fraction(1, 10 ** 9)
+    for vals in candidates(values, state, ctx.spec, dust):
         c = cost(vals)
         if c > limit:
             continue
         full = dict(state)
         full.update(vals)
-        if verified(ctx, full, requirements):
+        if verified(ctx, full, requirements, exact):
             return full, c
     return None
