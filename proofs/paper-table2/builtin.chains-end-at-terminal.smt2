@@ -1,0 +1,15 @@
+; paper-table2: builtin.chains-end-at-terminal
+; sat = a candidate whose chain never reaches stop
+(set-logic ALL)
+(declare-datatypes ((E_human_side 0)) (((|human.side:left|) (|human.side:right|) (|human.side:front|) (|human.side:back|))))
+(declare-datatypes ((E_behaviour 0)) (((|behaviour:continue|) (|behaviour:manual_follow|) (|behaviour:pause|) (|behaviour:stop|))))
+(declare-const |human.x| Real)
+(declare-const |human.y| Real)
+(declare-const |human.side| E_human_side)
+(declare-const |robot.x| Real)
+(declare-const |robot.y| Real)
+(declare-const |env.visibility| Real)
+(declare-const |candidate| E_behaviour)
+(define-fun |fallback| ((b E_behaviour)) E_behaviour (ite (= b |behaviour:continue|) |behaviour:pause| (ite (= b |behaviour:manual_follow|) |behaviour:pause| (ite (= b |behaviour:pause|) |behaviour:stop| |behaviour:stop|))))
+(assert (not (= (|fallback| (|fallback| (|fallback| (|fallback| |candidate|)))) |behaviour:stop|)))
+(check-sat)
