@@ -48,10 +48,14 @@ def tokens(text: str) -> list[str]:
     return _TOKEN.findall(normalise(text))
 
 
+_KEEP = {"speed", "need", "feed", "red", "bed", "this", "was", "has", "is", "us", "yes", "bus",
+         "less", "across", "towards", "always", "series"}
+
+
 def stem(word: str) -> str:
     """A crude, stable stem: stopped/stopping/stops -> stop, paused/pausing -> paus."""
     w = word
-    if "." in w or not w.isalpha():
+    if "." in w or not w.isalpha() or w in _KEEP:
         return w
     for suffix, min_len in (("ingly", 7), ("ing", 5), ("ed", 4), ("ly", 6), ("es", 5), ("s", 4)):
         if w.endswith(suffix) and len(w) >= min_len and not w.endswith("ss"):

@@ -1,0 +1,216 @@
+"""`simulate`, `ask`, `chat`, `demo`, `plot`: the dialogue over recorded traces (issue 5)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from ..cli import emit
+from ..errors import QueryError
+from .common import add_spec, envelope, state as read_state
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="run the controller over a scenario and record the trace")
+    add_spec(p)
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario (TOML)")
+    p.add_argument("--trace", metavar="OUT", required=True, help="trace file to write (JSON Lines)")
+    p.add_argument("--role", default="worker", help="role for the scenario's dialogue turns")
+    p.set_defaults(run=run_simulate)
+
+    p = sub.add_parser("ask", help="ask one question about a decision")
+    add_spec(p)
+    _add_source(p)
+    p.add_argument("--at", type=float, metavar="T", help="time in the trace (default: the last decision)")
+    p.add_argument("question", metavar="QUESTION")
+    p.add_argument("--role", default="worker", help="worker (plain words) or engineer (ids, margins, P)")
+    p.set_defaults(run=run_ask)
+
+    p = sub.add_parser("chat", help="talk with the robot about its decisions (REPL)")
+    add_spec(p)
+    _add_source(p)
+    p.add_argument("--at", type=float, metavar="T", help="time to start at (default: the last decision)")
+    p.add_argument("--role", default="worker", help="worker or engineer")
+    p.set_defaults(run=run_chat)
+
+    p = sub.add_parser("demo", help="the paper's construction conversation, end to end")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--role", default="worker", help="worker or engineer")
+    p.add_argument("--trace", metavar="OUT", help="keep the simulated trace here")
+    p.set_defaults(run=run_demo)
+
+    p = sub.add_parser("plot", help="margins over time, behaviour bands; or a top-down map")
+    p.add_argument("trace", metavar="TRACE")
+    p.add_argument("--out", metavar="PNG", required=True)
+    p.add_argument("--spec", metavar="SPEC", help="the envelope (needed for --map)")
+    p.add_argument("--at", type=float, metavar="T", help="mark this time (and map this state)")
+    p.add_argument("--map", action="store_true", help="draw a top-down map of the state at --at")
+    p.add_argument("--target", metavar="B", help="with --map: draw the counterfactual state for B")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=run_plot)
+
+
+def _add_source(p) -> None:
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--state", metavar="FILE", help="one state (JSON object)")
+    g.add_argument("--trace", metavar="FILE", help="a recorded decision trace")
+
+
+def session_for(args, env):
+    from ..dialogue.session import Session, check_role
+    from ..dialogue.timeline import StateTimeline, TraceTimeline
+    check_role(args.role)
+    if args.state is not None:
+        if args.at is not None:
+            raise QueryError("--at applies to --trace only")
+        tl = StateTimeline(env, read_state(args, env))
+    else:
+        tl = TraceTimeline(args.trace, env)
+    return Session(env, tl, role=args.role, t=args.at, cores=True)
+
+
+def run_ask(args) -> int:
+    env = envelope(args)
+    s = session_for(args, env)
+    a = s.ask(args.question)
+    emit(args, a.to_json(), a.text)
+    return 0
+
+
+HELP = """Ask about my decisions in your own words, e.g. "why did you stop?",
+"why didn't you continue?", "what if I step back 2 m?", "was it the forklift?", "do it".
+  :at T      discuss the decision at time T        :role worker|engineer
+  :history   what was said                         :help   this text       :quit"""
+
+
+def run_chat(args) -> int:
+    env = envelope(args)
+    s = session_for(args, env)
+    tty = sys.stdin.isatty()
+    rec = s.record()
+    print(f"certexplain chat - {env.id} {env.version}; decision at t = {rec['t']:g}: "
+          f"{rec['behaviour']}. :help for help, :quit to leave.", flush=True)
+    while True:
+        if tty:
+            print("you> ", end="", flush=True)
+        line = sys.stdin.readline()
+        if not line:
+            break
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            if line.startswith(":"):
+                cmd, _, arg = line[1:].partition(" ")
+                if cmd in ("quit", "q", "exit"):
+                    break
+                if cmd == "help":
+                    print(HELP)
+                elif cmd == "at":
+                    try:
+                        t = float(arg)
+                    except ValueError:
+                        raise QueryError(":at needs a time in seconds, e.g. :at 17") from None
+                    s.at(t)
+                    r = s.record()
+                    print(f"[t = {r['t']:g}: {r['behaviour']}]")
+                elif cmd == "role":
+                    from ..dialogue.session import check_role
+                    s.role = check_role(arg.strip())
+                    print(f"[role: {s.role}]")
+                elif cmd == "history":
+                    for q, a in s.memory.history:
+                        print(f"you> {q}\nrobot> {a}")
+                else:
+                    print(f"unknown command :{cmd} (:help lists them)")
+                continue
+            a = s.ask(line)
+            print(f"robot> {a.text}", flush=True)
+        except QueryError as e:
+            print(f"robot> {e}", flush=True)
+    return 0
+
+
+def run_simulate(args) -> int:
+    from ..dialogue.scenario import load_scenario
+    from ..dialogue.simulate import simulate
+    from ..dialogue.session import check_role
+    env = envelope(args)
+    check_role(args.role)
+    sc = load_scenario(args.scenario)
+    r = simulate(env, sc, args.trace, role=args.role)
+    lines = [f"{sc.id}: {r.ticks} ticks -> {args.trace}",
+             "decisions: " + ", ".join(f"{b} {n}" for b, n in r.decisions.items())]
+    lines += [f"  t={c['t']:>6g}  {c['behaviour']}" + (f"  ({', '.join(c['binding'])})" if c['binding'] else "")
+              for c in r.changes]
+    for turn in r.turns:
+        lines += [f"t={turn.t:g} [{turn.behaviour}] human: {turn.said}", f"{'':>{len(f't={turn.t:g}')}} robot: {turn.answer.text}"]
+    emit(args, r.to_json(), "\n".join(lines))
+    return 0
+
+
+def shipped(name: str) -> Path:
+    """A file the package ships: the repository's copy if present, else package data."""
+    here = Path(__file__).resolve()
+    sub = "specs" if name.endswith("construction.toml") else "scenarios"
+    repo = here.parents[3] / sub / name
+    if repo.exists():
+        return repo
+    return here.parents[1] / "data" / name
+
+
+def run_demo(args) -> int:
+    from ..dialogue.scenario import load_scenario
+    from ..dialogue.simulate import simulate
+    from ..dialogue.session import check_role
+    from ..envelope import load
+    check_role(args.role)
+    env = load(shipped("construction.toml"))
+    sc = load_scenario(shipped("forklift_occlusion.toml"))
+    out = args.trace or str(Path(tempfile.mkdtemp(prefix="certexplain-demo-")) / "forklift.trace.jsonl")
+    printed = []
+
+    def show(turn):
+        if not args.json:
+            print(f"\n[t = {turn.t:g} s | robot: {_before(turn)}]")
+            print(f"  Human: {turn.said}")
+            print(f"  Robot: {turn.answer.text}")
+            if turn.answer.intent == "command":
+                print(f"  [controller: request {turn.answer.request} -> {turn.behaviour}]")
+        printed.append(turn)
+
+    if not args.json:
+        print(f"certexplain demo: {sc.description}\n(envelope {env.id} {env.version}, "
+              f"digest {env.digest[:12]}; scenario {sc.id}, {sc.ticks} ticks at {sc.rate:g} Hz)")
+    r = simulate(env, sc, out, role=args.role, on_turn=show)
+    if args.json:
+        print(json.dumps({**r.to_json(), "trace": out}, default=str))
+    else:
+        print("\nDecisions over the run: " + " -> ".join(f"{c['behaviour']}@{c['t']:g}s" for c in r.changes))
+        print(f"Trace: {out}\nAsk more:  certexplain chat {shipped('construction.toml')} --trace {out}")
+    return 0
+
+
+def _before(turn) -> str:
+    b = turn.answer.behaviour if turn.answer.intent != "command" else turn.answer.decision.behaviour
+    return f"{b}" if turn.answer.intent != "command" else f"request judged -> {b}"
+
+
+def run_plot(args) -> int:
+    from ..dialogue.plot import plot_map, plot_timeline
+    from ..envelope import load
+    from ..trace import open_trace
+    env = load(args.spec) if args.spec else None
+    tr = open_trace(args.trace, env)
+    if args.map:
+        if env is None:
+            raise QueryError("--map needs --spec SPEC (positions and P come from the envelope)")
+        info = plot_map(env, tr, args.out, at=args.at, target=args.target)
+    else:
+        if args.target:
+            raise QueryError("--target applies to --map")
+        info = plot_timeline(tr, args.out, at=args.at, env=env)
+    emit(args, info, f"wrote {args.out}")
+    return 0

@@ -1,0 +1,41 @@
+"""Dialogue memory M_t (paper Sec. II): the shared context that lets follow-ups compose.
+
+It holds which decision (time) is under discussion, the constraints, entities and
+hypothetical state last talked about, how deep the current "why" has gone, and a
+feasible what-if waiting for "do it"."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .understand import Step
+
+
+@dataclass
+class Proposal:
+    """A feasible what-if: the behaviour it reaches and the constraints to keep."""
+    behaviour: str
+    conditions: list[str]
+    t: float | None
+
+
+@dataclass
+class Memory:
+    t: float | None = None                 # decision time under discussion
+    behaviour: str | None = None           # the decision under discussion
+    constraints: list[str] = field(default_factory=list)
+    entities: list[str] = field(default_factory=list)
+    steps: list[Step] = field(default_factory=list)     # the hypothetical, as steps from S_t
+    target: str | None = None              # behaviour the hypothetical aims at
+    depth: int = 0                         # 0 constraint, 1 values and margins, 2 sufficient reason
+    proposal: Proposal | None = None
+    last_intent: str | None = None
+    history: list[tuple[str, str]] = field(default_factory=list)
+
+    def discuss(self, t: float | None, behaviour: str | None) -> None:
+        """Move the discussion to another decision: the why-depth and hypothetical restart."""
+        if (t, behaviour) != (self.t, self.behaviour):
+            self.depth = 0
+            self.steps = []
+            self.target = None
+            self.proposal = None
+        self.t, self.behaviour = t, behaviour

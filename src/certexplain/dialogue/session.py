@@ -1,0 +1,75 @@
+"""A dialogue session: E = Explain(D_t, Q, M_t) turn by turn (paper eq. 1).
+
+The session reads decisions from a timeline (a trace, a live simulation or one state),
+keeps the dialogue memory, and sends commands to a controller, which decides with
+`Envelope.decide` as it always does."""
+from __future__ import annotations
+
+from ..errors import QueryError
+from . import answer as answers
+from .answer import Answer
+from .lexicon import lexicon_of
+from .memory import Memory
+from .respond import ROLES, Speaker
+from .timeline import Timeline
+from .understand import understand
+
+
+class Controller:
+    """Judges a request on the state under discussion (a recorded trace or a state file):
+    what the controller decides for that request there. Nothing is executed."""
+
+    def __init__(self, env, session: "Session"):
+        self.env, self.session = env, session
+        self.t = None
+
+    def request(self, behaviour: str):
+        rec = self.session.record()
+        return self.env.decide(rec["state"], request=self.env.check_behaviour(behaviour, "request"))
+
+
+def check_role(role: str) -> str:
+    if role not in ROLES:
+        raise QueryError(f"role {role!r} is not known (roles: {', '.join(ROLES)})")
+    return role
+
+
+class Session:
+    """Turns of one conversation over one timeline."""
+
+    def __init__(self, env, timeline: Timeline, *, role: str = "worker", t: float | None = None,
+                 controller=None, cores: bool = False):
+        self.env = env
+        self.lex = lexicon_of(env)
+        self.timeline = timeline
+        self.role = check_role(role)
+        self.memory = Memory()
+        self.speaker = Speaker(env, self.lex)
+        self.controller = controller or Controller(env, self)
+        self.cores = cores
+        self.t = None
+        if t is not None:
+            self.at(t)
+
+    def at(self, t: float) -> None:
+        """Discuss the decision in force at time t (within the recording)."""
+        self.t = self.timeline.check_time(float(t))
+
+    def record(self) -> dict:
+        rec = self.timeline.at(self.t) if self.t is not None else self.timeline.last()
+        if rec is None:
+            raise QueryError("no decision recorded yet")
+        return rec
+
+    def ask(self, text: str, role: str | None = None) -> Answer:
+        """Answer one utterance; the memory carries over to the next."""
+        role = check_role(role or self.role)
+        if not isinstance(text, str) or not text.strip():
+            raise QueryError("ask a question, for example \"why did you stop?\"")
+        rec = self.record()
+        q = understand(text, self.lex)
+        a = getattr(answers, q.intent)(self, q, rec)
+        a.text = self.speaker.text(a, role)
+        self.memory.last_intent = a.intent
+        self.memory.history.append((text, a.text))
+        return a
