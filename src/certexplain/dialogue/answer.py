@@ -262,7 +262,7 @@ def what_if(s, q: Query, rec: dict) -> Answer:
                "hypothetical_behaviour": d.behaviour, "hypothetical_binding": list(d.binding),
                "extra_changes": extra, "conditions": conds, "reach": reach,
                "counterfactual": cf, "final_state": final, "values": env.values(final),
-               "margins": env.margins(final), "before": rec["behaviour"]}
+               "margins": env.margins(final), "before": rec["behaviour"], "own_vars": sorted(changes)}
     if target and not feasible:
         wn = engine.why_not(env, w["decision"].state, target, cores=True)
         content["why_not"] = wn

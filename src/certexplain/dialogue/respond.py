@@ -150,9 +150,9 @@ class Speaker:
         if c["verdict"] == "yes":
             why = self.cause(c["focus"], values, {x["variable"]: x["actual"] for x in checks})
             names = _join([x["name"] for x in _unique(checks)])
-            return f"Yes. {_cap(names)} " + (f"- {why}." if why else "was part of it.") \
-                + (" That reduced my " + lex.variable_name(_reading(self.env, c['focus'])) + "."
-                   if _reading(self.env, c["focus"]) else "")
+            reading = _reading(self.env, c["focus"])
+            lead = f"Yes. {_cap(why)}." if why and not why.startswith("because") else f"Yes: {names}."
+            return lead + (f" That lowered my {lex.variable_name(reading)}." if reading else "")
         bits = []
         for x in checks:
             if x["actual"] != x["expected"]:
@@ -215,7 +215,9 @@ class Speaker:
             name = lex.behaviour_name(c["target"])
             if c["feasible"]:
                 vals = self.env.values({**a_state(c), **{k: v["to"] for k, v in ch.items()}})
-                conds = [self.says(x, vals) for x in c["conditions"]]
+                own = set(c.get("own_vars", ()))
+                conds = [self.says(x, vals) for x in c["conditions"]
+                         if not self.env.spec.constraints[x].variables <= own]
                 if c["target_permitted"]:
                     return f"Yes: if {hypo}, I can switch to {name}" + \
                         (f" as long as you {_join(conds)}." if conds else ".")
@@ -273,7 +275,7 @@ class Speaker:
         if c["accepted"]:
             if a.decision.candidate == b and c["conditions"]:
                 conds = [self.says(x, values) for x in c["conditions"]]
-                return f"Switching to {name}. Please {_join(conds)}."
+                return f"Switching to {name}. Please keep to this: " + "; ".join(conds) + "."
             return f"Switching to {name}."
         viol = [v["constraint"] for v in c["why_not"]["violated"]]
         return (f"I can't switch to {name} yet: " + " and ".join(self.says(x, values) for x in viol)
