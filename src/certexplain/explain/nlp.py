@@ -22,7 +22,8 @@ from .rounding import printable
 
 MAX_COMBOS = 64
 _OPTS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.max_iter": 200,
-         "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10}
+         "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
+         "show_eval_warnings": False}
 
 
 def _atoms(node: Node) -> list[Node]:
@@ -167,7 +168,7 @@ def _slack(c: Fraction) -> Fraction:
 
 def _starts(prob, x0: list[float], start: dict | None, limit: int):
     """Starting points: the state, the z3 model, then +/- moves along each axis."""
-    yield x0
+    yield [v + 1e-7 for v in x0]          # off the state itself: sqrt is not smooth at 0
     if start is not None:
         yield [float(start[v]) for v in prob.numeric]
     spec = prob.ctx.spec

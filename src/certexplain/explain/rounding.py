@@ -15,13 +15,14 @@ import z3
 DIGITS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 14, 16)
 
 
-def round_away(x: Fraction, x0: Fraction, digits: int, lo: float, hi: float) -> float:
-    """x rounded to `digits` decimals away from x0, kept inside [lo, hi]."""
+def round_away(x: Fraction, x0: Fraction, digits: int, lo: float, hi: float, further: int = 0) -> float:
+    """x rounded to `digits` decimals away from x0 (and `further` steps of 10^-digits on),
+    kept inside [lo, hi]."""
     q = Fraction(1, 10 ** digits)
     if x > x0:
-        r = math.ceil(x / q) * q
+        r = (math.ceil(x / q) + further) * q
     elif x < x0:
-        r = math.floor(x / q) * q
+        r = (math.floor(x / q) - further) * q
     else:
         return float(x0)
     r = min(max(r, Fraction(lo)), Fraction(hi))
@@ -40,8 +41,8 @@ def candidates(exact: dict, original: dict, spec, snap=None):
             if var.type.numeric and Fraction(x) != Fraction(original[v]) and \
                     Fraction(var.cost) * abs(Fraction(x) - Fraction(original[v])) <= snap:
                 dust.add(v)
-    variants = [dust, set()] if dust else [set()]
-    for digits, keep in ((d, k) for d in DIGITS for k in variants):
+    variants = [(k, f) for f in (0, 1) for k in ([dust, set()] if dust else [set()])]
+    for digits, (keep, further) in ((d, k) for d in DIGITS for k in variants):
         out = {}
         for v, x in exact.items():
             if v in keep:
@@ -50,7 +51,7 @@ def candidates(exact: dict, original: dict, spec, snap=None):
             var = spec.variables[v]
             if var.type.kind == "real":
                 lo, hi = var.range
-                out[v] = round_away(Fraction(x), Fraction(original[v]), digits, lo, hi)
+                out[v] = round_away(Fraction(x), Fraction(original[v]), digits, lo, hi, further)
             elif var.type.kind == "int":
                 out[v] = int(x)
             else:

@@ -1,0 +1,287 @@
+"""Counterfactuals: each permits its target (runtime evaluator and z3), changes only
+actionable variables, stays in range, is no costlier than a brute-force grid search, and
+its certificate status means what it says."""
+from __future__ import annotations
+
+import itertools
+import json
+from fractions import Fraction
+
+import pytest
+import z3
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from certexplain import Envelope
+from certexplain.errors import QueryError
+from certexplain.loader import load_text
+from conftest import COBOT_BASE, CONSTRUCTION_BASE
+
+SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+
+
+def z3_permits(env, state, behaviour) -> bool:
+    """An independent z3 check on the exact values: fresh solver, every variable pinned."""
+    enc = env.z3
+    s = z3.Solver()
+    f = enc.permitted(behaviour)
+    s.add(*enc.axioms, *enc.pin(state, env.spec.variables), z3.Not(f))
+    return s.check() == z3.unsat
+
+
+def reachable(env, state, constraints) -> bool:
+    """Can the actionable variables (in range) make all `constraints` hold? (fresh z3)"""
+    enc = env.z3
+    fs = [enc.holds(c) for c in constraints]
+    s = z3.Solver()
+    fixed = [v for v, var in env.spec.variables.items() if not var.actionable]
+    s.add(*fs, *enc.axioms, *enc.domain(), *enc.pin(state, fixed))
+    return s.check() == z3.sat
+
+
+def assert_certified(env, base, ans, target):
+    assert ans.status in ("optimal", "feasible")
+    st_ = json.loads(json.dumps(ans.to_json()["state"]))        # exactly as printed
+    assert env.permitted(target, st_)
+    assert all(env.margins(st_)[c] >= 0 for c in env.spec.behaviours[target].requires)
+    assert z3_permits(env, st_, target)
+    for v, var in env.spec.variables.items():
+        if not var.actionable:
+            assert st_[v] == base[v], v
+        if var.range is not None:
+            assert var.range[0] <= st_[v] <= var.range[1]
+    for v, ch in ans.changes.items():
+        assert env.spec.variables[v].actionable
+        assert ch["from"] == base[v] and ch["to"] == st_[v] != base[v]
+    assert ans.lower_bound <= ans.cost + 1e-12
+    if ans.status == "optimal":
+        assert ans.cost - ans.lower_bound <= 1e-6 + 1e-4 * ans.cost + 1e-12
+
+
+def l1(env, base, s):
+    total = 0.0
+    for v, var in env.spec.variables.items():
+        if s[v] != base[v]:
+            total += var.cost * (abs(s[v] - base[v]) if var.type.numeric else 1)
+    return total
+
+
+# -- the public acceptance envelope -------------------------------------------------------
+@pytest.mark.parametrize("overrides,cost", [({"human.dist": 1.0}, 0.2),
+                                            ({"human.dist": 1.0, "human.zone": "cell"}, 2.2)])
+def test_acceptance_numbers(cobot, overrides, cost):
+    base = dict(COBOT_BASE, **overrides)
+    ans = cobot.counterfactual(base, "full_speed")
+    assert ans.status == "optimal"
+    assert ans.cost == pytest.approx(cost, abs=1e-6)
+    assert ans.state["human.dist"] == 1.2               # short decimals, exactly the boundary
+    assert_certified(cobot, base, ans, "full_speed")
+    assert l1(cobot, base, ans.state) == pytest.approx(ans.cost, abs=1e-9)
+
+
+def test_untracked_is_infeasible_with_cores(cobot):
+    base = dict(COBOT_BASE, **{"env.camera_conf": 0.3})
+    ans = cobot.counterfactual(base, "full_speed")
+    assert ans.status == "infeasible"
+    assert ans.blocking_cores == [("seen",)]
+    assert ans.state is None and ans.cost is None
+    j = ans.to_json()
+    for key in ("status", "cost", "changes", "state", "lower_bound", "blocking_cores", "alternatives"):
+        assert key in j
+
+
+def test_already_permitted_costs_nothing(cobot):
+    ans = cobot.counterfactual(COBOT_BASE, "full_speed")
+    assert ans.status == "optimal" and ans.cost == 0 and ans.changes == {}
+
+
+def test_metrics_on_acceptance(cobot):
+    base = dict(COBOT_BASE, **{"human.dist": 1.0, "human.zone": "cell"})
+    l0 = cobot.counterfactual(base, "full_speed", metric="l0")
+    assert l0.status == "optimal" and l0.cost == 2 and l0.lower_bound == 2
+    linf = cobot.counterfactual(base, "full_speed", metric="linf")
+    assert linf.status == "optimal" and linf.cost == pytest.approx(2.0)
+    for a in (l0, linf):
+        assert_certified(cobot, base, a, "full_speed")
+
+
+def test_bad_readings_are_never_guessed(cobot):
+    base = dict(COBOT_BASE, **{"human.dist": 1.0})
+    del base["env.camera_conf"]
+    ans = cobot.counterfactual(base, "full_speed")
+    assert ans.status == "unknown" and ans.state is None
+    assert "env.camera_conf" in ans.reason
+    assert ans.input_errors[0]["variable"] == "env.camera_conf"
+
+
+def test_timeout_is_unknown(construction):
+    base = dict(CONSTRUCTION_BASE, **{"human.x": 1.0})
+    ans = construction.counterfactual(base, "continue", timeout=1e-9)
+    assert ans.status == "unknown"
+
+
+def test_bad_questions(cobot):
+    with pytest.raises(QueryError, match="full_speed"):
+        cobot.counterfactual(COBOT_BASE, "sprint")
+    with pytest.raises(QueryError, match="l1"):
+        cobot.counterfactual(COBOT_BASE, "full_speed", metric="l3")
+
+
+# -- properties on the construction envelope ---------------------------------------------
+def construction_states():
+    return st.fixed_dictionaries({
+        "human.x": st.floats(-3, 3).map(lambda v: round(v, 3)),
+        "human.y": st.floats(-3, 3).map(lambda v: round(v, 3)),
+        "human.side": st.sampled_from(["left", "right", "front", "back"]),
+        "human.guiding": st.booleans(),
+        "robot.x": st.floats(-1, 1).map(lambda v: round(v, 2)),
+        "robot.y": st.floats(-1, 1).map(lambda v: round(v, 2)),
+        "robot.speed": st.sampled_from([0.1, 0.25, 0.8]),
+        "env.visibility": st.sampled_from([0.2, 0.3, 0.45, 0.52, 0.7, 0.95]),
+    }).map(lambda d: dict(CONSTRUCTION_BASE, **d))
+
+
+@SETTINGS
+@given(construction_states(), st.sampled_from(["continue", "slow", "pause", "manual_follow"]),
+       st.sampled_from(["l1", "linf", "l0"]))
+def test_construction_counterfactuals_are_certified(construction, base, target, metric):
+    ans = construction.counterfactual(base, target, metric=metric)
+    if ans.status == "infeasible":
+        assert ans.blocking_cores
+        for core in ans.blocking_cores:
+            assert not reachable(construction, base, core)
+        assert not reachable(construction, base, construction.spec.behaviours[target].requires)
+        return
+    assert ans.status == "optimal", ans.reason
+    assert_certified(construction, base, ans, target)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
+@given(construction_states())
+def test_l2_is_certified(construction, base):
+    ans = construction.counterfactual(base, "pause", metric="l2")
+    if ans.status != "infeasible":
+        assert ans.status in ("optimal", "feasible")
+        assert_certified(construction, base, ans, "pause")
+
+
+def test_paper_step_back_alternatives(construction):
+    base = dict(CONSTRUCTION_BASE, **{"human.x": 1.0, "human.y": 0.3})
+    ans = construction.counterfactual(base, "continue", k=3)
+    assert ans.status == "optimal"
+    assert set(ans.changes) == {"human.x"}                  # step back: cheaper than aside
+    assert ans.alternatives, "stepping aside is another way"
+    seen = [set(ans.changes)]
+    for alt in ans.alternatives:
+        assert alt.status in ("optimal", "feasible")
+        assert all(not s <= set(alt.changes) for s in seen)  # keeps something of each earlier answer
+        seen.append(set(alt.changes))
+        st_ = json.loads(json.dumps(alt.to_json()["state"]))
+        assert construction.permitted("continue", st_) and z3_permits(construction, st_, "continue")
+        assert alt.cost >= ans.cost - 1e-9
+
+
+# -- brute force on small envelopes -------------------------------------------------------
+DISC = """
+[envelope]
+id = "disc"
+version = "1"
+[parameters]
+r = { value = 1.0 }
+[state.h]
+x = { type = "real", range = [-2, 2], actionable = true }
+y = { type = "real", range = [-2, 2], actionable = true, cost = 2.0 }
+flag = { type = "bool", actionable = true, cost = 0.3 }
+[state.o]
+cx = { type = "real", range = [-1, 1] }
+[define]
+dist = "sqrt((h.x - o.cx)**2 + h.y**2)"
+[constraints.out]
+holds = "dist >= P.r"
+[constraints.band]
+holds = "h.x - h.y <= 1.5 or h.flag"
+[behaviours]
+go = { requires = ["out", "band"], fallback = "halt" }
+halt = { requires = [], terminal = true }
+[policy]
+nominal = "go"
+"""
+
+LINE = """
+[envelope]
+id = "line"
+version = "1"
+[parameters]
+a = { value = 0.5 }
+[state.h]
+x = { type = "real", range = [0, 4], actionable = true }
+n = { type = "int", range = [0, 5], actionable = true, cost = 0.25 }
+mode = { type = "enum", values = ["a", "b", "c"], actionable = true, cost = 0.7 }
+[state.o]
+k = { type = "real", range = [0, 2] }
+[constraints.sum]
+holds = "h.x + h.n >= 2 + o.k"
+[constraints.mode_ok]
+holds = "h.mode != 'a' or h.x >= 3"
+[constraints.cap]
+holds = "h.x <= 3.5"
+[behaviours]
+go = { requires = ["sum", "mode_ok", "cap"], fallback = "halt" }
+halt = { requires = [], terminal = true }
+[policy]
+nominal = "go"
+"""
+
+
+@pytest.fixture(scope="module")
+def disc():
+    return Envelope(load_text(DISC))
+
+
+@pytest.fixture(scope="module")
+def line():
+    return Envelope(load_text(LINE))
+
+
+def grid_best(env, base, target, axes):
+    best = None
+    names = list(axes)
+    for combo in itertools.product(*(axes[n] for n in names)):
+        s = dict(base)
+        s.update(zip(names, combo))
+        if env.permitted(target, s):
+            c = l1(env, base, s)
+            best = c if best is None else min(best, c)
+    return best
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.floats(-0.9, 0.9).map(lambda v: round(v, 2)), st.floats(-0.9, 0.9).map(lambda v: round(v, 2)),
+       st.floats(-0.5, 0.5).map(lambda v: round(v, 2)), st.booleans())
+def test_disc_no_costlier_than_grid(disc, x, y, cx, flag):
+    base = {"h.x": x, "h.y": y, "h.flag": flag, "o.cx": cx}
+    ans = disc.counterfactual(base, "go")
+    assert ans.status == "optimal"
+    assert_certified(disc, base, ans, "go")
+    step = 0.02
+    grid = [round(-2 + i * step, 10) for i in range(int(4 / step) + 1)]
+    best = grid_best(disc, base, "go", {"h.x": grid, "h.y": grid, "h.flag": [False, True]})
+    tol = 1e-6 + 1e-4 * best
+    assert ans.cost <= best + tol                       # never costlier than the grid
+    assert ans.cost >= best - 3 * step - tol           # and the grid is that close to it
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.floats(0, 4).map(lambda v: round(v, 2)), st.integers(0, 5), st.sampled_from(["a", "b", "c"]),
+       st.floats(0, 2).map(lambda v: round(v, 2)))
+def test_line_matches_grid(line, x, n, mode, k):
+    base = {"h.x": x, "h.n": n, "h.mode": mode, "o.k": k}
+    ans = line.counterfactual(base, "go")
+    grid = sorted({round(i * 0.01, 2) for i in range(401)} | {x})
+    best = grid_best(line, base, "go", {"h.x": grid, "h.n": list(range(6)), "h.mode": ["a", "b", "c"]})
+    if best is None:
+        assert ans.status == "infeasible"
+        return
+    assert ans.status == "optimal"
+    assert_certified(line, base, ans, "go")
+    # the constraints' breakpoints are multiples of 0.01 here, so the grid contains an optimum
+    assert ans.cost == pytest.approx(best, abs=1e-6 + 1e-4 * best)
