@@ -69,7 +69,7 @@ _WHAT_IF = re.compile(r"\bwhat if\b|\bwhat about\b|\bhow about\b|\bsuppos\w*\b|\
                       r"\b(i|we) (could|can|will|would|might) (go|stand|walk|move|be)\b|"
                       r"\bwould (it|that|you)\b.*\bif\b|\b(could|can|would) you\b.*\bif\b|\bif (i|you|we|the|it|my|your)\b")
 _WHY_NOT = re.compile(r"\bwhy\b( \w+){0,3} not\b|\bhow come\b( \w+){0,3} not\b|"
-                      r"\bwhat (is |are )?(stop|prevent|keep|block|hold)\w* (you|it)\b|"
+                      r"\bwhat (is |are )?(BEH|(stop|prevent|keep|block|hold)\w*) (you|it)\b|"
                       r"^(and |so |but )?(can|could|will|would|may) (you|it|not you|you not) (please |still |now )?(not )?BEH\b|"
                       r"\bare you (able|allowed|permitted) to\b|"
                       r"\bis (it |BEH )?(possible|allowed|permitted|ok|okay|safe)\b|"
@@ -86,7 +86,7 @@ _WHY = re.compile(r"\bwhy\b|\bhow come\b|\bwhat (made|make|caus|trigger|is the r
 _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (state|status|mode|situation|"
                      r"decision|behaviour|behavior)\b|\bwhat mode\b|\bwhere are you\b|\bwhere am i\b|"
                      r"\bare you (moving|ok|okay|running|working|busy|active|still)\b|"
-                     r"\bhow are (you|things)\b|\bwhat is (happening|going on)\b|\breport\b|\bhow far\b|"
+                     r"\bhow are (you|things)\b|\bwhat is (happening|going on|BEH)( \?)?$|\breport\b|\bhow far\b|"
                      r"\bhow fast\b|\bwhat is (your|the|my) VAR\b|\bcurrent\w*\b|\bright now\b|\bsituation\b|"
                      r"\bwhat are you up to\b|\bare you BEH\b|\bwhat (is|was) (your|the) (decision|behaviour|behavior)\b|"
                      r"\bhow is (it|everything) going\b|\bwhat now\b")
@@ -96,7 +96,7 @@ _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )
                       r"\b(you can|you may|you should|go and) BEH\b|\bgo back to BEH\b|\bresume BEH\b|"
                       r"\bBEH !")
 _MORE = re.compile(r"\b(more|further|another|again|also|extra|additional|too|as well)\b|^(and|plus) ")
-_CLEAR = re.compile(r"\b(leav|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
+_CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
                     r"not there|was not there|were not there|without|mov\w* away|mov\w* off|no)\b")
 _ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be",
                  "went", "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls",
