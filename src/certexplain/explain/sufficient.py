@@ -4,7 +4,9 @@ candidate (a prime-implicant explanation, proved with z3, never sampled).
 
 Deletion over assumption literals `fact!v -> v == value`: a fact is dropped when the rest
 still entail the decision (unsat of `decision != u`), and every unsat answer trims the
-set to z3's unsat core at once, so most irrelevant facts go in the first check."""
+set to z3's unsat core at once, so most irrelevant facts go in the first check. Facts
+about variables that no constraint on the candidate's chain reads are dropped without a
+check (the decision term does not mention them)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -25,12 +27,12 @@ def sufficient_reason(env, state: dict, candidate: str, behaviour: str, *,
                       timeout: float | None = 5.0) -> SufficientReason:
     """A subset-minimal set of facts of `state` entailing decision(candidate) == behaviour."""
     ctx = Context.of(env)
-    bad = ctx.bad_readings(state, ctx.spec.variables)
+    names = _order(ctx, candidate)
+    bad = ctx.bad_readings(state, names)
     if bad:
         return SufficientReason(None, False, "not computed: the state has bad readings ("
                                 + ", ".join(f"{v}: {p}" for v, p in bad.items())
                                 + "), so the fail-safe decision is not a function of its facts")
-    names = _order(ctx, candidate)
     s = ctx.solver
     deadline = Deadline(timeout)
     goal = ctx.not_decision[candidate, behaviour]
@@ -65,11 +67,11 @@ def _trim(s, names, facts) -> list[str]:
 
 
 def _order(ctx: Context, candidate: str) -> list[str]:
-    """Deletion order: facts the decision does not read first, then environment and robot
-    readings, and the human's (actionable) facts last, so that those stay when a choice
-    exists - they are what a person can act on."""
+    """The facts the decision can depend on (variables read along the candidate's chain),
+    environment and robot readings first in deletion order, so that the human's
+    (actionable) facts stay when there is a choice: they are what a person can act on."""
     read = set()
     for b in ctx.spec.chain(candidate):
         read |= set(ctx.reads(ctx.spec.behaviours[b].requires))
-    names = list(ctx.spec.variables)
-    return sorted(names, key=lambda v: (v in read, ctx.spec.variables[v].actionable))
+    return sorted((v for v in ctx.spec.variables if v in read),
+                  key=lambda v: ctx.spec.variables[v].actionable)

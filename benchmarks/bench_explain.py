@@ -1,0 +1,176 @@
+"""Latency of the explanation queries on the construction envelope, side by side with a
+naive baseline measured in the same run.
+
+    python benchmarks/bench_explain.py [--n 200] [--seed 7]
+
+Ours: the envelope's cached incremental z3 solver (push/pop, assumption literals, unsat
+cores), MARCO for cores, z3 Optimize / IPOPT seeds plus one proof check for
+counterfactuals. Naive: a fresh z3 solver for every check, deletion without core
+trimming, subset enumeration by size for cores, and distance bisection for
+counterfactuals (as MACE does). Targets: why / why-not without cores <= 1 ms; cores and
+sufficient reasons <= 50 ms median; certified counterfactual <= 100 ms median and
+<= 500 ms p95 over states where the target is not permitted."""
+from __future__ import annotations
+
+import argparse
+import itertools
+import random
+import statistics
+import sys
+import time
+from fractions import Fraction
+from pathlib import Path
+
+import z3
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "src"))
+
+import certexplain                                   # noqa: E402
+from certexplain.explain import blocking_cores, sufficient_reason, why, why_not   # noqa: E402
+from certexplain.explain.counterfactual import counterfactual, tolerance   # noqa: E402
+
+
+def random_state(rnd: random.Random, close: bool) -> dict:
+    rx, ry = rnd.uniform(-5, 5), rnd.uniform(-5, 5)
+    r = rnd.uniform(0.0, 1.45) if close else rnd.uniform(0, 6)
+    a = rnd.uniform(0, 6.283)
+    import math
+    return {"human.x": round(rx + r * math.cos(a), 3), "human.y": round(ry + r * math.sin(a), 3),
+            "human.side": rnd.choice(["left", "right", "front", "back"]),
+            "human.guiding": rnd.random() < 0.3,
+            "robot.x": round(rx, 3), "robot.y": round(ry, 3),
+            "robot.speed": rnd.choice([0.1, 0.25, 0.8, 1.2]), "robot.load": 350.0,
+            "env.visibility": rnd.choice([0.3, 0.45, 0.52, 0.65, 0.8, 0.95]),
+            "env.occluder": "none", "env.occluder_zone": "none", "env.occluder_near": "none"}
+
+
+# -- the naive baseline: a fresh solver per check ---------------------------------------
+def fresh_check(env, formulas) -> z3.CheckSatResult:
+    s = z3.Solver()
+    s.add(*env.z3.axioms, *env.z3.domain(), *formulas)
+    return s.check()
+
+
+def naive_sufficient(env, state, candidate, behaviour) -> dict:
+    enc = env.z3
+    goal = enc.decision_of(candidate) != enc.behaviour_consts[behaviour]
+    keep = list(env.spec.variables)
+    i = 0
+    while i < len(keep):
+        trial = keep[:i] + keep[i + 1:]
+        if fresh_check(env, [goal, *enc.pin(state, trial)]) == z3.unsat:
+            keep = trial
+        else:
+            i += 1
+    return {v: state[v] for v in keep}
+
+
+def naive_cores(env, state, behaviour) -> list:
+    enc = env.z3
+    reqs = list(env.spec.behaviours[behaviour].requires)
+    fixed = [v for v, var in env.spec.variables.items() if not var.actionable]
+    pins = enc.pin(state, fixed)
+    cores = []
+    for k in range(1, len(reqs) + 1):
+        for sub in itertools.combinations(reqs, k):
+            if any(set(c) <= set(sub) for c in cores):
+                continue
+            if fresh_check(env, [*pins, *(enc.holds(c) for c in sub)]) == z3.unsat:
+                cores.append(sub)
+    return cores
+
+
+def naive_counterfactual(env, state, target):
+    """Distance bisection with a fresh solver per step (MACE-style), l1 metric."""
+    enc = env.z3
+    free = [v for v, var in env.spec.variables.items() if var.actionable]
+    fixed = [v for v in env.spec.variables if v not in free]
+    base = [*enc.pin(state, fixed), *(enc.holds(c) for c in env.spec.behaviours[target].requires)]
+    terms = []
+    for v in free:
+        var = env.spec.variables[v]
+        x, x0 = enc.vars[v], enc.value(v, state[v])
+        w = z3.RealVal(str(Fraction(var.cost)))
+        terms.append(w * z3.If(x >= x0, x - x0, x0 - x) if var.type.numeric else z3.If(x != x0, w, 0))
+    cost = z3.Sum(terms)
+    if fresh_check(env, base) != z3.sat:
+        return "infeasible", None
+    lo, hi = Fraction(0), Fraction(sum(2 * (env.spec.variables[v].range[1] - env.spec.variables[v].range[0])
+                                       * env.spec.variables[v].cost if env.spec.variables[v].range else
+                                       env.spec.variables[v].cost for v in free))
+    while hi - lo > tolerance(hi):
+        mid = (lo + hi) / 2
+        if fresh_check(env, [*base, cost <= z3.RealVal(str(mid))]) == z3.sat:
+            hi = mid
+        else:
+            lo = mid
+    return "optimal", float(hi)
+
+
+# -- timing -------------------------------------------------------------------------------
+def timed(fn, items) -> list[float]:
+    out = []
+    for it in items:
+        t = time.perf_counter()
+        fn(it)
+        out.append((time.perf_counter() - t) * 1000)
+    return out
+
+
+def pct(xs, p) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(p / 100 * (len(xs) - 1))))]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200, help="states per counterfactual row")
+    ap.add_argument("--seed", type=int, default=7)
+    args = ap.parse_args(argv)
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    rnd = random.Random(args.seed)
+    mixed = [random_state(rnd, rnd.random() < 0.5) for _ in range(max(50, args.n // 2))]
+    blocked = []
+    while len(blocked) < args.n:
+        s = random_state(rnd, True)
+        if not env.permitted("continue", s):
+            blocked.append(s)
+    why(env, mixed[0]); why_not(env, mixed[0], "manual_follow"); counterfactual(env, blocked[0], "continue")
+    naive_counterfactual(env, blocked[0], "continue")
+
+    rows = []
+
+    def row(name, ours, naive, target):
+        rows.append((name, statistics.median(ours), pct(ours, 95),
+                     statistics.median(naive) if naive else None, pct(naive, 95) if naive else None, target))
+
+    row("why (no sufficient reason)", timed(lambda s: why(env, s, sufficient=False), mixed), None, "<= 1 ms")
+    row("why-not continue (no cores)", timed(lambda s: why_not(env, s, "continue", cores=False), mixed),
+        None, "<= 1 ms")
+    d = {id(s): env.decide(s) for s in mixed}
+    row("sufficient reason", timed(lambda s: sufficient_reason(env, s, "continue", d[id(s)].behaviour), mixed),
+        timed(lambda s: naive_sufficient(env, s, "continue", d[id(s)].behaviour), mixed), "<= 50 ms median")
+    row("blocking cores (manual_follow)", timed(lambda s: blocking_cores(env, s, "manual_follow"), mixed),
+        timed(lambda s: naive_cores(env, s, "manual_follow"), mixed), "<= 50 ms median")
+    statuses = {}
+
+    def ours_cf(s):
+        a = counterfactual(env, s, "continue")
+        statuses[a.status] = statuses.get(a.status, 0) + 1
+    row(f"counterfactual l1 to continue ({args.n} blocked states)", timed(ours_cf, blocked),
+        timed(lambda s: naive_counterfactual(env, s, "continue"), blocked), "<= 100 ms median, <= 500 ms p95")
+
+    print(f"certexplain explanation latency, {env.id} ({len(mixed)} mixed states, {args.n} blocked)")
+    print(f"{'query':52} {'median ms':>10} {'p95 ms':>9} {'naive med':>10} {'naive p95':>10} {'ratio':>7}  target")
+    for name, med, p95, nmed, np95, target in rows:
+        ratio = f"{nmed / med:6.1f}x" if nmed else "     -"
+        nm = f"{nmed:10.2f}" if nmed else f"{'-':>10}"
+        n9 = f"{np95:10.2f}" if np95 else f"{'-':>10}"
+        print(f"{name:52} {med:10.3f} {p95:9.3f} {nm} {n9} {ratio:>7}  {target}")
+    print("counterfactual statuses:", ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
