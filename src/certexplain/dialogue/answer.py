@@ -4,6 +4,7 @@ The result is structured (`Answer.content`); respond.py puts it into words for a
 `grounding` names the constraints and the facts (variable/parameter values) used."""
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 from ..errors import QueryError
@@ -312,6 +313,8 @@ def status(s, q: Query, rec: dict) -> Answer:
     state = rec["state"]
     values = env.values(state)
     asked = [v for v in q.variables if v in values]
+    if not asked and re.search(r"\bhow (far|close|near)\b|\bdistance\b", q.text.lower()):
+        asked = [v for v, words in s.lex.variable_words.items() if "distance" in words and v in values]
     facts = {v: values[v] for v in asked}
     cids = list(rec.get("binding") or [])
     s.memory.discuss(rec["t"], rec["behaviour"])

@@ -39,7 +39,13 @@ class Speaker:
             if n.op in ("ge", "gt"):
                 return f"{own}{words} dropped below the required threshold ({_n(v)}; it must be at least {_n(p)})"
             return f"{own}{words} is above the allowed limit ({_n(v)}; it must be at most {_n(p)})"
-        return self.says(cid, values)
+        return self.reason(cid, values)
+
+    def reason(self, cid: str, values: dict) -> str:
+        """The `says` sentence as a reason: an instruction becomes 'I need you to ...'."""
+        text = self.says(cid, values)
+        first = text.split(" ", 1)[0].lower()
+        return text if first in ("my", "i", "you", "your", "the", "it", "we", "there") else f"I need you to {text}"
 
     def cause(self, cids, values: dict, facts: dict) -> str:
         """Why the reading is what it is, from the lexicon's causes or the entities present."""
@@ -210,6 +216,7 @@ class Speaker:
             if c["feasible"] and conds:
                 txt += f". To keep: {conds}"
             return txt + ". P unchanged."
+        self._base = a_state(c)
         hypo = self._change_words(ch)
         if c["target"]:
             name = lex.behaviour_name(c["target"])
@@ -225,27 +232,24 @@ class Speaker:
                         if conds else f"Yes, with a few changes I can switch to {name}.")
             wn = c.get("why_not") or {"violated": []}
             viol = [v["constraint"] for v in wn["violated"]]
-            return f"No: even if {hypo}, I could not {name}: " + \
-                " and ".join(self.says(x, values) for x in viol) + "."
+            return f"No: even if {hypo}, I could not switch to {name}: " + \
+                " and ".join(self.reason(x, values) for x in viol) + "."
         now = lex.behaviour_name(c["before"])
         then = lex.behaviour_name(c["hypothetical_behaviour"])
+        why = ""
+        if c["hypothetical_binding"]:
+            why = ", because " + " and ".join(self.reason(x, values) for x in c["hypothetical_binding"])
         if c["hypothetical_behaviour"] == c["before"]:
-            why = ""
-            if c["hypothetical_binding"]:
-                why = " because " + " and ".join(self.says(x, values) for x in c["hypothetical_binding"])
-            return f"If {hypo}, I would still {then}{why}."
-        return f"If {hypo}, I would {then} instead of {now}" + (
-            "." if not c["hypothetical_binding"] else
-            " (" + " and ".join(self.says(x, values) for x in c["hypothetical_binding"]) + ").")
+            return f"If {hypo}, I would stay in {then}{why}."
+        return f"If {hypo}, I would switch from {now} to {then}{why}."
 
     def _change_words(self, ch: dict) -> str:
         env, lex = self.env, self.lex
         out = []
         moved = [k for k in ch if env.spec.variables.get(k) and env.spec.variables[k].group == "human"
                  and k.split(".")[-1] in ("x", "y")]
-        if moved and "separation" in env.spec.defines:
-            before = {**{k: v["from"] for k, v in ch.items()}}
-            out.append("you move")                  # refined below when a distance is known
+        if moved:
+            out.append(self._moved_words(ch))
         for k, v in ch.items():
             if k in moved:
                 continue
@@ -259,6 +263,23 @@ class Speaker:
             else:
                 out.append(f"my {lex.variable_name(k)} were {_n(v['to'])}")
         return _join(out) or "nothing changes"
+
+    def _moved_words(self, ch: dict) -> str:
+        """'you were 4.1 m away (now 2.1 m)' when the worker's position changes."""
+        env, lex = self.env, self.lex
+        mover = next((x for x in lex.actions.values() if x.move is not None), None)
+        if mover is None:
+            return "you moved"
+        (px, py), (ax, ay) = mover.move, mover.anchor
+        before = {k: v["from"] for k, v in ch.items()}
+        after = {k: v["to"] for k, v in ch.items()}
+        try:
+            import math
+            d0 = math.hypot(before[px] - self._base[ax], before[py] - self._base[ay])
+            d1 = math.hypot(after[px] - self._base[ax], after[py] - self._base[ay])
+        except (KeyError, TypeError):
+            return "you moved"
+        return f"you were {_n(round(d1, 1))} m away (now {_n(round(d0, 1))} m)"
 
     def _command(self, a: Answer, role: str) -> str:
         c, lex = a.content, self.lex
@@ -278,7 +299,7 @@ class Speaker:
                 return f"Switching to {name}. Please keep to this: " + "; ".join(conds) + "."
             return f"Switching to {name}."
         viol = [v["constraint"] for v in c["why_not"]["violated"]]
-        return (f"I can't switch to {name} yet: " + " and ".join(self.says(x, values) for x in viol)
+        return (f"I can't switch to {name} yet: " + " and ".join(self.reason(x, values) for x in viol)
                 + f". I {lex.behaviour_said(a.decision.behaviour)} instead.")
 
     def _status(self, a: Answer, role: str) -> str:
