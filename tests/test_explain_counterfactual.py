@@ -283,5 +283,7 @@ def test_line_matches_grid(line, x, n, mode, k):
         return
     assert ans.status == "optimal"
     assert_certified(line, base, ans, "go")
-    # the constraints' breakpoints are multiples of 0.01 here, so the grid contains an optimum
-    assert ans.cost == pytest.approx(best, abs=1e-6 + 1e-4 * best)
+    # breakpoints are multiples of 0.01, but float64 may miss one at equality (1.39 + 1 <
+    # 2.39), so the grid's best is within one grid step of the certified optimum
+    tol = 1e-6 + 1e-4 * best
+    assert best - 0.01 - tol <= ans.cost <= best + tol

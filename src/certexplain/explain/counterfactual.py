@@ -158,11 +158,13 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
     deadline = Deadline(timeout)
     results: list[_Result] = []
     extra: list[z3.BoolRef] = []
+    frozen: list[tuple[str, ...]] = []
     for i in range(k):
-        res = solve(prob, extra, deadline, stats, multistart)
+        res = solve(prob, extra, deadline, stats, multistart, frozen)
         if res.status in ("optimal", "feasible"):
             results.append(res)
             extra.append(z3.Or([z3.Not(prob.changed[v]) for v in res.changed]))
+            frozen.append(res.changed)
             continue
         if i == 0:
             results.append(res)
@@ -231,8 +233,10 @@ class _Prover:
             self.prob.ctx.solver.pop()
 
 
-def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multistart: int = 4) -> _Result:
-    """Find, certify and print one counterfactual under the extra constraints."""
+def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multistart: int = 4,
+          frozen: list | None = None) -> _Result:
+    """Find, certify and print one counterfactual under the extra constraints (`frozen`:
+    the same constraints as sets of which one variable must stay, for the NLP seeds)."""
     ctx = prob.ctx
     if not prob.free:
         return _Result("infeasible", reason="no actionable variable is read by the requirements")
@@ -252,7 +256,7 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
                 best, optimistic, stats.seed = seed, True, "z3-optimize"
         elif prob.numeric:
             from .nlp import nlp_seed
-            seed = nlp_seed(prob, extra, deadline, multistart, start=best)
+            seed = nlp_seed(prob, frozen or [], deadline, multistart, start=best)
             if seed is not None and _better(prob, seed, best):
                 best, optimistic, stats.seed = seed, True, "ipopt"
         stats.seed = stats.seed or "z3-model"

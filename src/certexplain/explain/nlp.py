@@ -93,12 +93,16 @@ class _NLP:
         self.lbx = lo + lbx_extra
         self.ubx = hi + [ca.inf] * self.n_extra
 
-    def solve(self, start: list[float], pvals: list[float]):
+    def solve(self, start: list[float], pvals: list[float], held=()):
         n = len(self.free)
         x0 = np.array(pvals[len(self.params):])
+        lbx, ubx = list(self.lbx), list(self.ubx)
+        start = list(start)
+        for i in held:
+            lbx[i] = ubx[i] = start[i] = float(x0[i])
         d = np.abs(np.array(start) - x0)
-        guess = list(start) + (list(d) if self.n_extra == n else [float(d.max())] * self.n_extra)
-        r = self.solver(x0=guess, p=pvals, lbg=0.0, ubg=ca.inf, lbx=self.lbx, ubx=self.ubx)
+        guess = start + (list(d) if self.n_extra == n else [float(d.max())] * self.n_extra)
+        r = self.solver(x0=guess, p=pvals, lbg=0.0, ubg=ca.inf, lbx=lbx, ubx=ubx)
         if not self.solver.stats().get("success"):
             return None
         return [float(v) for v in r["x"].full().ravel()[:n]]
@@ -111,19 +115,41 @@ def _cache(prob) -> dict:
     return ctx._nlp
 
 
-def nlp_seed(prob, extra, deadline, multistart: int = 4, start: dict | None = None):
-    """A verified, outward-rounded near-optimal assignment of prob.free (None if none found)."""
-    if extra or not prob.numeric:
+MAX_CHOICES = 16
+
+
+def nlp_seed(prob, frozen_sets, deadline, multistart: int = 4, start: dict | None = None):
+    """A runtime-checked, outward-rounded near-optimal assignment of prob.free (None if none
+    found). `frozen_sets`: for alternatives, each earlier answer's changed variables, of
+    which at least one must stay unchanged; every way to choose them is tried."""
+    if not prob.numeric:
         return None
+    choices = list(itertools.islice(itertools.product(*frozen_sets), MAX_CHOICES + 1))
+    if len(choices) > MAX_CHOICES:
+        return None
+    found = []
+    for choice in choices:
+        _seed_into(prob, set(choice), deadline, multistart, start, found)
+    for c, _, vals in sorted(found, key=lambda t: (t[0], t[1]))[:3]:
+        got = printable(prob.ctx, prob.state, vals, prob.requirements, prob.cost,
+                        c + _slack(c), snap=True, exact=False)
+        if got is not None:
+            full = got[0]
+            return {v: (Fraction(full[v]) if v in prob.numeric else full[v]) for v in prob.free}
+    return None
+
+
+def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> None:
+    """IPOPT solutions with the `frozen` variables held at their values, into `found`."""
     spec = prob.ctx.spec
     pinned_disc = {v: prob.state[v] for v in prob.pinned if not spec.variables[v].type.numeric}
-    domains = [spec.variables[v].domain for v in prob.discrete]
+    domains = [(prob.state[v],) if v in frozen else spec.variables[v].domain for v in prob.discrete]
     combos = list(itertools.product(*domains)) if prob.discrete else [()]
     if len(combos) > MAX_COMBOS:
         combos = [tuple(prob.state[v] for v in prob.discrete)]
     cache = _cache(prob)
-    found = []
     x0 = [float(prob.state[v]) for v in prob.numeric]
+    held = [i for i, v in enumerate(prob.numeric) if v in frozen]
     for combo in combos:
         if deadline.expired():
             break
@@ -144,7 +170,7 @@ def nlp_seed(prob, extra, deadline, multistart: int = 4, start: dict | None = No
             if deadline.expired():
                 break
             try:
-                sol = nlp.solve(s0, pvals)
+                sol = nlp.solve(s0, pvals, held)
             except RuntimeError:
                 sol = None
             if sol is None:
@@ -152,13 +178,6 @@ def nlp_seed(prob, extra, deadline, multistart: int = 4, start: dict | None = No
             vals = dict(zip(prob.numeric, sol))
             vals.update(zip(prob.discrete, combo))
             found.append((prob.cost(vals), len(found), vals))
-    for c, _, vals in sorted(found, key=lambda t: (t[0], t[1]))[:3]:
-        got = printable(prob.ctx, prob.state, vals, prob.requirements, prob.cost,
-                        c + _slack(c), snap=True, exact=False)
-        if got is not None:
-            full = got[0]
-            return {v: (Fraction(full[v]) if v in prob.numeric else full[v]) for v in prob.free}
-    return None
 
 
 def _slack(c: Fraction) -> Fraction:

@@ -16,16 +16,18 @@ DIGITS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12, 14, 16)
 
 
 def round_away(x: Fraction, x0: Fraction, digits: int, lo: float, hi: float, further: int = 0) -> float:
-    """x rounded to `digits` decimals away from x0 (and `further` steps of 10^-digits on),
-    kept inside [lo, hi]."""
+    """x rounded to `digits` decimals away from x0 (and `further` steps of 10^-digits on;
+    further=-1: to the nearest), kept inside [lo, hi]."""
     q = Fraction(1, 10 ** digits)
-    if x > x0:
+    if further < 0:
+        r = round(x / q) * q
+    elif x > x0:
         r = (math.ceil(x / q) + further) * q
     elif x < x0:
         r = (math.floor(x / q) - further) * q
     else:
         return float(x0)
-    r = min(max(r, Fraction(lo)), Fraction(hi))
+    r = min(max(Fraction(r), Fraction(lo)), Fraction(hi))
     return float(r)
 
 
@@ -41,7 +43,7 @@ def candidates(exact: dict, original: dict, spec, snap=None):
             if var.type.numeric and Fraction(x) != Fraction(original[v]) and \
                     Fraction(var.cost) * abs(Fraction(x) - Fraction(original[v])) <= snap:
                 dust.add(v)
-    variants = [(k, f) for f in (0, 1) for k in ([dust, set()] if dust else [set()])]
+    variants = [(k, f) for f in (0, -1, 1) for k in ([dust, set()] if dust else [set()])]
     for digits, (keep, further) in ((d, k) for d in DIGITS for k in variants):
         out = {}
         for v, x in exact.items():
@@ -53,14 +55,16 @@ def candidates(exact: dict, original: dict, spec, snap=None):
                 lo, hi = var.range
                 out[v] = round_away(Fraction(x), Fraction(original[v]), digits, lo, hi, further)
             elif var.type.kind == "int":
-                out[v] = int(x)
+                lo, hi = var.range
+                out[v] = int(round_away(Fraction(x), Fraction(original[v]), 0, lo, hi, further))
             else:
                 out[v] = x
         key = tuple(sorted(out.items(), key=lambda kv: kv[0]))
         if key not in seen:
             seen.add(key)
             yield out
-    yield {v: (float(x) if spec.variables[v].type.kind == "real" else x) for v, x in exact.items()}
+    yield {v: (float(x) if spec.variables[v].type.kind == "real" else
+               int(x) if spec.variables[v].type.kind == "int" else x) for v, x in exact.items()}
 
 
 def verified(ctx, state: dict, requirements, exact: bool = True) -> bool:
