@@ -64,6 +64,18 @@ def test_repeated_why_goes_deeper(construction, trace):
     assert s.ask("why did you slow down?").content["level"] == 0
 
 
+def test_entity_and_time_in_memory(construction, trace):
+    s = Session(construction, TraceTimeline(trace, construction), t=40)
+    a = s.ask("why did you slow down at 12 s?")            # a time named in the question
+    assert s.t == 12 and a.behaviour == "slow"
+    s.ask("Was it the forklift?")
+    a = s.ask("what if it leaves?")                          # "it": the entity under discussion
+    assert a.content["changes"] == {"env.occluder": {"from": "forklift", "to": "none"}}
+    assert a.content["hypothetical_behaviour"] == "slow"     # the reading itself is unchanged
+    a = s.ask("what is going on at t = 30?")
+    assert a.intent == "status" and a.behaviour == "manual_follow" and s.t == 30
+
+
 def test_short_variable_names_resolve(construction):
     s = Session(construction, StateTimeline(construction, CLOSE))
     a = s.ask("what if x = 3")                  # human.x is the actionable one

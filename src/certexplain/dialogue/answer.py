@@ -223,7 +223,7 @@ def what_if(s, q: Query, rec: dict) -> Answer:
     if not steps and not q.behaviours:
         return _ask_back(s, rec, "What would change? Say, for example, " + _example_what_if(lex))
     try:
-        changes = apply_steps(lex, state, steps)
+        changes = apply_steps(lex, state, steps, mem.entities)
     except Ambiguous as e:
         a = _ask_back(s, rec, str(e))
         a.content["options"] = list(e.options)

@@ -21,13 +21,20 @@ class Ambiguous(QueryError):
         super().__init__(f"which {word} do you mean: {' or '.join(options)}?")
 
 
-def apply_steps(lex: Lexicon, state: dict, steps: list[Step]) -> dict:
-    """The changes {var: new value} that the steps make to `state`, in order."""
+def apply_steps(lex: Lexicon, state: dict, steps: list[Step], entities=()) -> dict:
+    """The changes {var: new value} that the steps make to `state`, in order. A clear step
+    with no facts ("it leaves") clears the entities last talked about."""
     spec = lex.env.spec
     cur = dict(state)
     for s in steps:
-        if s.clear:
-            for v in s.clear:
+        if s.clear is not None:
+            facts = s.clear or {k: v for e in entities for k, v in lex.entities[e].facts.items()
+                                if "none" in getattr(spec.variables[k].type, "values", ())}
+            if not facts:
+                raise QueryError("what should be gone? Name it, e.g. \"what if the "
+                                 + next((e.name.removeprefix("the ") for e in lex.entities.values() if e.words), "...")
+                                 + " leaves?\"")
+            for v in facts:
                 cur[v] = "none"
         elif s.action is not None:
             a = lex.actions[s.action]

@@ -311,8 +311,9 @@ class Speaker:
             if c["asked"]:
                 txt += "; " + ", ".join(f"{k}={_n(values[k])}" for k in c["asked"])
             return txt + "."
-        txt = f"Right now I have {lex.behaviour_said(a.behaviour)}" if a.behaviour != self.env.spec.nominal \
-            else f"Right now I {lex.behaviour_name(a.behaviour)} normally"
+        when = f"At t = {a.t:g} s" if a.t else "Now"
+        txt = f"{when} I have {lex.behaviour_said(a.behaviour)}" if a.behaviour != self.env.spec.nominal \
+            else f"{when} I {lex.behaviour_name(a.behaviour)} normally"
         if c["binding"]:
             txt += " because " + " and ".join(self.threshold(x, values) for x in c["binding"])
         txt += "."

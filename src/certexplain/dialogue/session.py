@@ -66,8 +66,10 @@ class Session:
         role = check_role(role or self.role)
         if not isinstance(text, str) or not text.strip():
             raise QueryError("ask a question, for example \"why did you stop?\"")
-        rec = self.record()
         q = understand(text, self.lex)
+        if q.at is not None:
+            self.at(q.at)                 # "why did you stop at 17 s?"
+        rec = self.record()
         a = getattr(answers, q.intent)(self, q, rec)
         a.text = self.speaker.text(a, role)
         self.memory.last_intent = a.intent

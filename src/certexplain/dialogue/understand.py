@@ -10,7 +10,7 @@ import re
 from dataclasses import dataclass, field
 
 from .lexicon import Lexicon
-from .words import Quantity, quantities, stem, tokens
+from .words import Quantity, normalise, quantities, stem, tokens
 
 INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
 
@@ -46,6 +46,7 @@ class Query:
     more: bool = False                # compose with the hypothetical under discussion
     go_ahead: bool = False            # "do it", "let's go"
     deeper: bool = False              # a bare "why?" / "how so?"
+    at: float | None = None           # a time named in the question ("at 12 s", "t = 12")
 
     def behaviour(self, prefer: str | None = None, conservative: bool = False) -> str | None:
         """The behaviour meant: the first mention; an ambiguous one is resolved by `prefer`."""
@@ -98,6 +99,8 @@ _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )
 _MORE = re.compile(r"\b(more|further|another|again|also|extra|additional|too|as well)\b|^(and|plus) ")
 _CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
                     r"not there|was not there|were not there|without|mov\w* away|mov\w* off|no)\b")
+_PRONOUNS = {"it", "that", "they", "this"}
+_AT = re.compile(r"\b(?:at|around|about) (?:t ?= ?)?(-?\d+(?:\.\d+)?) ?(?:s|sec|secs|seconds)\b|\b(?:(?:at|around|about) )?t ?= ?(-?\d+(?:\.\d+)?)\b")
 _ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be",
                  "went", "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls",
                  "back", "up", "down", "only", "just", "set", "reaches", "reached", "had", "has",
@@ -143,7 +146,8 @@ def _coded(toks: list[str], mentions: list[Mention], qty: list[Quantity]) -> str
 
 def understand(text: str, lex: Lexicon) -> Query:
     """Classify one utterance and extract its arguments."""
-    toks = tokens(text)
+    at = _AT.search(normalise(text))
+    toks = tokens(_AT.sub(" ", normalise(text)) if at else text)
     st = [stem(t) for t in toks]
     qty = quantities(toks)
     mentions = [m for m in _match(lex, st)
@@ -155,6 +159,8 @@ def understand(text: str, lex: Lexicon) -> Query:
     q.entities = [k for m in mentions if m.kind == "entity" for k in m.keys[:1]]
     q.variables = [m.keys[0] for m in mentions if m.kind == "variable"]
     q.more = bool(_MORE.search(plain))
+    if at:
+        q.at = float(at.group(1) or at.group(2))
 
     words = [t for t in toks if t not in "!?."]
     if words and set(words) <= _GO and _GO_KEYS.search(plain):
@@ -250,6 +256,9 @@ def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity], pla
                    if spec.variables[v].type.kind == "enum"):
                 steps.append(Step(clear=dict(e.facts)))
                 continue
+        if a.move is not None and set(toks[max(0, m.start - 2):m.start]) & _PRONOUNS:
+            steps.append(Step(clear={}))             # "it moves away": the entity under discussion
+            continue
         amount = None
         if a.move is not None:
             qi = number_after(m.end)
@@ -271,6 +280,9 @@ def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity], pla
                 used.add(i)
                 steps.append(Step(var="distance", value=x.value))
 
+    if not steps and not any(m.kind == "entity" for m in mentions) and _CLEAR.search(plain) \
+            and set(toks) & _PRONOUNS:
+        steps.append(Step(clear={}))                 # "what if it leaves?"
     assigned = {s.var for s in steps if s.var}
     for m in ordered:
         if m.kind != "entity" or any(s.clear for s in steps):
