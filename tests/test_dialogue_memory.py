@@ -76,6 +76,19 @@ def test_entity_and_time_in_memory(construction, trace):
     assert a.intent == "status" and a.behaviour == "manual_follow" and s.t == 30
 
 
+def test_bad_readings_are_named_not_guessed(construction):
+    bad = {**CLOSE, "human.x": 5.0, "env.visibility": None}
+    for role in ("worker", "engineer"):
+        s = Session(construction, StateTimeline(construction, bad), role=role)
+        a = s.ask("why did you stop?")
+        assert a.behaviour == "pause" and a.constraints[0] == "visibility_slow"
+        assert ("unusable (missing)" in a.text) if role == "worker" else ("fail-safe" in a.text)
+        a = s.ask("what if I guide you?")
+        assert a.content["feasible"] is False and a.content["counterfactual"]["status"] == "unknown"
+        if role == "worker":
+            assert "can't tell" in a.text and "_" not in a.text
+
+
 def test_short_variable_names_resolve(construction):
     s = Session(construction, StateTimeline(construction, CLOSE))
     a = s.ask("what if x = 3")                  # human.x is the actionable one

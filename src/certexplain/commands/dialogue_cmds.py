@@ -167,8 +167,9 @@ def run_demo(args) -> int:
     from ..dialogue.session import check_role
     from ..envelope import load
     check_role(args.role)
-    env = load(shipped("construction.toml"))
     sc = load_scenario(shipped("forklift_occlusion.toml"))
+    spec = Path(sc.file).parent / sc.spec if sc.spec else None
+    env = load(spec if spec is not None and spec.exists() else shipped("construction.toml"))
     out = args.trace or str(Path(tempfile.mkdtemp(prefix="certexplain-demo-")) / "forklift.trace.jsonl")
     printed = []
 

@@ -26,8 +26,23 @@ class Speaker:
     def says(self, cid: str, values: dict) -> str:
         return self.env.says(cid, None, values)
 
+    def bad_reading(self, cid: str, values: dict) -> str | None:
+        """'my visibility reading is unusable (missing)' when the constraint reads a bad value."""
+        from ..state import reading_problem
+        spec = self.env.spec
+        for v in spec.constraints[cid].variables:
+            problem = reading_problem(spec.variables[v], values.get(v))
+            if problem:
+                own = "my " if spec.variables[v].group in ("robot", "env") else "your "
+                return (f"{own}{self.lex.variable_name(v)} reading is unusable ({problem}), "
+                        "so I treat that check as failed")
+        return None
+
     def threshold(self, cid: str, values: dict) -> str:
         """'my visibility confidence dropped below the required threshold (0.35, needs 0.4)'."""
+        bad = self.bad_reading(cid, values)
+        if bad:
+            return bad
         c = self.env.spec.constraints[cid]
         n = c.holds
         if n.op in ("ge", "gt", "le", "lt") and len(n.args) == 2 and n.args[0].op == "var" \
@@ -43,6 +58,9 @@ class Speaker:
 
     def reason(self, cid: str, values: dict) -> str:
         """The `says` sentence as a reason: an instruction becomes 'I need you to ...'."""
+        bad = self.bad_reading(cid, values)
+        if bad:
+            return bad
         text = self.says(cid, values)
         first = text.split(" ", 1)[0].lower()
         return text if first in ("my", "i", "you", "your", "the", "it", "we", "there") else f"I need you to {text}"
@@ -73,7 +91,8 @@ class Speaker:
         reads += [f"{d}={_n(values[d])}" for d in self.env.spec.defines if d in c.about and d in values]
         params = [f"P.{p}={_n(self.env.spec.parameters[p].value)}" for p in sorted(c.parameters)]
         state = "holds" if margin >= 0 else "VIOLATED"
-        return f"{cid}: {c.text} -> {state}, margin {margin:+.3g} ({', '.join(reads + params)})"
+        m = f"margin {margin:+.3g}" if margin != float("-inf") else "margin undefined (bad reading: fail-safe)"
+        return f"{cid}: {c.text} -> {state}, {m} ({', '.join(reads + params)})"
 
     # intents ------------------------------------------------------------------
     def text(self, a: Answer, role: str) -> str:
@@ -230,6 +249,11 @@ class Speaker:
                         (f" as long as you {_join(conds)}." if conds else ".")
                 return (f"If you {_join(conds)}, I can switch to {name} mode while keeping a safe clearance."
                         if conds else f"Yes, with a few changes I can switch to {name}.")
+            cf = c.get("counterfactual") or {}
+            if cf.get("status") == "unknown":
+                bad = [f"{self.lex.variable_name(e['variable'])}: {e['problem']}" for e in cf.get("input_errors") or []]
+                why = ("a reading it needs is unusable (" + "; ".join(bad) + ")") if bad else "I could not work it out in time"
+                return f"I can't tell whether I could switch to {name}: {why}."
             wn = c.get("why_not") or {"violated": []}
             viol = [v["constraint"] for v in wn["violated"]]
             return f"No: even if {hypo}, I could not switch to {name}: " + \
