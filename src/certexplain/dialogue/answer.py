@@ -118,7 +118,8 @@ def why(s, q: Query, rec: dict) -> Answer:
     binding, active = w["binding"], w["active"]
     focus = binding or active
     if not focus:                                   # the candidate itself: what it relies on
-        focus = list(env.spec.behaviours[rec["behaviour"]].requires)
+        req = list(env.spec.behaviours[rec["behaviour"]].requires)
+        focus = (conditions_of(env, rec["behaviour"]) or req) if level == 0 else req
     cids = focus + [c for c in active if c not in focus] if level else focus
     values = env.values(state)
     facts = constraint_facts(env, cids, state, values)
@@ -129,6 +130,7 @@ def why(s, q: Query, rec: dict) -> Answer:
     mem.constraints = list(focus)
     mem.entities = [e.id for e in s.lex.entities_in(cause)]
     content = {"level": level, "binding": binding, "active": active, "focus": focus,
+               "request": rec.get("request"),
                "candidate": w.get("candidate") or rec.get("candidate"), "values": values,
                "margins": {c: env.margins(state)[c] for c in cids}, "causes": cause,
                "sufficient_reason": w.get("sufficient_reason"), "note": note,
@@ -256,7 +258,6 @@ def what_if(s, q: Query, rec: dict) -> Answer:
     facts.update({f"P.{p}": env.spec.parameters[p].value
                   for c in used for p in sorted(env.spec.constraints[c].parameters)})
     mem.steps, mem.target = steps, target
-    mem.constraints = used
     mem.proposal = Proposal(reach, conds, rec["t"]) if feasible and reach != rec["behaviour"] else None
     content = {"changes": {k: {"from": state.get(k), "to": v} for k, v in changes.items()},
                "target": target, "target_permitted": w["target_permitted"], "feasible": feasible,

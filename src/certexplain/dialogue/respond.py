@@ -125,9 +125,10 @@ class Speaker:
             if c["level"] >= 2:
                 parts.append(self._sufficient(c, role))
             return lead + " ".join(parts)
-        if not c["binding"]:
+        if not c["binding"] and c["level"] == 0:
             held = "; ".join(self.says(x, values) for x in focus)
-            return lead + (f"I {said}: that is my plan and everything it needs holds"
+            plan = "you asked me to" if c.get("request") == a.behaviour else "it is my normal task"
+            return lead + (f"I {said}: {plan}, and everything it needs holds"
                            + (f" ({held})." if held else "."))
         if c["level"] == 0:
             reasons = " and ".join(self.threshold(x, values) for x in focus)
@@ -138,7 +139,9 @@ class Speaker:
             out = []
             for x in a.constraints:
                 m = c["margins"][x]
-                out.append(f"{self.says(x, values)}: " + ("fine" if m >= 0 else f"short by {_n(abs(m))}"))
+                flag = self.env.spec.constraints[x].holds.op in ("var", "not", "eq", "ne", "and", "or")
+                out.append(f"{self.says(x, values)}: " + (("met" if m >= 0 else "not met") if flag else
+                           f"fine, {_n(m)} to spare" if m >= 0 else f"short by {_n(abs(m))}"))
             return lead + "In numbers: " + "; ".join(out) + "."
         return lead + self._sufficient(c, role)
 
@@ -154,7 +157,10 @@ class Speaker:
                 + ", ".join(f"{self._var_words(k)} {_n(v)}" for k, v in r.items()) + ".")
 
     def _var_words(self, v: str) -> str:
-        return self.lex.variable_name(v) if v in self.env.spec.variables or v in self.env.spec.defines else v
+        spec = self.env.spec
+        if v in spec.variables:
+            return ("your " if spec.variables[v].group == "human" else "my ") + self.lex.variable_name(v)
+        return self.lex.variable_name(v) if v in spec.defines else v
 
     def _clarify(self, a: Answer, role: str) -> str:
         c, lex = a.content, self.lex
