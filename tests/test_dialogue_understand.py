@@ -15,21 +15,26 @@ def lex(construction):
 WHY = ["Why did you stop?", "why did you stop", "Why have you stopped?", "How come you stopped?",
        "What made you stop?", "why are you pausing?", "Why the pause?", "why?", "How so?",
        "What caused you to slow down?", "Explain why you slowed down", "Why are you going so slowly?",
-       "whats the reason you halted?", "Why did you freeze?"]
+       "whats the reason you halted?", "Why did you freeze?", "What stopped you?",
+       "why have you halted", "Why are you standing still?", "tell me why you stopped", "What happened?"]
 WHY_NOT = ["Why didn't you continue lifting?", "Why not continue?", "why can't you keep going?",
            "Why aren't you carrying on?", "What is stopping you from continuing?", "Can you keep going?",
            "Could you continue?", "why won't you proceed", "Why not?", "Is it possible to resume?",
-           "what prevents you from moving faster?", "Why are you not in manual mode?"]
+           "what prevents you from moving faster?", "Why are you not in manual mode?",
+           "why dont you keep going", "why wouldnt you continue", "Why isnt manual mode possible?",
+           "whats blocking you from resuming", "Why no manual follow?", "Why can't we go faster?"]
 WHAT_IF = ["What if I step back?", "What if I step back two metres?", "what if i move back 1.5 m",
            "And if I step back one more metre?", "what about 2 m?", "Suppose I back off 3 m",
            "What if I guide you past it manually?", "what if x = 8", "What if visibility were 0.7?",
            "What happens if I stand on your right?", "If I come closer, what do you do?",
            "What if the forklift leaves?", "What if I were 3 m away?", "I could guide you",
-           "What would happen if I moved away?", "how about if I step back half a metre"]
+           "What would happen if I moved away?", "how about if I step back half a metre",
+           "Suppose the visibility was 0.8", "what if i take a step back", "If I back up 3 metres, can you continue?",
+           "could you continue if I stepped back?", "what if i lead you past it", "what if i stand 2 m away"]
 CLARIFY = ["Was it the forklift near the column?", "Was it the forklift?", "Is it because of the forklift?",
            "Was that the truck by the pillar?", "Did the forklift block you?", "Zone C?",
            "because of the materials?", "what threshold?"]
-COMMAND = ["Do it.", "Do it. Let's go.", "let's go", "Go ahead", "OK, do it", "Switch to manual follow",
+COMMAND = ["Do it.", "Do it. Let's go.", "ok lets do it", "go ahead then", "Please follow me", "resume", "let's go", "Go ahead", "OK, do it", "Switch to manual follow",
            "Follow me", "keep going", "Stop!", "please resume", "go to manual mode now", "yes please"]
 STATUS = ["What are you doing?", "status", "What's your status?", "Are you moving?",
           "How far am I?", "what is your speed?", "What is going on?", "what mode are you in"]

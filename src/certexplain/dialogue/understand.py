@@ -70,17 +70,18 @@ _WHAT_IF = re.compile(r"\bwhat if\b|\bwhat about\b|\bhow about\b|\bsuppos\w*\b|\
                       r"\b(i|we) (could|can|will|would|might) (go|stand|walk|move|be)\b|"
                       r"\bwould (it|that|you)\b.*\bif\b|\b(could|can|would) you\b.*\bif\b|\bif (i|you|we|the|it|my|your)\b")
 _WHY_NOT = re.compile(r"\bwhy\b( \w+){0,3} not\b|\bhow come\b( \w+){0,3} not\b|"
-                      r"\bwhat (is |are )?(BEH|(stop|prevent|keep|block|hold)\w*) (you|it)\b|"
+                      r"\bwhat (is |are )?(BEH|(stop|prevent|keep|block|hold)\w*) (you|it) from\b|\bwhy no\b|"
                       r"^(and |so |but )?(can|could|will|would|may) (you|it|not you|you not) (please |still |now )?(not )?BEH\b|"
                       r"\bare you (able|allowed|permitted) to\b|"
-                      r"\bis (it |BEH )?(possible|allowed|permitted|ok|okay|safe)\b|"
+                      r"\b(is|are) (it |BEH |BEH mode )?(possible|allowed|permitted|ok|okay|safe)\b|"
+                      r"\bwhy (is|are) (not )?BEH (mode )?(not )?(possible|allowed|permitted)\b|"
                       r"^(so |and |but )?why not\b|\bwhy( \w+){0,2} (still|only) BEH\b|\bwhy( \w+){0,2} instead\b|"
                       r"\bwhat would it take\b|\bwhat do (i|you) need\b|\bhow (can|could|do) (i|we) (get|make) you\b")
 _CLARIFY = re.compile(r"^(and |so |but |oh |ok |okay )*(was|is|were|did|does|do|are|has|had|could) "
                       r"(it|that|this|there|the|a|ENT)\b|\bbecause of\b|\bdue to\b|\bcaused by\b|"
                       r"\bdo you mean\b|\byou mean\b|\bwhich (one|constraint|threshold|rule|limit|zone)\b|"
                       r"\bwhat (threshold|limit|rule|constraint|zone)\b|\bwhat do you mean\b|^(the )?ENT\b")
-_WHY = re.compile(r"\bwhy\b|\bhow come\b|\bwhat (made|make|caus|trigger|is the reason|was the reason|"
+_WHY = re.compile(r"\bwhy\b|\bwhat BEH (you|it)\b|\bhow come\b|\bwhat (made|make|caus|trigger|is the reason|was the reason|"
                   r"happened|went wrong|is wrong|is the problem|is up)\w*|\breasons?\b|\bexplain\w*\b|"
                   r"\bhow so\b|\bbecause of what\b|\bwhat for\b|\bhuh\b|\bcause\b|\bmore detail\w*\b|"
                   r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b")

@@ -8,6 +8,10 @@ import re
 from dataclasses import dataclass
 
 _CONTRACTIONS = [
+    (r"\b(do|does|did|is|are|was|were|would|could|should|have|has|had|must|need)nt\b", r"\1 not"),
+    (r"\bcant\b", "can not"), (r"\bwont\b", "will not"), (r"\bwhats\b", "what is"),
+    (r"\bthats\b", "that is"), (r"\blets\b", "let us"), (r"\bim\b", "i am"),
+    (r"\bwheres\b", "where is"), (r"\bhows\b", "how is"),
     (r"\bcan'?t\b", "can not"), (r"\bwon'?t\b", "will not"), (r"\bshan'?t\b", "shall not"),
     (r"n't\b", " not"), (r"\blet'?s\b", "let us"), (r"'re\b", " are"), (r"'ll\b", " will"),
     (r"'ve\b", " have"), (r"'d\b", " would"), (r"\bi'?m\b", "i am"), (r"'s\b", " is"),
