@@ -154,6 +154,17 @@ def test_trace_of_another_envelope_refused(trace, tmp_path):
     assert r.returncode == 2 and "not a certexplain trace" in r.stderr
 
 
+def test_torn_tail_is_ignored_and_reported(trace, tmp_path):
+    torn = tmp_path / "torn.jsonl"
+    data = trace.read_bytes()
+    torn.write_bytes(data[: len(data) - 40])                 # the writer stopped mid-line
+    r = cli("ask", SPEC, "--trace", str(torn), "what are you doing?", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["behaviour"] == "manual_follow" and out["t"] == pytest.approx(39.9)
+    assert "torn last record ignored" in r.stderr
+
+
 def test_bad_scenario_exit_2(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[scenario]\nid = "x"\n[[keyframes]]\nt = 0\n"env.visibility" = 0.5\n')

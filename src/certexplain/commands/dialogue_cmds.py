@@ -76,7 +76,15 @@ def run_ask(args) -> int:
     s = session_for(args, env)
     a = s.ask(args.question)
     emit(args, a.to_json(), a.text)
+    _warn(s)
     return 0
+
+
+def _warn(s) -> None:
+    """A torn last record (the writer stopped mid-line) is ignored, and said so on stderr."""
+    trace = getattr(s.timeline, "trace", None)
+    for w in (trace.warnings if trace is not None else []):
+        print(f"warning: {w}", file=sys.stderr)
 
 
 HELP = """Ask about my decisions in your own words, e.g. "why did you stop?",
