@@ -89,6 +89,16 @@ def test_bad_readings_are_named_not_guessed(construction):
             assert "can't tell" in a.text and "_" not in a.text
 
 
+def test_unknown_and_ask_back(construction):
+    s = Session(construction, StateTimeline(construction, CLOSE))
+    a = s.ask("banana")
+    assert a.intent == "unknown" and "Why did you" in a.text and "What if" in a.text
+    a = s.ask("what about 2 m?")                 # nothing to refine yet
+    assert a.intent == "what_if" and "of what" in a.text
+    a = s.ask("Do it")                           # no feasible what-if yet: nothing is requested
+    assert a.intent == "command" and a.request is None and a.decision is None
+
+
 def test_short_variable_names_resolve(construction):
     s = Session(construction, StateTimeline(construction, CLOSE))
     a = s.ask("what if x = 3")                  # human.x is the actionable one
@@ -218,8 +228,8 @@ def test_chat_through_a_pty(trace):
 
 
 def test_chat_without_tty(trace):
-    r = cli("chat", SPEC, "--trace", str(trace), stdin=":at 17\nwhy did you stop?\nwhy?\n:at 500\n:quit\n")
-    assert r.returncode == 0
+    r = cli("chat", SPEC, "--trace", str(trace), stdin=":help\n:at 17\nwhy did you stop?\nwhy?\n:at 500\n:history\n:quit\n")
+    assert r.returncode == 0 and ":role worker|engineer" in r.stdout and "you> why?" in r.stdout
     assert "Zone C" in r.stdout and "short by" in r.stdout and "outside the trace" in r.stdout
 
 
