@@ -246,15 +246,18 @@ class Speaker:
         if c["target"]:
             name = lex.behaviour_name(c["target"])
             if c["feasible"]:
-                vals = self.env.values({**a_state(c), **{k: v["to"] for k, v in ch.items()}})
+                hypo_state = {**a_state(c), **{k: v["to"] for k, v in ch.items()}}
+                vals = self.env.values(hypo_state)
+                m = self.env.margins(hypo_state)
                 own = set(c.get("own_vars", ()))
-                conds = [self.says(x, vals) for x in c["conditions"]
-                         if not self.env.spec.constraints[x].variables <= own]
-                if c["target_permitted"]:
-                    return f"Yes: if {hypo}, I can switch to {name}" + \
-                        (f" as long as you {_join(conds)}." if conds else ".")
-                return (f"If you {_join(conds)}, I can switch to {name} mode while keeping a safe clearance."
-                        if conds else f"Yes, with a few changes I can switch to {name}.")
+                conds = [x for x in c["conditions"] if not self.env.spec.constraints[x].variables <= own]
+                need = [self.says(x, vals) for x in conds if not m[x] >= 0]     # to change in S'
+                keep = [self.says(x, vals) for x in conds if m[x] >= 0]         # to keep
+                tail = f", as long as you {_join(keep)}." if keep else "."
+                if c["target_permitted"] or not need:
+                    lead = f"if {hypo}" if ch else "as things are"
+                    return f"Yes: {lead}, I can switch to {name}" + tail
+                return f"If you {_join(need)}, I can switch to {name} mode" + tail
             cf = c.get("counterfactual") or {}
             if cf.get("status") == "unknown":
                 bad = [f"{self.lex.variable_name(e['variable'])}: {e['problem']}" for e in cf.get("input_errors") or []]
