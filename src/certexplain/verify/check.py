@@ -165,7 +165,7 @@ class _Checker:
                 continue
             if r == UNKNOWN:
                 self.inconclusive(cid, f"whether {cid} can hold")
-            r = self.o.ask(z3.Not(h))
+            r = self.o.ask(self.o.n[cid])
             if r == UNSAT:
                 self.vacuous.add(cid)
                 self.add("vacuous_constraint", cid, f"{cid} holds in every state of the domain: "
@@ -181,9 +181,9 @@ class _Checker:
         if not self.spec.behaviours[t].requires:
             return
         conf = lambda s, m: not self.env.permitted(t, s)
-        w, _ = self.o.witness((z3.Not(self.o.p[t]),), conf,
+        w, _ = self.o.witness((self.o.q[t],), conf,
                               conditions=condition_nodes(self.spec, self.spec.behaviours[t].requires))
-        r = self.o.ask(z3.Not(self.o.p[t]))
+        r = SAT if w is not None else self.o.ask(self.o.q[t])
         if r == SAT:
             self.add("terminal_not_always_permitted", t, f"the terminal behaviour {t} is blocked "
                      f"where {' or '.join(self.cond(c) for c in self.spec.behaviours[t].requires)} "
@@ -224,9 +224,9 @@ class _Checker:
             if r in self.vacuous or len(beh.requires) < 2:
                 continue
             others = [o.h[c] for c in beh.requires if c != r]
-            ans = o.ask(*others, z3.Not(o.h[r]))
+            ans = o.ask(*others, o.n[r])
             if ans == UNSAT:
-                core, _ = o.minimal_core(others, fixed=(z3.Not(o.h[r]),))
+                core, _ = o.minimal_core(others, fixed=(o.n[r],))
                 names = [str(x)[2:] for x in core]
                 self.add("redundant_requirement", f"{b}.{r}", f"{b}'s requirement {self.cond(r)} "
                          f"is implied by its other requirements {', '.join(names)}"
@@ -242,10 +242,14 @@ class _Checker:
         o, env = self.o, self.env
         conf = lambda s, m: env.permitted(b, s) and not env.permitted(f, s)
         cids = set(beh.requires) | set(self.spec.behaviours[f].requires)
-        w, _ = o.witness((o.p[b], z3.Not(o.p[f])), conf,
+        w, _ = o.witness((o.p[b], o.q[f]), conf,
                          conditions=condition_nodes(self.spec, sorted(cids)))
-        if w is None and o.ask(o.p[b], z3.Not(o.p[f])) != SAT:
-            return
+        if w is None:
+            r = o.ask(o.p[b], o.q[f])
+            if r == UNKNOWN:
+                self.inconclusive(b, f"whether {b}'s fallback {f} can be blocked where {b} is permitted")
+            if r != SAT:
+                return
         extra = ""
         if w is not None:
             m = env.margins(w)

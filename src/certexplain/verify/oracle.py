@@ -1,9 +1,11 @@
 """An incremental z3 solver over an envelope's domain, asked questions by assumption literals.
 
-The domain, the sqrt axioms and one definitional literal per constraint (`h!c <-> holds(c)`)
-and per behaviour (`p!b <-> permitted(b)`) are asserted once; every question of `check` is a
-`check(assumptions)` call on that one solver. Cores come from `unsat_core()` and are made
-subset-minimal by deletion. An `unknown` answer stays `unknown`."""
+The domain and the sqrt axioms are asserted once. A question is a set of literals
+(`h!c`: constraint c holds, `n!c`: it fails, `p!b`: behaviour b is permitted, `q!b`: it is
+blocked); inside a push/pop scope the solver gets just the definitions those literals need
+and is checked under them as assumptions, so cores come from `unsat_core()` (made
+subset-minimal by deletion) and what the solver learns about the domain is kept.
+An `unknown` answer stays `unknown`."""
 from __future__ import annotations
 
 import z3
@@ -18,29 +20,62 @@ def _answer(r) -> str:
 
 
 class Oracle:
-    """Questions about one envelope, answered by one incremental z3 solver."""
+    """Questions about one envelope, answered by one incremental z3 solver.
+
+    Literal definitions are one-directional (`h!c -> holds(c)`, `n!c -> not holds(c)`,
+    `p!b -> permitted(b)`, `q!b -> not permitted(b)`). With incremental=False every question
+    gets a fresh solver instead (the naive baseline of the benchmark)."""
 
     def __init__(self, env, timeout_ms: int = 10000, incremental: bool = True):
         self.env, self.spec, self.enc = env, env.spec, env.z3
         self.timeout_ms, self.incremental = timeout_ms, incremental
         self.questions = 0
-        enc = self.enc
-        self.h = {cid: z3.Bool(f"h!{cid}") for cid in self.spec.constraints}
-        self.p = {b: z3.Bool(f"p!{b}") for b in self.spec.behaviours}
-        self._defs = [self.h[c] == enc.holds(c) for c in self.spec.constraints]
-        self._defs += [self.p[b] == z3.And(*[self.h[c] for c in beh.requires])
-                       if beh.requires else self.p[b] for b, beh in self.spec.behaviours.items()]
-        self._base = list(enc.domain()) + self._defs
-        self.solver = self._fresh() if incremental else None
+        enc, spec = self.enc, self.spec
+        self.h = {c: z3.Bool(f"h!{c}") for c in spec.constraints}
+        self.n = {c: z3.Bool(f"n!{c}") for c in spec.constraints}
+        self.p = {b: z3.Bool(f"p!{b}") for b in spec.behaviours}
+        self.q = {b: z3.Bool(f"q!{b}") for b in spec.behaviours}
+        self._defs: dict[int, list] = {}          # literal id -> its definition(s)
+        self._deps: dict[int, list] = {}          # literal id -> literals its definition uses
+        for c in spec.constraints:
+            f = enc.holds(c)
+            self._define(self.h[c], [z3.Implies(self.h[c], f)])
+            self._define(self.n[c], [z3.Implies(self.n[c], z3.Not(f))])
+        for b, beh in spec.behaviours.items():
+            req = beh.requires
+            self._define(self.p[b], [z3.Implies(self.p[b], z3.And(*[self.h[c] for c in req]))]
+                         if req else [], [self.h[c] for c in req])
+            self._define(self.q[b], [z3.Implies(self.q[b], z3.Or(*[self.n[c] for c in req]))]
+                         if req else [z3.Not(self.q[b])], [self.n[c] for c in req])
+        self._base = list(enc.domain())
         self._axioms_in = len(enc.axioms)
+        self.solver = None
         if incremental:
+            self.solver = self._fresh()
             self.solver.add(*enc.axioms)
+
+    def _define(self, lit, formulas, deps=()):
+        self._defs[lit.get_id()] = formulas
+        self._deps[lit.get_id()] = list(deps)
 
     def _fresh(self) -> z3.Solver:
         s = z3.Solver()
         s.set("timeout", int(self.timeout_ms))
         s.add(*self._base)
         return s
+
+    def _definitions(self, assumptions) -> list:
+        """The definitions a question needs (the naive, one-solver-per-question mode)."""
+        out, seen, todo = [], set(), [a.arg(0) if z3.is_not(a) else a for a in assumptions]
+        while todo:
+            lit = todo.pop()
+            k = lit.get_id()
+            if k in seen or k not in self._defs:
+                continue
+            seen.add(k)
+            out += self._defs[k]
+            todo += self._deps[k]
+        return out
 
     def _sync_axioms(self):
         """Assert axioms of sqrt auxiliaries introduced since (e.g. by a property's formula)."""
@@ -55,26 +90,24 @@ class Oracle:
         return f
 
     def ask(self, *assumptions, extra: list | None = None) -> str:
-        """sat / unsat / unknown for: domain and definitions and the assumptions (literals)
-        and the extra formulas (asserted in a push/pop scope)."""
+        """sat / unsat / unknown for: domain and the assumed literals and the extra formulas
+        (asserted in a push/pop scope)."""
         self.questions += 1
         if not self.incremental:
             s = self._fresh()
-            s.add(*self.enc.axioms, *(extra or []))
+            s.add(*self.enc.axioms, *self._definitions(assumptions), *(extra or []))
             r = s.check(*assumptions)
             self._last = s
             return _answer(r)
         s = self.solver
-        if extra:
-            s.push()
-            s.add(*extra)
+        s.push()
         try:
+            s.add(*self._definitions(assumptions), *(extra or []))
             r = s.check(*assumptions)
             self._last_model = s.model() if r == z3.sat else None
             self._last_core = list(s.unsat_core()) if r == z3.unsat else None
         finally:
-            if extra:
-                s.pop()
+            s.pop()
         return _answer(r)
 
     def model(self):

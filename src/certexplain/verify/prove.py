@@ -217,7 +217,7 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
     if ob.id == TERMINAL:
         t = spec.terminal
         conf = lambda s, m: not env.permitted(t, s)
-        w, _ = o.witness((z3.Not(o.p[t]),), conf,
+        w, _ = o.witness((o.q[t],), conf,
                          conditions=condition_nodes(spec, spec.behaviours[t].requires))
         return {"state": w} if w else None
     if ob.kind != "property":
