@@ -51,6 +51,15 @@ def bench_turns(env, tmp: Path, n: int) -> None:
             s.ask(text, role=role)
             times.append(time.perf_counter() - t0)
         print(f"  {name:16s} {ms(times)}   (target <= 5 ms)" if name.startswith("why") else f"  {name:16s} {ms(times)}")
+    s.cores = True                                          # as `ask`/`chat` run: with blocking cores
+    times = []
+    for i in range(n):
+        s.memory.discuss(None, None)
+        s.at(random.choice([15.0, 17.0, 18.0, 19.0, 20.0]))
+        t0 = time.perf_counter()
+        s.ask("Why didn't you continue lifting?")
+        times.append(time.perf_counter() - t0)
+    print(f"  {'why-not + cores':16s} {ms(times)}   (with the z3 blocking cores, as ask/chat answer)")
     times = []
     for i in range(max(5, n // 20)):
         s.memory.discuss(None, None)
