@@ -109,7 +109,7 @@ def plot_map(env, trace, out: str, at: float | None = None, target: str | None =
                             label=f"d_min = {P['d_min']:g} m"))
     if "guide_radius" in P:
         ax.add_patch(Wedge((rx, ry), P["guide_radius"], 180, 360, color="#42a5f5", alpha=0.25,
-                           label=f"guidance zone (right side, {P['guide_radius']:g} m)"))
+                           label=f"guidance zone ({P['guide_radius']:g} m, right side for heading +x)"))
         if "guide_min" in P:
             ax.add_patch(Circle((rx, ry), P["guide_min"], fill=False, ls=":", color="#1565c0",
                                 label=f"guide clearance {P['guide_min']:g} m"))
