@@ -81,6 +81,22 @@ def naive_cores(env, state, behaviour) -> list:
     return cores
 
 
+def naive_why(env, state) -> str:
+    """The decision from z3 with every reading pinned, in a fresh solver."""
+    enc = env.z3
+    s = z3.Solver()
+    s.add(*enc.axioms, *enc.pin(state))
+    s.check()
+    return str(s.model().eval(enc.decision_of(env.spec.nominal), model_completion=True))
+
+
+def naive_why_not(env, state, behaviour) -> list:
+    """Each requirement's truth from z3 in a fresh solver (no cores)."""
+    from certexplain.backends.z3backend import evaluate_holds
+    return [c for c in env.spec.behaviours[behaviour].requires
+            if not evaluate_holds(env.spec, env.z3, state, c)]
+
+
 def naive_counterfactual(env, state, target):
     """Distance bisection with a fresh solver per step (MACE-style), l1 metric."""
     enc = env.z3
@@ -145,21 +161,32 @@ def main(argv=None) -> int:
         rows.append((name, statistics.median(ours), pct(ours, 95),
                      statistics.median(naive) if naive else None, pct(naive, 95) if naive else None, target))
 
-    row("why (no sufficient reason)", timed(lambda s: why(env, s, sufficient=False), mixed), None, "<= 1 ms")
+    row("why (no sufficient reason)", timed(lambda s: why(env, s, sufficient=False), mixed),
+        timed(lambda s: naive_why(env, s), mixed), "<= 1 ms")
     row("why-not continue (no cores)", timed(lambda s: why_not(env, s, "continue", cores=False), mixed),
-        None, "<= 1 ms")
+        timed(lambda s: naive_why_not(env, s, "continue"), mixed), "<= 1 ms")
     d = {id(s): env.decide(s) for s in mixed}
     row("sufficient reason", timed(lambda s: sufficient_reason(env, s, "continue", d[id(s)].behaviour), mixed),
         timed(lambda s: naive_sufficient(env, s, "continue", d[id(s)].behaviour), mixed), "<= 50 ms median")
     row("blocking cores (manual_follow)", timed(lambda s: blocking_cores(env, s, "manual_follow"), mixed),
         timed(lambda s: naive_cores(env, s, "manual_follow"), mixed), "<= 50 ms median")
-    statuses = {}
+    statuses = []
 
     def ours_cf(s):
-        a = counterfactual(env, s, "continue")
-        statuses[a.status] = statuses.get(a.status, 0) + 1
-    row(f"counterfactual l1 to continue ({args.n} blocked states)", timed(ours_cf, blocked),
-        timed(lambda s: naive_counterfactual(env, s, "continue"), blocked), "<= 100 ms median, <= 500 ms p95")
+        statuses.append(counterfactual(env, s, "continue").status)
+    ours = timed(ours_cf, blocked)
+    naive = timed(lambda s: naive_counterfactual(env, s, "continue"), blocked)
+    row(f"counterfactual l1 to continue (all {args.n} blocked)", ours, naive,
+        "<= 100 ms median, <= 500 ms p95")
+    reach = [i for i, st in enumerate(statuses) if st in ("optimal", "feasible")]
+    if reach:
+        row(f"  of which reachable ({len(reach)}, certified optimum)", [ours[i] for i in reach],
+            [naive[i] for i in reach], "")
+    stuck = [i for i, st in enumerate(statuses) if st == "infeasible"]
+    if stuck:
+        row(f"  of which infeasible ({len(stuck)}; ours adds all cores)", [ours[i] for i in stuck],
+            [naive[i] for i in stuck], "")
+    counts = {k: statuses.count(k) for k in sorted(set(statuses))}
 
     print(f"certexplain explanation latency, {env.id} ({len(mixed)} mixed states, {args.n} blocked)")
     print(f"{'query':52} {'median ms':>10} {'p95 ms':>9} {'naive med':>10} {'naive p95':>10} {'ratio':>7}  target")
@@ -168,7 +195,7 @@ def main(argv=None) -> int:
         nm = f"{nmed:10.2f}" if nmed else f"{'-':>10}"
         n9 = f"{np95:10.2f}" if np95 else f"{'-':>10}"
         print(f"{name:52} {med:10.3f} {p95:9.3f} {nm} {n9} {ratio:>7}  {target}")
-    print("counterfactual statuses:", ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
+    print("counterfactual statuses:", ", ".join(f"{k} {v}" for k, v in counts.items()))
     return 0
 
 

@@ -257,8 +257,10 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
         elif prob.numeric:
             from .nlp import nlp_seed
             seed = nlp_seed(prob, frozen or [], deadline, multistart, start=best)
-            if seed is not None and _better(prob, seed, best):
-                best, optimistic, stats.seed = seed, True, "ipopt"
+            if seed is not None:
+                optimistic, stats.seed = True, "ipopt"
+                if prob.cost(seed) <= prob.cost(best):
+                    best = seed
         stats.seed = stats.seed or "z3-model"
         proven = True
         count = None
@@ -301,10 +303,6 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
     lb = Fraction(count) if prob.metric == "l0" and count is not None else lower
     return _Result(status, full, cost, lb, count, changed,
                    "" if status == "optimal" else "timed out before the lower bound met the cost")
-
-
-def _better(prob, a, b) -> bool:
-    return prob.cost(a) < prob.cost(b)
 
 
 def _optimize(prob: Problem, extra: list, deadline: Deadline):

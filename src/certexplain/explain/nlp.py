@@ -160,7 +160,7 @@ def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> N
         if nlp is None and key not in cache:
             try:
                 nlp = _NLP(prob, fixed)
-            except (RuntimeError, NotImplementedError, KeyError, TypeError):
+            except Exception:            # a seed is optional: z3 alone still answers
                 nlp = None
             cache[key] = nlp
         if nlp is None or not nlp.ok:
@@ -171,7 +171,7 @@ def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> N
                 break
             try:
                 sol = nlp.solve(s0, pvals, held)
-            except RuntimeError:
+            except Exception:            # IPOPT failure: try the next start
                 sol = None
             if sol is None:
                 continue
