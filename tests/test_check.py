@@ -235,3 +235,28 @@ def test_cli_exit_codes(tmp_path, capsys):
     assert main(["check", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "bad.toml" in err and "Traceback" not in err
+
+
+def test_shadowed_behaviour_is_a_note():
+    env = env_of("""
+[behaviours]
+go   = { requires = ["slow"], fallback = "hold" }
+hold = { requires = ["slow", "far"], fallback = "stop" }
+stop = { requires = [], terminal = true }
+""")
+    (f,) = findings(env, "shadowed_behaviour")
+    assert f.severity == "info" and f.subject == "hold" and f.details["candidates"] == ["go"]
+    assert check(env).consistent
+
+
+def test_a_timeout_is_never_a_clean_bill():
+    env = certexplain.load(CONSTRUCTION, lenient=True)
+    r = check(env, timeout_ms=1)
+    for f in r.findings:
+        if f.check == "inconclusive":
+            assert f.severity == {"unreachable_behaviour": "error", "unsatisfiable_constraint": "error",
+                                  "terminal_not_always_permitted": "error",
+                                  "property_violated": "error", "assumption_violated": "error"}.get(
+                f.details["about"], f.severity)
+    assert r.consistent == (not any(f.check == "inconclusive" and f.severity == "error"
+                                    for f in r.findings))

@@ -23,7 +23,8 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", default="proofs",
                    help="write certificates to DIR/<envelope-id>/ (default: proofs)")
     p.add_argument("--no-certificates", action="store_true", help="prove without writing files")
-    p.add_argument("--verify", metavar="DIR", help="re-check the certificates in DIR")
+    p.add_argument("--verify", metavar="DIR", help="re-check the certificates in DIR "
+                   "(a proofs/<envelope-id> directory, or proofs/ for all of them)")
     p.add_argument("--spec", dest="spec_option", metavar="SPEC",
                    help="with --verify: the spec (default: the path the certificate records)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -52,9 +53,19 @@ def run_prove(args) -> int:
     if args.verify:
         if args.spec and args.spec_option:
             raise CertexplainError("give the spec once: either SPEC or --spec SPEC")
-        report = certificate.verify(args.verify, args.spec_option or args.spec, timeout_ms=ms)
-        emit(args, report.to_json(), report.text())
-        return 0 if report.ok else 1
+        dirs = certificate.certificate_dirs(args.verify)
+        spec = args.spec_option or args.spec
+        if spec and len(dirs) > 1:
+            raise CertexplainError(f"{args.verify} holds {len(dirs)} certificates; --spec needs "
+                                   "one certificate directory")
+        reports = [certificate.verify(d, spec, timeout_ms=ms) for d in dirs]
+        ok = all(r.ok for r in reports)
+        if len(reports) == 1:
+            emit(args, reports[0].to_json(), reports[0].text())
+        else:
+            emit(args, {"verified": ok, "certificates": [r.to_json() for r in reports]},
+                 "\n".join(r.text() for r in reports))
+        return 0 if ok else 1
     if not args.spec:
         raise CertexplainError("prove needs SPEC (or --verify DIR)")
     if args.spec_option:

@@ -141,9 +141,18 @@ def find_spec(directory: Path, data: dict, spec: str | None) -> Path:
     for base in (project_root(directory), Path.cwd()):
         p = base / rel
         if p.exists():
-            return p
+            return Path(os.path.relpath(p.resolve()))
     raise CertificateError(f"{directory / INDEX}: its spec {rel!r} is not found relative to "
                            f"{project_root(directory)}; pass --spec SPEC")
+
+
+def certificate_dirs(directory: str | Path) -> list[Path]:
+    """DIR itself if it holds a certificate, else its subdirectories that do (`proofs/`)."""
+    d = Path(directory)
+    if (d / INDEX).exists() or not d.is_dir():
+        return [d]
+    subs = sorted(x for x in d.iterdir() if (x / INDEX).exists())
+    return subs or [d]
 
 
 def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 10000) -> VerifyReport:

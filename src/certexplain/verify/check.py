@@ -19,7 +19,7 @@ SEVERITY = {
     "assumption_violated": ERROR, "unit_mismatch": ERROR, "unsatisfiable_constraint": ERROR,
     "terminal_not_always_permitted": ERROR, "unreachable_behaviour": ERROR,
     "property_violated": ERROR, "vacuous_constraint": WARNING, "redundant_requirement": WARNING,
-    "non_monotone_fallback": WARNING, "inconclusive": WARNING, "unused_constraint": INFO,
+    "non_monotone_fallback": WARNING, "unused_constraint": INFO, "shadowed_behaviour": INFO,
 }
 _ORDER = {ERROR: 0, WARNING: 1, INFO: 2}
 
@@ -98,9 +98,14 @@ class _Checker:
     def add(self, check: str, subject: str, message: str, witness=None, **details):
         self.findings.append(Finding(check, SEVERITY[check], subject, message, witness, details))
 
-    def inconclusive(self, subject: str, question: str):
-        self.add("inconclusive", subject, f"the solver could not decide {question} within "
-                 f"{self.o.timeout_ms / 1000:g} s; nothing is claimed about it")
+    def inconclusive(self, subject: str, question: str, about: str):
+        """A question the solver left open: as severe as the finding it might have been,
+        because a timeout is never a clean bill."""
+        f = Finding("inconclusive", SEVERITY[about], subject,
+                    f"the solver could not decide {question} within "
+                    f"{self.o.timeout_ms / 1000:g} s; nothing is claimed about it", None,
+                    {"about": about})
+        self.findings.append(f)
 
     # wording -------------------------------------------------------------------
     def cond(self, cid: str) -> str:
@@ -146,7 +151,7 @@ class _Checker:
                 self.add("assumption_violated", a.id, f"the parameters break the declared assumption "
                          f"`{a.text}` ({values})", assumption=a.text)
             elif r == UNKNOWN:
-                self.inconclusive(a.id, f"whether assumption `{a.text}` holds")
+                self.inconclusive(a.id, f"whether assumption `{a.text}` holds", "assumption_violated")
 
     def units(self):
         for subject, message in unit_mismatches(self.spec):
@@ -164,7 +169,7 @@ class _Checker:
                          f"behaviour that requires it is blocked everywhere")
                 continue
             if r == UNKNOWN:
-                self.inconclusive(cid, f"whether {cid} can hold")
+                self.inconclusive(cid, f"whether {cid} can hold", "unsatisfiable_constraint")
             r = self.o.ask(self.o.n[cid])
             if r == UNSAT:
                 self.vacuous.add(cid)
@@ -172,7 +177,7 @@ class _Checker:
                          f"`{c.text}`{self.params([cid])}{self.ranges([cid])} can never be "
                          f"violated, so it protects nothing")
             elif r == UNKNOWN:
-                self.inconclusive(cid, f"whether {cid} can be violated")
+                self.inconclusive(cid, f"whether {cid} can be violated", "vacuous_constraint")
             if cid not in used:
                 self.add("unused_constraint", cid, f"no behaviour requires {cid}")
 
@@ -190,7 +195,7 @@ class _Checker:
                      f"fails; the controller falls back to it anyway, so it must be permitted "
                      f"everywhere" + ("" if w else " (no witness survived float rounding)"), w)
         elif r == UNKNOWN:
-            self.inconclusive(t, f"whether the terminal behaviour {t} is always permitted")
+            self.inconclusive(t, f"whether the terminal behaviour {t} is always permitted", "terminal_not_always_permitted")
 
     def behaviours(self):
         spec, o = self.spec, self.o
@@ -213,10 +218,29 @@ class _Checker:
                          core=names, minimal=minimal, candidates=via)
                 continue
             if r == UNKNOWN:
-                self.inconclusive(b, f"whether {b} can ever be permitted")
+                self.inconclusive(b, f"whether {b} can ever be permitted", "unreachable_behaviour")
                 continue
             self.redundant(b, beh)
             self.monotone(b, beh)
+            self.shadowed(b)
+
+    def shadowed(self, b):
+        """b is permitted somewhere, yet no other candidate's chain ever stops at it."""
+        spec, o = self.spec, self.o
+        via = [c for c in spec.behaviours if c != b and b in spec.chain(c)]
+        if not via:
+            return
+        target = o.enc.behaviour_consts[b]
+        answers = [o.ask(extra=[o.enc.decision_of(c) == target]) for c in via]
+        if SAT in answers:
+            return
+        if UNKNOWN in answers:
+            self.inconclusive(b, f"whether {b} is ever reached through a fallback chain",
+                              "shadowed_behaviour")
+            return
+        self.add("shadowed_behaviour", b, f"{b} is selected only when requested: wherever it "
+                 f"is permitted, an earlier behaviour in the chains of "
+                 f"{', '.join(via)} is permitted too", candidates=via)
 
     def redundant(self, b, beh):
         o = self.o
@@ -233,7 +257,7 @@ class _Checker:
                          f"{self.params(names + [r])}: it never decides whether {b} is permitted",
                          behaviour=b, constraint=r, implied_by=names)
             elif ans == UNKNOWN:
-                self.inconclusive(f"{b}.{r}", f"whether {b}'s requirement {r} is redundant")
+                self.inconclusive(f"{b}.{r}", f"whether {b}'s requirement {r} is redundant", "redundant_requirement")
 
     def monotone(self, b, beh):
         f = beh.fallback
@@ -247,7 +271,7 @@ class _Checker:
         if w is None:
             r = o.ask(o.p[b], o.q[f])
             if r == UNKNOWN:
-                self.inconclusive(b, f"whether {b}'s fallback {f} can be blocked where {b} is permitted")
+                self.inconclusive(b, f"whether {b}'s fallback {f} can be blocked where {b} is permitted", "non_monotone_fallback")
             if r != SAT:
                 return
         extra = ""
@@ -288,7 +312,7 @@ class _Checker:
                 self.add("property_violated", p.id, f"the claim `{p.text}` fails in exact "
                          "arithmetic, but no counterexample survived float rounding")
             elif r == UNKNOWN:
-                self.inconclusive(p.id, f"whether the claim `{p.text}` holds")
+                self.inconclusive(p.id, f"whether the claim `{p.text}` holds", "property_violated")
 
 
 def claim_fails(env, fn, state: dict, candidate: str) -> bool:
