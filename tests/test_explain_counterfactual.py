@@ -16,7 +16,7 @@ from certexplain.errors import QueryError
 from certexplain.loader import load_text
 from conftest import COBOT_BASE, CONSTRUCTION_BASE
 
-SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+SETTINGS = settings(max_examples=50, deadline=None, suppress_health_check=list(HealthCheck))
 
 
 def z3_permits(env, state, behaviour) -> bool:
@@ -124,6 +124,35 @@ def test_bad_questions(cobot):
         cobot.counterfactual(COBOT_BASE, "sprint")
     with pytest.raises(QueryError, match="l1"):
         cobot.counterfactual(COBOT_BASE, "full_speed", metric="l3")
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.integers(0, 1000).map(lambda v: v / 100), st.sampled_from(["bench", "aisle", "cell"]),
+       st.sampled_from([0.3, 0.69, 0.7, 0.9]), st.sampled_from(["full_speed", "reduced"]),
+       st.sampled_from(["l1", "l0", "linf", "l2"]))
+def test_acceptance_counterfactuals_match_grid(cobot, dist, zone, conf, target, metric):
+    base = dict(COBOT_BASE, **{"human.dist": dist, "human.zone": zone, "env.camera_conf": conf})
+    ans = cobot.counterfactual(base, target, metric=metric)
+    grid = {"human.dist": [i / 100 for i in range(1001)], "human.zone": ["bench", "aisle", "cell"]}
+    feasible = []
+    for d_, z_ in itertools.product(grid["human.dist"], grid["human.zone"]):
+        s = dict(base, **{"human.dist": d_, "human.zone": z_})
+        if cobot.permitted(target, s):
+            feasible.append(s)
+    if not feasible:
+        assert ans.status == "infeasible" and ans.blocking_cores == [("seen",)]
+        return
+    assert ans.status == "optimal", ans.reason
+    assert_certified(cobot, base, ans, target)
+
+    def cost(s):
+        dd = abs(s["human.dist"] - dist)
+        zc = 2.0 if s["human.zone"] != zone else 0.0
+        return {"l1": dd + zc, "linf": max(dd, zc), "l2": dd + zc,
+                "l0": (dd > 0) + (zc > 0)}[metric]
+    best = min(cost(s) for s in feasible)
+    assert ans.cost <= best + 1e-6 + 1e-4 * best + 1e-9
+    assert ans.cost == pytest.approx(best, abs=1e-4 + 1e-4 * best)
 
 
 # -- properties on the construction envelope ---------------------------------------------

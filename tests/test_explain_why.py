@@ -96,7 +96,7 @@ def construction_states():
     }).map(lambda d: dict(CONSTRUCTION_BASE, **d))
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=50, deadline=None, suppress_health_check=list(HealthCheck))
 @given(construction_states(), st.sampled_from([None, "manual_follow", "slow"]))
 def test_construction_sufficient_reasons(construction, state, request):
     assert_sufficient_and_minimal(construction, state, request)

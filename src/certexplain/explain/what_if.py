@@ -107,9 +107,9 @@ def what_if(env, state: dict, changes, target: str | None = None, *, request: st
 def _text(diff, before, d, target, permitted, cf) -> str:
     what = ", ".join(f"{v} = {c['to']}" for v, c in diff.items()) or "nothing changed"
     if d.behaviour == before:
-        text = f"If {what}, I would still {d.behaviour}"
+        text = f"If {what}, the decision would still be {d.behaviour}"
     else:
-        text = f"If {what}, I would {d.behaviour} instead of {before}"
+        text = f"If {what}, the decision would be {d.behaviour} instead of {before}"
     if d.binding:
         text += f" (blocked: {', '.join(d.binding)})"
     text += " - under the same certified parameters P."

@@ -44,7 +44,7 @@ def _text(b, decision, permitted, violated, cores, fixable) -> str:
     for f in violated:
         th = ", ".join(f"{k} = {v}" for k, v in f.thresholds.items())
         parts.append(f"{f.id} ({describe(f)}" + (f"; certified {th}" if th else "") + ")")
-    text = f"I cannot {b}: " + "; ".join(parts) + "."
+    text = f"{b} is not permitted: " + "; ".join(parts) + "."
     if fixable:
         text += " Moving or acting differently can fix this (ask for the counterfactual)."
     elif fixable is False:
