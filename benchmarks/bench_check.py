@@ -26,8 +26,9 @@ SIZES = {10: 20, 50: 30, 100: 40, 200: 50}         # constraints -> variables
 
 def generate(n_constraints: int, n_vars: int, seed: int = 1) -> str:
     """A random but well-formed envelope: linear constraints over pairs and triples of
-    variables, a few enum and nonlinear ones, chains of behaviours that need fewer
-    constraints as they fall back, ending at an unconstrained terminal."""
+    variables, a few enum and `abs` ones, chains of behaviours that need fewer constraints
+    as they fall back, ending at an unconstrained terminal, and a few behaviours whose
+    requirements conflict (so that minimal cores are part of the work)."""
     rnd = random.Random(seed * 1000 + n_constraints)
     lines = ["[envelope]", f'id = "bench-{n_constraints}"', 'version = "0"', "[parameters]"]
     for i in range(10):
@@ -39,7 +40,13 @@ def generate(n_constraints: int, n_vars: int, seed: int = 1) -> str:
     for i in range(4):
         lines.append(f'k{i} = {{ type = "enum", values = ["a", "b", "c"] }}')
     reals = [f"x.v{i}" for i in range(n_vars - 4)]
-    for c in range(n_constraints):
+    n_chains = max(1, n_constraints // 20)
+    n_pairs = max(1, n_chains // 2)                # conflicting pairs: lo{k} and hi{k}
+    for k in range(n_pairs):
+        v = reals[k % len(reals)]
+        lines += [f"[constraints.lo{k}]", f'holds = "{v} >= P.p{k % 10} + 1"',
+                  f"[constraints.hi{k}]", f'holds = "{v} <= P.p{k % 10}"']
+    for c in range(n_constraints - 2 * n_pairs):
         lines.append(f"[constraints.c{c}]")
         kind = rnd.random()
         if kind < 0.1:
@@ -54,8 +61,7 @@ def generate(n_constraints: int, n_vars: int, seed: int = 1) -> str:
         lines.append(f'holds = "{terms} {op} {bound}"' if op == "<=" else
                      f'holds = "{terms} {op} -{bound}"')
     lines.append("[behaviours]")
-    cids = [f"c{i}" for i in range(n_constraints)]
-    n_chains = max(1, n_constraints // 20)
+    cids = [f"c{i}" for i in range(n_constraints - 2 * n_pairs)]
     names = []
     for ch in range(n_chains):
         pool = rnd.sample(cids, min(len(cids), rnd.randint(4, 8)))
@@ -70,6 +76,9 @@ def generate(n_constraints: int, n_vars: int, seed: int = 1) -> str:
     for i in range(0, len(rest), 3):
         lines.append(f'extra{i} = {{ requires = {rest[i:i + 3]!r}, fallback = "stop" }}'
                      .replace("'", '"'))
+    for k in range(n_pairs):                      # unreachable: a minimal core of two
+        req = rnd.sample(cids, 3) + [f"lo{k}", f"hi{k}"]
+        lines.append(f'conflict{k} = {{ requires = {req!r}, fallback = "stop" }}'.replace("'", '"'))
     lines.append('stop = { requires = [], terminal = true }')
     lines += ["[policy]", f'nominal = "{names[0]}"']
     return "\n".join(lines) + "\n"

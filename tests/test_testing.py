@@ -99,3 +99,15 @@ def test_options_are_keyword_only(construction):
         states(construction, {"robot.speed": 0.2})
     with pytest.raises(TypeError):
         boundary_states(construction, "proximity", 0.1)
+
+
+def test_a_constraint_without_a_boundary_band_is_refused_when_drawn(construction):
+    strategy = boundary_states(construction, "guiding", width=0.5)   # a bool: margins are +-1
+
+    @settings(max_examples=1, deadline=None)
+    @given(strategy)
+    def run(s):
+        pass
+
+    with pytest.raises(InvalidArgument, match="has none in the domain"):
+        run()

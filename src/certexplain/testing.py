@@ -158,8 +158,13 @@ def boundary_states(envelope: Envelope, constraint: str | None = None, *,
     if constraint is not None and constraint not in env.spec.constraints:
         raise InvalidArgument(f"Expected constraint to be one of {', '.join(env.spec.constraints)} "
                               f"or None but got constraint={constraint!r}")
-    solver = _Boundary(env, pins, w)
     cids = [constraint] if constraint is not None else list(env.spec.constraints)
+    return st.deferred(lambda: _boundary_strategy(env, pins, w, cids, constraint))
+
+
+def _boundary_strategy(env: Envelope, pins: dict, w: float, cids: list, constraint):
+    """Built on first use, so that defining a strategy at import time asks no solver."""
+    solver = _Boundary(env, pins, w)
     sides = [(c, h) for c in cids for h in (True, False) if solver.seed(c, h) is not None]
     if not sides:
         where = f"constraint {constraint!r}" if constraint else "any constraint"
