@@ -316,3 +316,44 @@ def test_line_matches_grid(line, x, n, mode, k):
     # 2.39), so the grid's best is within one grid step of the certified optimum
     tol = 1e-6 + 1e-4 * best
     assert best - 0.01 - tol <= ans.cost <= best + tol
+
+
+STRICT = """
+[envelope]
+id = "strict"
+version = "1"
+[parameters]
+a = { value = 1.2 }
+[state.h]
+d = { type = "real", range = [0, 10], actionable = true }
+n = { type = "int", range = [0, 10], actionable = true, cost = 0.3 }
+[state.o]
+q = { type = "real", range = [0, 10] }
+[constraints.far]
+holds = "h.d > P.a"
+[constraints.prod]
+holds = "h.d * h.n >= o.q"
+[constraints.ratio]
+holds = "h.d / (h.n + 1) <= 2"
+[behaviours]
+go = { requires = ["far"], fallback = "halt" }
+go2 = { requires = ["far", "prod", "ratio"], fallback = "halt" }
+halt = { requires = [], terminal = true }
+[policy]
+nominal = "go"
+"""
+
+
+@pytest.mark.parametrize("target,metric,cost", [
+    ("go", "l1", 0.2), ("go", "linf", 0.2), ("go", "l0", 1), ("go", "l2", 0.2),
+    ("go2", "l1", 1.1), ("go2", "linf", 0.6), ("go2", "l0", 2), ("go2", "l2", 0.61 ** 0.5)])
+def test_strict_bounds_and_integer_products(target, metric, cost):
+    """An infimum that is not attained (h.d > 1.2) and a product with an integer: the answer
+    lies strictly inside, within the tolerance of the infimum, and re-checks as printed."""
+    env = Envelope(load_text(STRICT))
+    base = {"h.d": 1.0, "h.n": 0, "o.q": 3.0}
+    ans = env.counterfactual(base, target, metric=metric)
+    assert ans.status == "optimal"
+    assert_certified(env, base, ans, target)
+    assert ans.state["h.d"] > 1.2 and isinstance(ans.state["h.n"], int)
+    assert cost - 1e-9 <= ans.cost <= cost + 1e-6 + 1e-4 * cost

@@ -251,14 +251,20 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
         best = prob.read(prover.model)
         optimistic = False
         if linear:
-            seed = _optimize(prob, extra, deadline)
+            seed, infimum = _optimize(prob, extra, deadline)
             if seed is not None:
                 best, optimistic, stats.seed = seed, True, "z3-optimize"
+                if infimum is not None and prob.metric != "l0" and \
+                        prob.cost(best) > infimum + tolerance(infimum) / 4:
+                    # a strict bound: the optimum is an infimum, not attained; take a
+                    # model just above it
+                    if prover.check(prob.objective <= _rv(infimum + tolerance(infimum) / 4)) == z3.sat:
+                        best = prob.read(prover.model)
         elif prob.numeric:
             from .nlp import nlp_seed
-            seed = nlp_seed(prob, frozen or [], deadline, multistart, start=best)
+            seed, tight = nlp_seed(prob, frozen or [], deadline, multistart, start=best)
             if seed is not None:
-                optimistic, stats.seed = True, "ipopt"
+                optimistic, stats.seed = tight, "ipopt" if tight else "ipopt-rounded"
                 if prob.cost(seed) <= prob.cost(best):
                     best = seed
         stats.seed = stats.seed or "z3-model"
@@ -306,7 +312,8 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
 
 
 def _optimize(prob: Problem, extra: list, deadline: Deadline):
-    """z3 Optimize on the linear problem: an exact optimum (None on timeout)."""
+    """z3 Optimize on the linear problem: (an optimal model, the exact optimum or infimum of
+    the objective), or (None, None) on timeout."""
     ctx = prob.ctx
     o = ctx.optimize
     o.push()
@@ -317,13 +324,18 @@ def _optimize(prob: Problem, extra: list, deadline: Deadline):
         o.add(*(ctx.holds[c] for c in prob.requirements))
         if prob.metric == "l0":
             o.minimize(prob.count)
-        o.minimize(prob.objective)
+        h = o.minimize(prob.objective)
         if deadline.expired():
-            return None
+            return None, None
         o.set("timeout", deadline.ms() if deadline.end is not None else 4294967295)
         if o.check() != z3.sat:
-            return None
-        return prob.read(o.model())
+            return None, None
+        infimum = None
+        inf, rational, _eps = h.lower_values()
+        if z3.is_arith(inf) and str(inf) == "0" and (z3.is_int_value(rational) or
+                                                       z3.is_rational_value(rational)):
+            infimum = Fraction(str(rational))
+        return prob.read(o.model()), infimum
     finally:
         o.pop()
 

@@ -11,6 +11,7 @@ model, and moves along each free axis."""
 from __future__ import annotations
 
 import itertools
+import math
 from fractions import Fraction
 
 import casadi as ca
@@ -119,24 +120,28 @@ MAX_CHOICES = 16
 
 
 def nlp_seed(prob, frozen_sets, deadline, multistart: int = 4, start: dict | None = None):
-    """A runtime-checked, outward-rounded near-optimal assignment of prob.free (None if none
-    found). `frozen_sets`: for alternatives, each earlier answer's changed variables, of
+    """(assignment, tight): a runtime-checked, outward-rounded near-optimal assignment of
+    prob.free, tight when it is within the tolerance of IPOPT's local optimum (integers
+    relaxed by IPOPT and rounded outward may not be); (None, False) when none is found. `frozen_sets`: for alternatives, each earlier answer's changed variables, of
     which at least one must stay unchanged; every way to choose them is tried."""
     if not prob.numeric:
-        return None
+        return None, False
     choices = list(itertools.islice(itertools.product(*frozen_sets), MAX_CHOICES + 1))
     if len(choices) > MAX_CHOICES:
-        return None
+        return None, False
     found = []
     for choice in choices:
         _seed_into(prob, set(choice), deadline, multistart, start, found)
-    for c, _, vals in sorted(found, key=lambda t: (t[0], t[1]))[:3]:
-        got = printable(prob.ctx, prob.state, vals, prob.requirements, prob.cost,
-                        c + _slack(c), snap=True, exact=False)
-        if got is not None:
-            full = got[0]
-            return {v: (Fraction(full[v]) if v in prob.numeric else full[v]) for v in prob.free}
-    return None
+    ranked = sorted(found, key=lambda t: (t[0], t[1]))[:3]
+    for limit in ("tight", "loose"):
+        for c, _, vals in ranked:
+            got = printable(prob.ctx, prob.state, vals, prob.requirements, prob.cost,
+                            c + _slack(c) if limit == "tight" else math.inf, snap=True, exact=False)
+            if got is not None:
+                full = got[0]
+                return {v: (Fraction(full[v]) if v in prob.numeric else full[v])
+                        for v in prob.free}, limit == "tight"
+    return None, False
 
 
 def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> None:
