@@ -278,7 +278,8 @@ class _Checker:
         if w is not None:
             m = env.margins(w)
             blocked = [c for c in self.spec.behaviours[f].requires if not m[c] >= 0]
-            after = env.decide(w, request=f).behaviour
+            after = next((x for x in self.spec.chain(f) if x != b and env.permitted(x, w)),
+                         self.spec.terminal)
             extra = (f"; e.g. in the witness {', '.join(blocked)} fails for {f}, so losing {b} "
                      f"there lands on {after}")
         self.add("non_monotone_fallback", b, f"{b}'s fallback {f} is blocked in states where {b} "
