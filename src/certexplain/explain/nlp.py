@@ -186,7 +186,7 @@ def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> N
 
 
 def _slack(c: Fraction) -> Fraction:
-    from .counterfactual import tolerance
+    from .problem import tolerance
     return tolerance(c) / 4
 
 
