@@ -92,8 +92,6 @@ class _Checker:
         self.o = Oracle(env, timeout_ms, incremental)
         self.findings: list[Finding] = []
         self.vacuous: set[str] = set()
-        self.unsat: set[str] = set()
-        self.unreachable: set[str] = set()
 
     def add(self, check: str, subject: str, message: str, witness=None, **details):
         self.findings.append(Finding(check, SEVERITY[check], subject, message, witness, details))
@@ -163,7 +161,6 @@ class _Checker:
             h = self.o.h[cid]
             r = self.o.ask(h)
             if r == UNSAT:
-                self.unsat.add(cid)
                 self.add("unsatisfiable_constraint", cid, f"{cid} can never hold: no state in the "
                          f"domain satisfies `{c.text}`{self.params([cid])}{self.ranges([cid])}; every "
                          f"behaviour that requires it is blocked everywhere")
@@ -195,7 +192,8 @@ class _Checker:
                      f"fails; the controller falls back to it anyway, so it must be permitted "
                      f"everywhere" + ("" if w else " (no witness survived float rounding)"), w)
         elif r == UNKNOWN:
-            self.inconclusive(t, f"whether the terminal behaviour {t} is always permitted", "terminal_not_always_permitted")
+            self.inconclusive(t, f"whether the terminal behaviour {t} is always permitted",
+                              "terminal_not_always_permitted")
 
     def behaviours(self):
         spec, o = self.spec, self.o
@@ -205,7 +203,6 @@ class _Checker:
             lits = [o.h[c] for c in beh.requires]
             r = o.ask(*lits)
             if r == UNSAT:
-                self.unreachable.add(b)
                 core, minimal = o.minimal_core(lits)
                 names = [str(x)[2:] for x in core]
                 via = [c for c in spec.behaviours if b in spec.chain(c)]
@@ -257,7 +254,8 @@ class _Checker:
                          f"{self.params(names + [r])}: it never decides whether {b} is permitted",
                          behaviour=b, constraint=r, implied_by=names)
             elif ans == UNKNOWN:
-                self.inconclusive(f"{b}.{r}", f"whether {b}'s requirement {r} is redundant", "redundant_requirement")
+                self.inconclusive(f"{b}.{r}", f"whether {b}'s requirement {r} is redundant",
+                                  "redundant_requirement")
 
     def monotone(self, b, beh):
         f = beh.fallback
@@ -271,7 +269,8 @@ class _Checker:
         if w is None:
             r = o.ask(o.p[b], o.q[f])
             if r == UNKNOWN:
-                self.inconclusive(b, f"whether {b}'s fallback {f} can be blocked where {b} is permitted", "non_monotone_fallback")
+                self.inconclusive(b, f"whether {b}'s fallback {f} can be blocked where {b} is "
+                                  "permitted", "non_monotone_fallback")
             if r != SAT:
                 return
         extra = ""
@@ -291,7 +290,7 @@ class _Checker:
         for p in spec.properties:
             claim = o.formula(p.claim)
             decided = enc.extras["decision"] == enc.decision()
-            self_extra = [decided, z3.Not(claim)]
+            negated = [decided, z3.Not(claim)]
             fn = compile_expr(p.claim, spec)
 
             def conf(state, model, fn=fn):
@@ -299,7 +298,7 @@ class _Checker:
                 return claim_fails(env, fn, state, cand)
 
             cids = sorted(spec.constraints)
-            w, model = o.witness((), conf, extra=self_extra,
+            w, model = o.witness((), conf, extra=negated,
                                  conditions=[(p.claim, False)] + condition_nodes(spec, cids))
             if w is not None:
                 cand = o.behaviour_of(model, enc.extras["candidate"])
@@ -308,7 +307,7 @@ class _Checker:
                          f"{cand} the controller decides {dec} in the witness state", w,
                          candidate=cand, decision=dec)
                 continue
-            r = o.ask(extra=self_extra)
+            r = o.ask(extra=negated)
             if r == SAT:
                 self.add("property_violated", p.id, f"the claim `{p.text}` fails in exact "
                          "arithmetic, but no counterexample survived float rounding")
