@@ -210,7 +210,7 @@ def test_paper_table2_cannot_select_manual_follow():
 
 def test_construction_checks_clean():
     env = certexplain.load(CONSTRUCTION, lenient=True)
-    r = check(env)
+    r = env.check()
     assert r.consistent, r.text()
     for f in r.findings:                     # every witness printed is confirmed
         if f.witness:
@@ -227,6 +227,12 @@ def test_cli_exit_codes(tmp_path, capsys):
     assert main(["check", str(CONSTRUCTION), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["consistent"] is True and isinstance(out["findings"], list)
+    assert main(["check", str(SPECS / "paper_table2.toml"), "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["consistent"] is False and out["findings"]
+    for f in out["findings"]:
+        assert {"check", "severity", "subject", "message", "witness"} <= set(f)
+        assert f["severity"] in ("error", "warning", "info")
     assert main(["check", str(SPECS / "paper_table2.toml")]) == 1
     text = capsys.readouterr().out
     assert "unreachable_behaviour" in text and "manual_follow" in text
