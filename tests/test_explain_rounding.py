@@ -24,8 +24,8 @@ def test_round_away_moves_outward_and_is_short(x, x0, digits):
     if x == x0:
         assert r == float(x0)
         return
-    assert abs(Fraction(r) - Fraction(x0)) >= abs(x - x0) or r in (-10, 10)
-    text = repr(r)
+    text = repr(r)                       # the printed decimal (its float may sit below it)
+    assert abs(Fraction(text) - x0) >= abs(x - x0) or r in (-10, 10)
     if "e" not in text:
         assert -Decimal(text).as_tuple().exponent <= max(digits, 1)
 
