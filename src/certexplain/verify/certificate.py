@@ -1,5 +1,6 @@
 """Proof certificates: `proofs/<envelope-id>/` holds each obligation's SMT-LIB2 text and a
-`certificate.json` (results, solver versions, envelope digest, the spec's path).
+`certificate.json` (results, solver versions, envelope digest, the spec's path relative to
+the project root and to the certificate directory).
 
 `verify` re-checks a certificate directory: the spec's digest must match, the stored texts
 must be the ones the current encoding produces, and both solvers must still give the
@@ -70,6 +71,8 @@ def write(report: ProveReport, spec_file: str, out: str | Path = "proofs") -> Pa
     index = {"format": FORMAT, "envelope": report.envelope, "version": report.version,
              "digest": report.digest,
              "spec": os.path.relpath(Path(spec_file).resolve(), root).replace(os.sep, "/"),
+             "spec_from_here": os.path.relpath(Path(spec_file).resolve(), d.resolve())
+             .replace(os.sep, "/"),
              "solvers": report.solvers, "obligations": entries}
     (d / INDEX).write_text(json.dumps(index, indent=2, default=str) + "\n", encoding="utf-8")
     report.directory = str(d)
@@ -138,8 +141,10 @@ def find_spec(directory: Path, data: dict, spec: str | None) -> Path:
     rel = data.get("spec")
     if not isinstance(rel, str):
         raise CertificateError(f"{directory / INDEX}: names no spec; pass --spec SPEC")
-    for base in (project_root(directory), Path.cwd()):
-        p = base / rel
+    tries = [project_root(directory) / rel, Path.cwd() / rel]
+    if isinstance(data.get("spec_from_here"), str):
+        tries.append(directory / data["spec_from_here"])
+    for p in tries:
         if p.exists():
             return Path(os.path.relpath(p.resolve()))
     raise CertificateError(f"{directory / INDEX}: its spec {rel!r} is not found relative to "
