@@ -266,3 +266,29 @@ def test_a_timeout_is_never_a_clean_bill():
                 f.details["about"], f.severity)
     assert r.consistent == (not any(f.check == "inconclusive" and f.severity == "error"
                                     for f in r.findings))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_generated_envelopes_incremental_equals_naive(seed):
+    import sys
+    sys.path.insert(0, str(SPECS.parent / "benchmarks"))
+    from bench_check import generate
+    env = Envelope(load_text(generate(20, 20, seed), "gen.toml"))
+    a, b = check(env), check(env, incremental=False)
+    key = lambda r: [(f.check, f.subject, f.details.get("core")) for f in r.findings]
+    assert key(a) == key(b)
+    assert any(f.check == "unreachable_behaviour" for f in a.findings)
+    import z3
+    enc = env.z3
+
+    def sat(cids):
+        s = z3.Solver()
+        s.add(*enc.domain(), *enc.axioms, *[enc.holds(c) for c in cids])
+        return s.check() == z3.sat
+
+    for f in a.findings:
+        if f.check == "unreachable_behaviour":        # the core is unsat, and minimal
+            core = f.details["core"]
+            assert set(core) <= set(env.spec.behaviours[f.subject].requires)
+            assert not sat(core)
+            assert all(sat([c for c in core if c != x]) for x in core)
