@@ -168,3 +168,10 @@ def test_committed_certificates_verify(name):
     v = certificate.verify(d)
     assert v.ok, v.text()
     assert v.spec.endswith(name)
+
+
+def test_verify_all_committed_certificates_from_the_cli(capsys):
+    assert main(["prove", "--verify", str(ROOT / "proofs"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ids = {c["envelope"] for c in out["certificates"]}
+    assert {"construction-beam-transport", "paper-table2"} <= ids and out["verified"]

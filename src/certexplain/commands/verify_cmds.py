@@ -73,6 +73,10 @@ def run_prove(args) -> int:
     env = load(args.spec, lenient=True)
     report = prove(env, timeout_ms=ms)
     if not args.no_certificates:
-        certificate.write(report, args.spec, args.out)
+        try:
+            certificate.write(report, args.spec, args.out)
+        except OSError as e:
+            raise CertexplainError(f"cannot write certificates under {args.out}: "
+                                   f"{e.strerror or e}") from None
     emit(args, report.to_json(), report.text())
     return 0 if report.ok else 1
