@@ -211,10 +211,11 @@ class SmtLibWriter(Walker):
 
 
 def script(writer: SmtLibWriter, assertions: list[str], *, logic: str = "ALL",
-           extras: dict | None = None, comment: str = "") -> str:
-    """A complete SMT-LIB2 script: declarations, axioms, assertions, (check-sat)."""
+           extras: dict | None = None, comment: str = "", definitions: tuple = ()) -> str:
+    """A complete SMT-LIB2 script: declarations, definitions (define-fun), axioms,
+    assertions, (check-sat)."""
     lines = [f"; {line}" for line in comment.splitlines()] if comment else []
-    lines += [f"(set-logic {logic})"] + writer.declarations(extras)
+    lines += [f"(set-logic {logic})"] + writer.declarations(extras) + list(definitions)
     lines += [f"(assert {a})" for a in writer.axioms]
     lines += [f"(assert {a})" for a in assertions]
     lines.append("(check-sat)")

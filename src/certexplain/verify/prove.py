@@ -144,10 +144,10 @@ def _chains_script(spec) -> str:
     reach = sym("candidate")
     for _ in range(len(spec.behaviours)):
         reach = f"({sym('fallback')} {reach})"
-    text = script(w, [f"(not (= {reach} {w.behaviour(t)}))"], extras={"candidate": extras["candidate"]},
-                  comment=f"{spec.id}: {CHAINS}\nsat = a candidate whose chain never reaches {t}")
     define = f"(define-fun {sym('fallback')} ((b {sort})) {sort} {body})"
-    return text.replace("(assert (not", define + "\n(assert (not", 1)
+    return script(w, [f"(not (= {reach} {w.behaviour(t)}))"],
+                  extras={"candidate": extras["candidate"]}, definitions=(define,),
+                  comment=f"{spec.id}: {CHAINS}\nsat = a candidate whose chain never reaches {t}")
 
 
 # discharging -------------------------------------------------------------------
