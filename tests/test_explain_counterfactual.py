@@ -357,3 +357,24 @@ def test_strict_bounds_and_integer_products(target, metric, cost):
     assert_certified(env, base, ans, target)
     assert ans.state["h.d"] > 1.2 and isinstance(ans.state["h.n"], int)
     assert cost - 1e-9 <= ans.cost <= cost + 1e-6 + 1e-4 * cost
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.floats(-0.9, 0.9).map(lambda v: round(v, 2)), st.floats(-0.9, 0.9).map(lambda v: round(v, 2)),
+       st.floats(-0.5, 0.5).map(lambda v: round(v, 2)))
+def test_disc_l2_no_costlier_than_grid(disc, x, y, cx):
+    """l2 through IPOPT (multi-start: the outside of a disc is not convex), proved by z3."""
+    base = {"h.x": x, "h.y": y, "h.flag": True, "o.cx": cx}
+    ans = disc.counterfactual(base, "go", metric="l2")
+    assert ans.status == "optimal"
+    assert_certified(disc, base, ans, "go")
+    step = 0.02
+    grid = [round(-2 + i * step, 10) for i in range(int(4 / step) + 1)]
+    best = None
+    for gx, gy in itertools.product(grid, grid):
+        s = dict(base, **{"h.x": gx, "h.y": gy})
+        if disc.permitted("go", s):
+            c = ((gx - x) ** 2 + (2 * (gy - y)) ** 2) ** 0.5
+            best = c if best is None else min(best, c)
+    assert ans.cost <= best + 1e-6 + 1e-4 * best
+    assert ans.cost >= best - 3 * step
