@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ir import Node, Walker, defined, margin
+from ..ir import Node, Walker, fold, defined, margin
 from ..ir.nodes import TRUE
 
 TINY = -5e-324
@@ -52,18 +52,10 @@ class NumpyEval(Walker):
             return np.multiply(a, a)
         return np.power(np.asarray(a, dtype=float), k)
 
-    def _fold(fn):
-        def go(self, n, *args):
-            out = args[0]
-            for a in args[1:]:
-                out = fn(out, a)
-            return out
-        return go
-
-    walk_min = _fold(np.minimum)
-    walk_max = _fold(np.maximum)
-    walk_and = _fold(np.logical_and)
-    walk_or = _fold(np.logical_or)
+    walk_min = fold(np.minimum)
+    walk_max = fold(np.maximum)
+    walk_and = fold(np.logical_and)
+    walk_or = fold(np.logical_or)
 
 
 def prepare_columns(spec, columns: dict, n: int | None = None, needed=None):

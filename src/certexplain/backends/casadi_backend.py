@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..ir import Node, Walker, margin
+from ..ir import Node, Walker, fold, margin
 
 
 class CasadiEncoder(Walker):
@@ -56,15 +56,7 @@ class CasadiEncoder(Walker):
     walk_implies = lambda self, n, a, b: ca.logic_or(ca.logic_not(a), b)
     walk_ite = lambda self, n, c, a, b: ca.if_else(c, a, b)
 
-    def _fold(fn):
-        def go(self, n, *args):
-            out = args[0]
-            for a in args[1:]:
-                out = fn(out, a)
-            return out
-        return go
-
-    walk_min = _fold(ca.fmin)
-    walk_max = _fold(ca.fmax)
-    walk_and = _fold(ca.logic_and)
-    walk_or = _fold(ca.logic_or)
+    walk_min = fold(ca.fmin)
+    walk_max = fold(ca.fmax)
+    walk_and = fold(ca.logic_and)
+    walk_or = fold(ca.logic_or)

@@ -8,8 +8,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from ..ir import Node, Walker, defined, iter_nodes, margin, variables
-from ..ir.nodes import TRUE
+from ..ir import Node, Walker, iter_nodes, margin, variables
 
 NEG_INF = float("-inf")
 TINY = -5e-324                      # the margin of a strict comparison at equality
@@ -188,7 +187,3 @@ def compile_expr(node: Node, spec) -> Callable[[dict], object]:
     exec(compile(src, "<certexplain:expr>", "exec"), ns)
     return ns["f"]
 
-
-def definedness(node: Node) -> Node:
-    """Re-exported for callers that want the condition the runtime's try/except enforces."""
-    return defined(margin(node)) if node.type.kind == "bool" else defined(node)

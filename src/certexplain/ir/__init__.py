@@ -4,9 +4,9 @@ Imports nothing from `backends/`."""
 from .nodes import Node, const, show, TRUE, FALSE
 from .types import Type, REAL, INT, BOOL, STR, enum
 from .parse import parse, Scope, ExprError
-from .walk import Walker, UnsupportedOperatorError, iter_nodes, variables, parameters
+from .walk import fold, Walker, UnsupportedOperatorError, iter_nodes, variables, parameters
 from .rewrite import nnf, margin, defined
 
 __all__ = ["Node", "const", "show", "TRUE", "FALSE", "Type", "REAL", "INT", "BOOL", "STR",
-           "enum", "parse", "Scope", "ExprError", "Walker", "UnsupportedOperatorError",
+           "enum", "parse", "Scope", "ExprError", "fold", "Walker", "UnsupportedOperatorError",
            "iter_nodes", "variables", "parameters", "nnf", "margin", "defined"]

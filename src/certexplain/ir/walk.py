@@ -11,6 +11,16 @@ class UnsupportedOperatorError(Exception):
         super().__init__(f"backend {backend!r} has no handler for operator {op!r}")
 
 
+def fold(fn: Callable) -> Callable:
+    """A handler for an n-ary op from a binary function: fn(fn(a, b), c) ..."""
+    def go(self, n, *args):
+        out = args[0]
+        for a in args[1:]:
+            out = fn(out, a)
+        return out
+    return go
+
+
 class Walker:
     """Subclasses map op -> handler(node, *arg_results) in `handlers` (or define walk_<op>)."""
     name = "walker"
