@@ -20,7 +20,7 @@ from .answers import Alternative, CounterfactualAnswer
 from .context import Context, Deadline
 from .cores import blocking_cores
 from .problem import DEFAULT_TIMEOUT, Problem, Prover, rv, tolerance
-from .rounding import printable
+from .rounding import printable, verified
 
 METRICS = ("l1", "l0", "linf", "l2")
 @dataclass
@@ -59,10 +59,14 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
     reqs = ctx.requirements(target)
     margins = env.margins(state)
     stats = _Stats()
-    if all(margins[c] >= 0 for c in reqs):
-        return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0), Fraction(0), 0),
-                       state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
     bad = ctx.bad_readings(state, ctx.reads(reqs))
+    boundary = ""
+    if all(margins[c] >= 0 for c in reqs):
+        if verified(ctx, state, reqs):
+            return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0), Fraction(0), 0),
+                           state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
+        boundary = (f"{target} holds here only through float64 rounding at a boundary (exact "
+                    "arithmetic disagrees); the state below permits it in both")
     if bad:
         errors = [{"variable": v, "problem": p, "constraints": [c for c in reqs if v in
                    env.spec.constraints[c].variables]} for v, p in bad.items()]
@@ -93,7 +97,10 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
     if main.status == "infeasible":
         cores = blocking_cores(env, state, target, timeout=max(deadline.left(), 0.5)
                                if deadline.end is not None else None).cores
-    return _answer(env, target, metric, main, state, results[1:], cores, stats, None)
+    ans = _answer(env, target, metric, main, state, results[1:], cores, stats, None)
+    if boundary:
+        ans.reason = "; ".join(x for x in (boundary, ans.reason) if x)
+    return ans
 
 
 def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multistart: int = 4,
@@ -111,7 +118,7 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
             return _Result("infeasible")
         if r == z3.unknown:
             return _Result("unknown", reason="the solver timed out before finding any state")
-        best = prob.read(prover.model)
+        best = prover.read()
         optimistic = False
         if linear:
             seed, infimum = _optimize(prob, extra, deadline)
@@ -122,7 +129,7 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
                     # a strict bound: the optimum is an infimum, not attained; take a
                     # model just above it
                     if prover.check(prob.objective <= rv(infimum + tolerance(infimum) / 4)) == z3.sat:
-                        best = prob.read(prover.model)
+                        best = prover.read()
         elif prob.numeric:
             from .nlp import nlp_seed
             seed, tight = nlp_seed(prob, frozen or [], deadline, multistart, start=best)
@@ -135,7 +142,18 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
         count = None
         if prob.metric == "l0":
             best, count, proven = _min_count(prob, prover, best)
-            prover.add(prob.count <= count)
+            prover.limit_changes(count)
+            held = len(prob.free) - count
+            if not linear and prob.numeric and held > 0:
+                # re-seed the l1 tie-break with `held` variables kept unchanged
+                from .nlp import nlp_seed
+                seed, tight = nlp_seed(prob, (frozen or []) + [tuple(prob.free)] * held,
+                                       deadline, multistart, start=best)
+                if seed is not None and prob.count_of(seed) <= count and \
+                        prob.cost(seed) <= prob.cost(best):
+                    best, optimistic = seed, tight
+                else:
+                    optimistic = False
         best_cost = prob.cost(best)
         lower = Fraction(0)
         while proven:
@@ -150,7 +168,7 @@ def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multist
             if r == z3.unsat:
                 lower = mid
             elif r == z3.sat:
-                cand = prob.read(prover.model)
+                cand = prover.read()
                 c = prob.cost(cand)
                 if c >= best_cost:           # an algebraic model read back too coarsely
                     proven = False
@@ -212,7 +230,7 @@ def _min_count(prob: Problem, prover: Prover, best: dict):
             return best, count, True
         if r == z3.unknown:
             return best, count, False
-        best = prob.read(prover.model)
+        best = prover.read()
         count = prob.count_of(best)
     return best, count, True
 

@@ -120,7 +120,7 @@ MAX_CHOICES = 16
 
 
 def nlp_seed(prob, frozen_sets, deadline, multistart: int = 4, start: dict | None = None):
-    """(assignment, tight): a runtime-checked, outward-rounded near-optimal assignment of
+    """(assignment, tight): a re-checked (runtime and z3), outward-rounded near-optimal assignment of
     prob.free, tight when it is within the tolerance of IPOPT's local optimum (integers
     relaxed by IPOPT and rounded outward may not be); (None, False) when none is found. `frozen_sets`: for alternatives, each earlier answer's changed variables, of
     which at least one must stay unchanged; every way to choose them is tried."""
@@ -136,7 +136,7 @@ def nlp_seed(prob, frozen_sets, deadline, multistart: int = 4, start: dict | Non
     for limit in ("tight", "loose"):
         for c, _, vals in ranked:
             got = printable(prob.ctx, prob.state, vals, prob.requirements, prob.cost,
-                            c + _slack(c) if limit == "tight" else math.inf, snap=True, exact=False)
+                            c + _slack(c) if limit == "tight" else math.inf, snap=True)
             if got is not None:
                 full = got[0]
                 return {v: (Fraction(full[v]) if v in prob.numeric else full[v])

@@ -3,6 +3,7 @@ under each metric (z3 terms, and the same cost computed exactly in Python), and 
 checks that find states and prove bounds."""
 from __future__ import annotations
 
+import itertools
 import math
 from fractions import Fraction
 
@@ -95,12 +96,17 @@ def _sqrt_up(q: Fraction) -> Fraction:
 
 
 class Prover:
-    """The checks of one counterfactual: `check(bound)` decides `requirements and bound`.
+    """The checks of one counterfactual: `check(bound)` decides `requirements and bound`,
+    and `read()` gives the free variables' values in the model found.
 
     Linear problems use the envelope's incremental solver (facts pushed once, bounds as
     assumptions). Nonlinear ones get the requirements with the pinned readings substituted,
-    in a fresh solver per check: z3's nlsat (used for a fresh, non-incremental problem) is
-    2-3x faster there than the incremental core (measured on the construction envelope)."""
+    split into one case per assignment of the free bool/enum variables (substituted too,
+    most cases simplify to false at once), each checked by a fresh real-arithmetic solver:
+    z3's nlsat decides those in milliseconds where the mixed problem in the incremental
+    core takes seconds (measured on the construction envelope's manual_follow)."""
+
+    MAX_CASES = 64
 
     def __init__(self, prob: Problem, extra: list, linear: bool, deadline: Deadline, stats):
         self.prob, self.linear, self.deadline, self.stats = prob, linear, deadline, stats
@@ -108,45 +114,107 @@ class Prover:
         self.assume = [ctx.req[c] for c in prob.requirements]
         self.facts: list = []
         self.model = None
+        self._values: dict = {}
         if linear:
             s = ctx.solver
             s.push()
             s.add(*ctx.pin(prob.state, prob.pinned))
             s.add(*prob.defs)
             s.add(*extra)
-        else:
-            enc = ctx.enc
-            sub = [(enc.vars[v], enc.value(v, prob.state[v])) for v in prob.pinned]
-            body = [ctx.holds[c] for c in prob.requirements] + list(enc.axioms)
-            self.facts = [z3.substitute(f, *sub) if sub else f for f in body]
-            self.facts += prob.defs + list(extra) + enc.domain(prob.free)
-            self.logic = "QF_NRA" if not prob.discrete and all(
-                ctx.spec.variables[v].type.kind == "real" for v in prob.free) else None
+            return
+        enc = ctx.enc
+        sub = [(enc.vars[v], enc.value(v, prob.state[v])) for v in prob.pinned]
+        body = [ctx.holds[c] for c in prob.requirements] + list(enc.axioms)
+        self.facts = [z3.substitute(f, *sub) if sub else f for f in body]
+        self.facts += prob.defs + list(extra) + enc.domain(prob.free)
+        self.logic = "QF_NRA" if all(ctx.spec.variables[v].type.kind == "real"
+                                     for v in prob.numeric) else None
+        self._set_cases([()])
+
+    def _set_cases(self, holds) -> None:
+        """Cases: (variables held at their values) x (assignments of the free discrete ones)."""
+        prob = self.prob
+        spec = prob.ctx.spec
+        cases = []
+        for hold in holds:
+            domains = [(prob.state[v],) if v in hold else spec.variables[v].domain
+                       for v in prob.discrete]
+            for combo in itertools.islice(itertools.product(*domains), self.MAX_CASES + 1):
+                vals = dict(zip(prob.discrete, combo))
+                vals.update({v: prob.state[v] for v in hold if v in prob.numeric})
+                cases.append(vals)
+        if len(cases) > self.MAX_CASES:                 # too many: no split on discrete values
+            cases = [{v: prob.state[v] for v in hold} for hold in holds]
+        self.cases = [[vals, None] for vals in cases]
 
     def add(self, fact) -> None:
         if self.linear:
             self.prob.ctx.solver.add(fact)
         else:
             self.facts.append(fact)
+            for case in self.cases:
+                case[1] = None
+
+    def limit_changes(self, count: int) -> None:
+        """At most `count` free variables change (l0): one case per set held unchanged."""
+        prob = self.prob
+        held = len(prob.free) - count
+        if self.linear or held <= 0:
+            self.add(prob.count <= count)
+            return
+        self._set_cases(list(itertools.combinations(prob.free, held)))
+
+    def _case_facts(self, case):
+        vals, facts = case
+        if facts is None:
+            sub = self._sub(vals)
+            facts = [z3.simplify(z3.substitute(f, *sub)) if sub else f for f in self.facts]
+            facts = [f for f in facts if not z3.is_true(f)]
+            if any(z3.is_false(f) for f in facts):
+                facts = False
+            case[1] = facts
+        return facts
+
+    def _sub(self, vals: dict):
+        enc = self.prob.ctx.enc
+        return [(enc.vars[v], enc.value(v, x)) for v, x in vals.items()]
 
     def check(self, *bounds):
         self.stats.checks += 1
         if self.linear:
             s = self.prob.ctx.solver
             r = check(s, self.deadline, *self.assume, *bounds)
-        else:
+            self.model = s.model() if r == z3.sat else None
+            self._values = {}
+            return r
+        unknown = False
+        for case in self.cases:
+            facts = self._case_facts(case)
+            if facts is False:
+                continue
             if self.deadline.expired():
                 return z3.unknown
-            s = z3.SolverFor(self.logic) if self.logic else z3.Solver()
+            sub = self._sub(case[0])
+            extra = [z3.substitute(b, *sub) if sub else b for b in bounds]
+            s = z3.SolverFor(self.logic) if self.logic and len(case[0]) >= len(self.prob.discrete) \
+                else z3.Solver()
             if self.deadline.end is not None:
                 s.set("timeout", self.deadline.ms())
-            s.add(*self.facts, *bounds)
+            s.add(*facts, *extra)
             r = s.check()
-        self.model = s.model() if r == z3.sat else None
-        return r
+            if r == z3.sat:
+                self.model, self._values = s.model(), dict(case[0])
+                return r
+            unknown |= r == z3.unknown
+        self.model = None
+        return z3.unknown if unknown else z3.unsat
+
+    def read(self) -> dict:
+        """The free variables in the last model (substituted ones from their case)."""
+        out = self.prob.read(self.model)
+        out.update(self._values)
+        return {v: (Fraction(x) if v in self.prob.numeric else x) for v, x in out.items()}
 
     def close(self) -> None:
         if self.linear:
             self.prob.ctx.solver.pop()
-
-
