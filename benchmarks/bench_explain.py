@@ -187,6 +187,15 @@ def main(argv=None) -> int:
         row(f"  of which infeasible ({len(stuck)}; ours adds all cores)", [ours[i] for i in stuck],
             [naive[i] for i in stuck], "")
     counts = {k: statuses.count(k) for k in sorted(set(statuses))}
+    follow = []
+    while len(follow) < 20:                  # mixed real/enum/bool: manual_follow reachable
+        s = dict(random_state(rnd, rnd.random() < 0.5), **{"robot.speed": 0.2})
+        s["env.visibility"] = max(s["env.visibility"], 0.3)
+        if not env.permitted("manual_follow", s):
+            follow.append(s)
+    row("counterfactual l1 to manual_follow (20, x/y/side/guiding)",
+        timed(lambda s: counterfactual(env, s, "manual_follow"), follow),
+        timed(lambda s: naive_counterfactual(env, s, "manual_follow"), follow), "")
 
     print(f"certexplain explanation latency, {env.id} ({len(mixed)} mixed states, {args.n} blocked)")
     print(f"{'query':52} {'median ms':>10} {'p95 ms':>9} {'naive med':>10} {'naive p95':>10} {'ratio':>7}  target")
