@@ -82,7 +82,8 @@ def test_cli_json(capsys, cobot_state):
     spec, s = str(ACCEPTANCE), cobot_state(human__dist=1.0)
     rc, out, _ = run(capsys, "why", spec, "--state", s, "--json")
     j = json.loads(out)
-    assert rc == 0 and j["behaviour"] == "reduced" and j["binding"][0]["constraint"] == "far"
+    assert rc == 0 and j["behaviour"] == "reduced" and j["binding"] == ["far"]
+    assert j["constraints"]["far"]["thresholds"] == {"P.sep_reduced": 1.2}
     assert j["sufficient_reason"] == {"human.dist": 1.0, "env.camera_conf": 0.9}
     rc, out, _ = run(capsys, "why-not", spec, "--state", s, "--behaviour", "full_speed", "--json")
     j = json.loads(out)

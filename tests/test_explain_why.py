@@ -63,7 +63,9 @@ def test_paper_why_slow_names_visibility(construction):
     j = a.to_json()
     for key in ("behaviour", "binding", "active", "sufficient_reason", "text"):
         assert key in j
-    assert j["binding"][0]["constraint"] == "visibility"
+    assert j["binding"] == ["visibility"] and j["active"] == ["visibility"]
+    assert j["constraints"]["visibility"]["values"] == {"env.visibility": 0.52}
+    assert j["constraints"]["visibility"]["margin"] == pytest.approx(-0.08)
 
 
 def test_why_candidate_kept(cobot):

@@ -51,7 +51,10 @@ def _mentions(template: str | None, name: str) -> bool:
 
 @dataclass
 class WhyAnswer:
-    """Why u_t: the binding constraints, the rest of C_t, and a sufficient reason."""
+    """Why u_t: the binding constraints, the rest of C_t, and a sufficient reason.
+
+    `binding` and `active` are ConstraintFacts; in JSON they are constraint ids, as in
+    `decide`, and `constraints` carries every constraint's facts by id."""
     behaviour: str
     candidate: str
     request: str | None
@@ -62,11 +65,12 @@ class WhyAnswer:
     text: str
     input_errors: list = field(default_factory=list)
     note: str = ""
+    constraints: dict[str, ConstraintFact] = field(default_factory=dict)
 
     def to_json(self) -> dict:
         return {"behaviour": self.behaviour, "candidate": self.candidate, "request": self.request,
-                "binding": [f.to_json() for f in self.binding],
-                "active": [f.to_json() for f in self.active],
+                "binding": [f.id for f in self.binding], "active": [f.id for f in self.active],
+                "constraints": {c: f.to_json() for c, f in self.constraints.items()},
                 "sufficient_reason": None if self.sufficient_reason is None else
                 {k: jsonable(v) for k, v in self.sufficient_reason.items()},
                 "sufficient_reason_minimal": self.sufficient_minimal,

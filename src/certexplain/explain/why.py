@@ -13,15 +13,16 @@ def why(env, state: dict, request: str | None = None, *, sufficient: bool = True
     d = env.decide(state, request=request)
     values = env.values(state)
     margins = d.margins
-    binding = [constraint_fact(env, c, values, margins) for c in d.binding]
-    active = [constraint_fact(env, c, values, margins) for c in d.active]
+    facts = {c: constraint_fact(env, c, values, margins) for c in env.spec.constraints}
+    binding = [facts[c] for c in d.binding]
+    active = [facts[c] for c in d.active]
     reason, minimal, note = None, False, "not requested"
     if sufficient:
         r = sufficient_reason(env, state, d.candidate, d.behaviour, timeout=timeout)
         reason, minimal, note = r.facts, r.minimal, r.note
     text = _text(env, d, binding, values, margins)
     return WhyAnswer(d.behaviour, d.candidate, request, binding, active, reason, minimal, text,
-                     d.input_errors, note)
+                     d.input_errors, note, facts)
 
 
 def previous(env, candidate: str, behaviour: str) -> str | None:
