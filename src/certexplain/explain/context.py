@@ -8,15 +8,11 @@ and pops, so nothing is re-encoded or re-asserted from one question to the next.
 from __future__ import annotations
 
 import time
-from fractions import Fraction
 
 import z3
 
 from ..ir import iter_nodes, nnf
 from ..state import reading_problem
-
-NONLINEAR = {"mul", "div", "pow", "sqrt"}
-
 
 class Context:
     """z3 terms and incremental solvers for one envelope (build with `Context.of(env)`)."""
@@ -41,9 +37,7 @@ class Context:
                 s.add(z3.Implies(lit, term != const))
         self._optimize = None
         self._linear: dict[tuple, bool] = {}
-        self.verifier = z3.Solver()
-        for cid, lit in self.req.items():
-            self.verifier.add(z3.Implies(lit, self.holds[cid]))
+        self.nlp_cache: dict = {}                  # nlp.py: one IPOPT problem per shape
         self._axioms = 0
         self.sync_axioms()
 
@@ -59,7 +53,6 @@ class Context:
         new = self.enc.axioms[self._axioms:]
         if new:
             self.solver.add(*new)
-            self.verifier.add(*new)
             if self._optimize is not None:
                 self._optimize.add(*new)
             self._axioms = len(self.enc.axioms)
@@ -151,7 +144,3 @@ def check(solver, deadline: Deadline, *assumptions):
         return z3.unknown
     solver.set("timeout", deadline.ms() if deadline.end is not None else 4294967295)
     return solver.check(*assumptions)
-
-
-def exact(v) -> Fraction:
-    return Fraction(v)

@@ -109,13 +109,6 @@ class _NLP:
         return [float(v) for v in r["x"].full().ravel()[:n]]
 
 
-def _cache(prob) -> dict:
-    ctx = prob.ctx
-    if not hasattr(ctx, "_nlp"):
-        ctx._nlp = {}
-    return ctx._nlp
-
-
 MAX_CHOICES = 16
 
 
@@ -152,7 +145,7 @@ def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> N
     combos = list(itertools.product(*domains)) if prob.discrete else [()]
     if len(combos) > MAX_COMBOS:
         combos = [tuple(prob.state[v] for v in prob.discrete)]
-    cache = _cache(prob)
+    cache = prob.ctx.nlp_cache
     x0 = [float(prob.state[v]) for v in prob.numeric]
     held = [i for i, v in enumerate(prob.numeric) if v in frozen]
     for combo in combos:
