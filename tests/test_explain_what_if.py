@@ -130,3 +130,20 @@ def test_cli_construction_what_if_text(capsys, tmp_path):
     rc, out, _ = run(capsys, "what-if", str(CONSTRUCTION), "--state", str(p), "--set", "human.x=2",
                      "--target", "continue")
     assert rc == 0 and "continue instead of stop" in out and "same certified parameters" in out
+
+
+def test_paper_guide_me_past_it(construction):
+    """'What if I guide you past it manually?' - 'If you remain within one meter on my
+    right side, I can switch to manual-follow': the counterfactual from S' brings the
+    guide to within P.guide_radius, keeps P.guide_min, and changes nothing else."""
+    s = dict(CONSTRUCTION_BASE, **{"human.x": 2.0, "human.y": 1.0, "robot.speed": 0.2,
+                                   "env.visibility": 0.35, "env.occluder": "forklift"})
+    a = construction.what_if(s, ["human.guiding=true", "human.side=right"], request="manual_follow",
+                             target="manual_follow", k=2)
+    assert a.target_permitted is False
+    cf = a.counterfactual
+    assert cf.status == "optimal" and set(cf.changes) <= {"human.x", "human.y"}
+    sep = construction.values(cf.state)["separation"]
+    assert 0.5 <= sep <= 1.0
+    assert construction.decide(cf.state, request="manual_follow").behaviour == "manual_follow"
+    assert cf.alternatives and cf.alternatives[0].cost >= cf.cost
