@@ -21,8 +21,11 @@ def why(env, state: dict, request: str | None = None, *, sufficient: bool = True
         r = sufficient_reason(env, state, d.candidate, d.behaviour, timeout=timeout)
         reason, minimal, note = r.facts, r.minimal, r.note
     text = _text(env, d, binding, values, margins)
+    if reason:
+        given = ", ".join(f"{k} = {_show(v)}" for k, v in reason.items())
+        text += f" Proved: every state with {given} gets the same decision."
     return WhyAnswer(d.behaviour, d.candidate, request, binding, active, reason, minimal, text,
-                     d.input_errors, note, facts)
+                     d.input_errors, note, constraints=facts)
 
 
 def previous(env, candidate: str, behaviour: str) -> str | None:
