@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import random
 import statistics
 import sys
@@ -34,8 +35,7 @@ from certexplain.explain.counterfactual import counterfactual, tolerance   # noq
 def random_state(rnd: random.Random, close: bool) -> dict:
     rx, ry = rnd.uniform(-5, 5), rnd.uniform(-5, 5)
     r = rnd.uniform(0.0, 1.45) if close else rnd.uniform(0, 6)
-    a = rnd.uniform(0, 6.283)
-    import math
+    a = rnd.uniform(0, 2 * math.pi)
     return {"human.x": round(rx + r * math.cos(a), 3), "human.y": round(ry + r * math.sin(a), 3),
             "human.side": rnd.choice(["left", "right", "front", "back"]),
             "human.guiding": rnd.random() < 0.3,
@@ -141,7 +141,7 @@ def pct(xs, p) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=200, help="states per counterfactual row")
+    ap.add_argument("--n", type=int, default=200, help="blocked states for the counterfactual rows")
     ap.add_argument("--seed", type=int, default=7)
     args = ap.parse_args(argv)
     env = certexplain.load(ROOT / "specs" / "construction.toml")
