@@ -46,11 +46,16 @@ def _add_search(p) -> None:
     p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
 
 
+def _timeout(args) -> float:
+    if not args.timeout > 0:
+        raise QueryError(f"--timeout must be positive, got {args.timeout}")
+    return args.timeout
+
+
 def _k(args) -> int:
     if args.k < 1:
         raise QueryError(f"--k must be at least 1, got {args.k}")
-    if args.timeout is not None and args.timeout <= 0:
-        raise QueryError(f"--timeout must be positive, got {args.timeout}")
+    _timeout(args)
     return args.k
 
 
@@ -60,7 +65,7 @@ def run_why(args) -> int:
     if args.request is not None:
         env.check_behaviour(args.request, "request")
     from ..explain.why import why
-    a = why(env, s, args.request, timeout=args.timeout)
+    a = why(env, s, args.request, timeout=_timeout(args))
     lines = [a.text, "", f"behaviour: {a.behaviour}   (candidate {a.candidate})"]
     for f in a.binding:
         lines.append(f"binding:   {f.id}  margin {fmt(f.margin)}  " + _facts(f))
@@ -85,7 +90,7 @@ def run_why_not(args) -> int:
     env = envelope(args)
     s = state(args, env)
     from ..explain.why_not import why_not
-    a = why_not(env, s, args.behaviour, timeout=args.timeout)
+    a = why_not(env, s, args.behaviour, timeout=_timeout(args))
     lines = [a.text]
     for f in a.violated:
         lines.append(f"violated:  {f.id}  margin {fmt(f.margin)}  {_facts(f)}")
