@@ -77,10 +77,14 @@ def constraint_facts(env, cids, state: dict, values: dict | None = None) -> dict
 
 def causes(env, cids, state: dict) -> dict:
     """`about` facts of the constraints that the condition does not read: the context
-    (the occluder, its zone) that explains why the reading is what it is."""
+    (the occluder, its zone) that explains why the reading is what it is. A constraint
+    failed by an unusable reading has no reading to explain: no cause is offered for it."""
+    from ..state import reading_problem
     out = {}
     for cid in cids:
         c = env.spec.constraints[cid]
+        if any(reading_problem(env.spec.variables[v], state.get(v)) for v in c.variables):
+            continue
         for a in c.about:
             if a in env.spec.variables and a not in c.variables:
                 v = state.get(a)

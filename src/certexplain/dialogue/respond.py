@@ -66,7 +66,11 @@ class Speaker:
         return text if first in ("my", "i", "you", "your", "the", "it", "we", "there") else f"I need you to {text}"
 
     def cause(self, cids, values: dict, facts: dict) -> str:
-        """Why the reading is what it is, from the lexicon's causes or the entities present."""
+        """Why the reading is what it is, from the lexicon's causes or the entities present;
+        nothing for a constraint failed by an unusable reading (there is no reading to explain)."""
+        cids = [c for c in cids if not self.bad_reading(c, values)]
+        if not cids:
+            return ""
         for cid in cids:
             tpl = self.lex.causes.get(cid)
             if tpl:
