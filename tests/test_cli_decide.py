@@ -64,3 +64,11 @@ def test_fail_safe_reading_reported(tmp_path):
     d = json.loads(out)
     assert rc == 0 and d["behaviour"] == "pause"
     assert d["input_errors"][0]["variable"] == "env.visibility"
+
+
+def test_a_reading_given_twice_is_refused(tmp_path):
+    bad = tmp_path / "twice.json"
+    for content in ['{"human.x": 5, "human": {"x": 0.5}}', '{"human.x": 5, "human.x": 0.5}']:
+        bad.write_text(content)
+        rc, _, err = cli("decide", str(CONSTRUCTION), "--state", str(bad))
+        assert rc == 2 and "twice" in err and "Traceback" not in err, err

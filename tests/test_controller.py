@@ -140,3 +140,55 @@ def test_batch_fail_safe(construction):
     assert list(b.bad_inputs["env.visibility"]) == [False, True, True]
     del cols["human.x"]
     assert list(construction.decide_batch(cols).behaviour) == ["stop"] * 3
+
+
+def _env(body: str):
+    from certexplain import Envelope
+    from certexplain.loader import load_text
+    return Envelope(load_text("""
+[envelope]
+id = "edge"
+version = "1"
+[state.h]
+x = { type = "real", range = [-1e300, 1e300] }
+y = { type = "real", range = [-10, 10] }
+n = { type = "int", range = [0, 10] }
+""" + body + """
+[behaviours]
+go = { requires = ["c"], fallback = "stop" }
+stop = { terminal = true }
+[policy]
+nominal = "go"
+""", "edge.toml"))
+
+
+def _both(env, state):
+    single = env.decide(state).behaviour
+    batch = env.decide_batch({k: np.array([v]) for k, v in state.items()}).behaviour[0]
+    return single, str(batch)
+
+
+def test_overflow_nan_never_lets_a_behaviour_through():
+    """inf - inf is NaN; Python's min() would drop it when it is not first. Fail safe instead."""
+    env = _env('[constraints.c]\nholds = "h.y >= 0 and h.x * h.x - h.x * h.x >= 1"')
+    assert _both(env, {"h.x": 1e200, "h.y": 5.0, "h.n": 1}) == ("stop", "stop")
+    assert env.decide({"h.x": 1e200, "h.y": 5.0, "h.n": 1}).input_errors[0]["constraint"] == "c"
+    env = _env('[constraints.c]\nholds = "h.x ** 4 >= 1 or h.y > 100"')
+    assert _both(env, {"h.x": 1e200, "h.y": 5.0, "h.n": 1}) == ("stop", "stop")
+    assert _both(env, {"h.x": 2.0, "h.y": 5.0, "h.n": 1}) == ("go", "go")
+
+
+def test_numpy_scalars_and_integral_floats_are_readings():
+    env = _env('[constraints.c]\nholds = "h.n >= 3 and h.y > 0"')
+    ok = {"h.x": 0.0, "h.y": np.float64(1.5), "h.n": np.int64(3)}
+    assert env.decide(ok).behaviour == "go" and env.decide(ok).input_errors == []
+    assert _both(env, {"h.x": 0.0, "h.y": 1.5, "h.n": 3.0}) == ("go", "go")   # 3.0 is the integer 3
+    d = env.decide({"h.x": 0.0, "h.y": 1.5, "h.n": 3.5})
+    assert d.behaviour == "stop" and "expected an integer" in d.input_errors[0]["problem"]
+    assert _both(env, {"h.x": 0.0, "h.y": 1.5, "h.n": 3.5}) == ("stop", "stop")
+
+
+def test_mixed_object_column_blocks_only_its_bad_rows(construction):
+    cols = {k: np.array([v, v, v], dtype=object) for k, v in BASE.items()}
+    cols["env.visibility"] = np.array([0.9, None, 0.52], dtype=object)
+    assert list(construction.decide_batch(cols).behaviour) == ["continue", "pause", "slow"]

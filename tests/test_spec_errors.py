@@ -71,6 +71,7 @@ CASES = [
     ("lambda", 'sep >= P.d"', '(lambda: 1)() > 0"', "not allowed", "17"),
     ("attribute chain", 'sep >= P.d"', 'human.x.real > 0"', "only `group.variable`", "17"),
     ("keyword arg", 'sep >= P.d"', 'max(sep, 1, key=1) > 0"', "keyword arguments", "17"),
+    ("infinite literal", 'sep >= P.d"', 'sep >= 1e400"', "not a finite float64", "17"),
     ("subscript", 'sep >= P.d"', 'human[0] > 0"', "not part of the envelope language", "17"),
 ]
 

@@ -101,3 +101,8 @@ def test_digest_ignores_formatting_not_content(construction):
     assert load_text(reformatted).digest == construction.digest
     assert load_text(text.replace("value = 0.6", "value = 0.61")).digest != construction.digest
 
+
+
+def test_unwritable_trace_is_an_error_not_a_crash(construction, tmp_path):
+    with pytest.raises(TraceError, match="cannot write the trace"):
+        TraceWriter(tmp_path / "no" / "such" / "dir" / "t.jsonl", construction)

@@ -98,8 +98,8 @@ class Envelope:
         blamed = {c for e in out for c in e["constraints"]}
         for cid, v in zip(self.constraint_ids, m):
             if v == float("-inf") and cid not in blamed:
-                out.append({"constraint": cid, "problem": "undefined here (division by zero or "
-                            "square root of a negative number): treated as violated"})
+                out.append({"constraint": cid, "problem": "undefined here (division by zero, square "
+                            "root of a negative number, or overflow): treated as violated"})
         return out
 
     def margins(self, state: dict) -> dict[str, float]:
@@ -139,7 +139,7 @@ class Envelope:
         from .explain.why import why
         return why(self, state, request)
 
-    def why_not(self, state: dict, behaviour: str, request: str | None = None):
+    def why_not(self, state: dict, behaviour: str):
         from .explain.why_not import why_not
         return why_not(self, state, behaviour)
 

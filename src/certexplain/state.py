@@ -5,19 +5,43 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from .errors import StateError
 
 
+def is_number(value) -> bool:
+    """A numeric reading: Python or numpy int/float, never a bool."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)))
+
+
+def is_integral(value) -> bool:
+    """A reading for an int variable: an integer, or a float with an integral value (3.0)."""
+    return is_number(value) and (isinstance(value, (int, np.integer)) or float(value).is_integer())
+
+
 def flatten(data: dict, prefix: str = "") -> dict:
-    """{"human": {"x": 1}} -> {"human.x": 1}; flat dotted keys pass through."""
+    """{"human": {"x": 1}} -> {"human.x": 1}; flat dotted keys pass through. A reading
+    given twice (flat and nested) is refused, never resolved by order."""
     out = {}
     for k, v in data.items():
         key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten(v, key + "."))
-        else:
-            out[key] = v
+        items = flatten(v, key + ".").items() if isinstance(v, dict) else [(key, v)]
+        for kk, vv in items:
+            if kk in out:
+                raise StateError(f"{kk!r} is given twice")
+            out[kk] = vv
     return out
+
+
+def _no_duplicates(pairs):
+    seen = {}
+    for k, v in pairs:
+        if k in seen:
+            raise StateError(f"key {k!r} appears twice")
+        seen[k] = v
+    return seen
 
 
 def normalize(spec, state, source: str = "state") -> dict:
@@ -25,7 +49,10 @@ def normalize(spec, state, source: str = "state") -> dict:
     if not isinstance(state, dict):
         raise StateError(f"{source}: a state is a JSON object of variable values, "
                          f"got {type(state).__name__}")
-    flat = flatten(state) if any(isinstance(v, dict) for v in state.values()) else state
+    try:
+        flat = flatten(state) if any(isinstance(v, dict) for v in state.values()) else state
+    except StateError as e:
+        raise StateError(f"{source}: {e}") from None
     unknown = [k for k in flat if k not in spec.variables]
     if unknown:
         raise StateError(f"{source}: {unknown[0]!r} names no variable of envelope {spec.id!r} "
@@ -39,9 +66,11 @@ def read_state_file(path: str, spec) -> dict:
     except OSError as e:
         raise StateError(f"{path}: cannot read state: {e.strerror}") from None
     try:
-        data = json.loads(text)
+        data = json.loads(text, object_pairs_hook=_no_duplicates)
     except json.JSONDecodeError as e:
         raise StateError(f"{path}:{e.lineno}:{e.colno}: not JSON: {e.msg}") from None
+    except StateError as e:
+        raise StateError(f"{path}: {e}") from None
     return normalize(spec, data, path)
 
 
@@ -51,12 +80,12 @@ def reading_problem(var, value) -> str | None:
     if value is None:
         return "missing"
     if kind in ("real", "int"):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not is_number(value):
             return f"expected a number, got {type(value).__name__} {value!r}"
-        if kind == "int" and not isinstance(value, int):
-            return f"expected an integer, got {value!r}"
-        if isinstance(value, float) and math.isnan(value):
+        if math.isnan(value):
             return "NaN"
+        if kind == "int" and not is_integral(value):
+            return f"expected an integer, got {value!r}"
         lo, hi = var.range
         if not lo <= value <= hi:
             return f"{value!r} is outside the range [{lo}, {hi}]"

@@ -56,7 +56,10 @@ class TraceWriter:
                 raise TraceError(f"{self.path}: recorded under envelope digest "
                                  f"{existing.get('digest', '?')[:12]}, not {envelope.digest[:12]}; "
                                  "write a new trace")
-        self._f = open(self.path, "a", encoding="utf-8")
+        try:
+            self._f = open(self.path, "a", encoding="utf-8")
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror}") from None
         if fresh:
             self._write(header(envelope))
         self._encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode

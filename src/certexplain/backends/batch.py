@@ -5,6 +5,7 @@ import numpy as np
 
 from ..ir import Node, Walker, fold, defined, margin
 from ..ir.nodes import TRUE
+from ..state import is_number
 
 TINY = -5e-324
 
@@ -83,10 +84,14 @@ def prepare_columns(spec, columns: dict, n: int | None = None, needed=None):
             if col.dtype.kind in "iuf":
                 x = col.astype(float, copy=False)
                 ok = (x >= var.range[0]) & (x <= var.range[1])
-                if kind == "int" and col.dtype.kind == "f":
-                    ok &= np.equal(np.floor(x), x)
+            elif col.dtype == object:                    # mixed column: judge each entry
+                ok = np.array([is_number(v) for v in col], dtype=bool)
+                x = np.array([float(v) if k else 0.0 for v, k in zip(col, ok)])
+                ok &= (x >= var.range[0]) & (x <= var.range[1])
             else:
                 x, ok = np.zeros(n), np.zeros(n, dtype=bool)
+            if kind == "int":
+                ok &= np.equal(np.floor(x), x)
         elif kind == "bool":
             if col.dtype == bool:
                 x, ok = col, np.ones(n, dtype=bool)
@@ -123,6 +128,6 @@ def evaluate_batch(spec, columns: dict):
             d_node = defined(m_node)
             if d_node is not TRUE:
                 ok &= np.broadcast_to(np.asarray(ev.walk(d_node), dtype=bool), (n,))
-            m = np.where(ok & ~np.isnan(m), m, -np.inf)
+            m = np.where(ok & np.isfinite(m), m, -np.inf)     # overflow/NaN: violated
             margins[cid], holds[cid] = m, m >= 0
     return holds, margins, oks, n

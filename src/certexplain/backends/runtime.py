@@ -9,6 +9,7 @@ import math
 from typing import Callable
 
 from ..ir import Node, Walker, iter_nodes, margin, variables
+from ..state import is_integral, is_number
 
 NEG_INF = float("-inf")
 TINY = -5e-324                      # the margin of a strict comparison at equality
@@ -18,6 +19,20 @@ _MISSING = object()
 
 def _strict(d):
     return d if d != 0 else TINY
+
+
+def _min(*a):
+    """min() that propagates NaN wherever it stands (Python's min drops a NaN that is not first)."""
+    r = min(a)
+    return r if r == r and not any(x != x for x in a) else NAN
+
+
+def _max(*a):
+    r = max(a)
+    return r if r == r and not any(x != x for x in a) else NAN
+
+
+NAN = float("nan")
 
 
 _BIN = {"add": "+", "sub": "-", "mul": "*", "div": "/", "lt": "<", "le": "<=", "gt": ">",
@@ -65,10 +80,10 @@ class PythonCode(Walker):
         return f"_sqrt({a})"
 
     def walk_min(self, n, *a):
-        return f"min({', '.join(a)})"
+        return f"_min({', '.join(a)})"
 
     def walk_max(self, n, *a):
-        return f"max({', '.join(a)})"
+        return f"_max({', '.join(a)})"
 
     def walk_strict(self, n, a):
         return f"_strict({a})"
@@ -90,6 +105,7 @@ class PythonCode(Walker):
 
 
 GLOBALS = {"_sqrt": math.sqrt, "_strict": _strict, "_E": EVAL_ERRORS, "_NINF": NEG_INF,
+           "_INF": float("inf"), "_min": _min, "_max": _max, "_num": is_number, "_int": is_integral,
            "_M": _MISSING, "__builtins__": {"min": min, "max": max, "abs": abs, "zip": zip,
                                             "float": float, "int": int, "str": str}}
 
@@ -98,11 +114,12 @@ def _valid_code(var, local: str) -> str:
     kind = var.type.kind
     if kind == "real":
         lo, hi = var.range
-        return (f"({local}.__class__ is float or {local}.__class__ is int) "
+        return (f"({local}.__class__ is float or {local}.__class__ is int or _num({local})) "
                 f"and {float(lo)!r} <= {local} <= {float(hi)!r}")
     if kind == "int":
         lo, hi = var.range
-        return f"{local}.__class__ is int and {int(lo)!r} <= {local} <= {int(hi)!r}"
+        return (f"({local}.__class__ is int or _int({local})) "
+                f"and {int(lo)!r} <= {local} <= {int(hi)!r}")
     if kind == "bool":
         return f"({local} is True or {local} is False)"
     return f"{local}.__class__ is str and {local} in _S{local[1:]}"
@@ -124,7 +141,8 @@ def compile_envelope(spec) -> tuple[Callable, tuple[str, ...], str]:
     """Generate `evaluate(state) -> (margins tuple, bad variable names or None)`.
 
     A bad reading (missing, wrong type, NaN, out of range) makes every constraint that reads
-    it -inf (violated); so does a constraint whose evaluation fails (division by zero)."""
+    it -inf (violated); so does a constraint whose evaluation fails (division by zero,
+    sqrt of a negative) or overflows to a non-finite margin (NaN never slips through)."""
     names = list(spec.variables)
     vlocal = {name: f"v{i}" for i, name in enumerate(names)}
     margins = {cid: margin(c.holds) for cid, c in spec.constraints.items()}
@@ -165,6 +183,7 @@ def compile_envelope(spec) -> tuple[Callable, tuple[str, ...], str]:
         text = code.walk(m)
         lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:",
                   f"            m{k} = {text}", "        except _E:", f"            m{k} = _NINF",
+                  f"        if not -_INF < m{k} < _INF:", f"            m{k} = _NINF",
                   "    else:", f"        m{k} = _NINF"]
         outs.append(f"m{k}")
     lines.append(f"    return ({', '.join(outs)}{',' if len(outs) == 1 else ''}), bad")

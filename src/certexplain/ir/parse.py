@@ -74,6 +74,8 @@ class _Builder:
         if isinstance(v, int):
             return const(v, INT)
         if isinstance(v, float):
+            if v != v or v in (float("inf"), float("-inf")):
+                self.fail(node, f"number {self.seg(node)} is not a finite float64")
             return const(v, REAL)
         if isinstance(v, str):
             return const(v, STR)
