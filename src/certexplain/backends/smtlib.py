@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from ..ir import Node, Walker, defined, margin, nnf
+from ..ir import Node, Walker, defined, defined_lazy, margin, nnf
 
 
 def sym(name: str) -> str:
@@ -70,9 +70,9 @@ class SmtLibWriter(Walker):
                 out.append(f"(and (<= {lo_s} {sym(var.name)}) (<= {sym(var.name)} {hi_s}))")
         return out
 
-    def formula(self, node: Node) -> str:
+    def formula(self, node: Node, *, lazy: bool = False) -> str:
         """A condition with the same definedness guard as the z3 backend."""
-        d = defined(margin(node))
+        d = defined_lazy(node) if lazy else defined(margin(node))
         body = self.walk(nnf(node))
         return body if d.op == "const" and d.value is True else f"(and {self.walk(d)} {body})"
 

@@ -9,7 +9,7 @@ from fractions import Fraction
 
 import z3
 
-from ..ir import Node, Walker, defined, margin, nnf
+from ..ir import Node, Walker, defined, defined_lazy, margin, nnf
 
 _SORTS: dict[tuple, tuple] = {}
 
@@ -115,9 +115,10 @@ class Z3Encoder(Walker):
             self._holds[cid] = self.formula(node)
         return self._holds[cid]
 
-    def formula(self, node: Node) -> z3.BoolRef:
-        """Encode a condition with the definedness guard the runtime enforces."""
-        d = defined(margin(node))
+    def formula(self, node: Node, *, lazy: bool = False) -> z3.BoolRef:
+        """Encode a condition with the definedness guard the runtime enforces (strict for
+        constraints; `lazy` = short-circuit, as the runtime evaluates a property's claim)."""
+        d = defined_lazy(node) if lazy else defined(margin(node))
         body = self.walk(nnf(node))
         return body if d.op == "const" and d.value is True else z3.And(self.walk(d), body)
 

@@ -120,3 +120,47 @@ def defined(n: Node) -> Node:
         return r
 
     return go(n)
+
+
+def defined_lazy(n: Node) -> Node:
+    """Definedness under Python's short-circuit evaluation of the condition itself (how the
+    runtime evaluates a property's claim): `a and b` needs b defined only where a holds,
+    `a or b` and `implies(a, b)` only where a fails / holds, `ite` only on the taken branch.
+    Used for `[[properties]]` claims; constraints use the strict `defined(margin(.))`."""
+    memo: dict[int, Node] = {}
+
+    def guard(cond: Node, d: Node) -> Node:
+        return TRUE if d is TRUE else _mk("implies", [cond, d])
+
+    def go(m: Node) -> Node:
+        key = id(m)
+        if key in memo:
+            return memo[key]
+        op = m.op
+        if op in ("and", "or"):
+            parts, prefix = [], []
+            for a in m.args:
+                da = go(a)
+                if prefix and da is not TRUE:
+                    ctx = conj(prefix)
+                    da = guard(ctx, da)
+                parts.append(da)
+                prefix.append(a if op == "and" else _mk("not", [a]))
+            r = conj(parts)
+        elif op == "implies":
+            a, b = m.args
+            r = conj([go(a), guard(a, go(b))])
+        elif op == "ite":
+            c, a, b = m.args
+            r = conj([go(c), guard(c, go(a)), guard(_mk("not", [c]), go(b))])
+        else:
+            parts = [go(a) for a in m.args]
+            if op == "div":
+                parts.append(_mk("ne", [m.args[1], const(0)]))
+            elif op == "sqrt":
+                parts.append(_mk("ge", [m.args[0], const(0)]))
+            r = conj(parts)
+        memo[key] = r
+        return r
+
+    return go(n)

@@ -96,11 +96,11 @@ class _Checker:
     def add(self, check: str, subject: str, message: str, witness=None, **details):
         self.findings.append(Finding(check, SEVERITY[check], subject, message, witness, details))
 
-    def inconclusive(self, subject: str, question: str, about: str):
-        """A question the solver left open: as severe as the finding it might have been,
-        because a timeout is never a clean bill."""
+    def inconclusive(self, subject: str, question: str, about: str, why: str | None = None):
+        """A question left open (a timeout, or no runtime-confirmed witness): as severe as
+        the finding it might have been, because an open question is never a clean bill."""
         f = Finding("inconclusive", SEVERITY[about], subject,
-                    f"the solver could not decide {question} within "
+                    why or f"the solver could not decide {question} within "
                     f"{self.o.timeout_ms / 1000:g} s; nothing is claimed about it", None,
                     {"about": about})
         self.findings.append(f)
@@ -288,7 +288,7 @@ class _Checker:
         o, env, spec = self.o, self.env, self.spec
         enc = o.enc
         for p in spec.properties:
-            claim = o.formula(p.claim)
+            claim = o.formula(p.claim, lazy=True)
             decided = enc.extras["decision"] == enc.decision()
             negated = [decided, z3.Not(claim)]
             fn = compile_expr(p.claim, spec)
@@ -308,9 +308,10 @@ class _Checker:
                          candidate=cand, decision=dec)
                 continue
             r = o.ask(extra=negated)
-            if r == SAT:
-                self.add("property_violated", p.id, f"the claim `{p.text}` fails in exact "
-                         "arithmetic, but no counterexample survived float rounding")
+            if r == SAT:                 # no confirmed witness: never claim a violation
+                self.inconclusive(p.id, "", "property_violated",
+                                  f"the claim `{p.text}` fails in exact arithmetic, but no "
+                                  "counterexample survived float rounding; nothing is claimed")
             elif r == UNKNOWN:
                 self.inconclusive(p.id, f"whether the claim `{p.text}` holds", "property_violated")
 

@@ -84,8 +84,8 @@ class Oracle:
             self.solver.add(*new)
         self._axioms_in = len(self.enc.axioms)
 
-    def formula(self, node: Node) -> z3.BoolRef:
-        f = self.enc.formula(node)
+    def formula(self, node: Node, *, lazy: bool = False) -> z3.BoolRef:
+        f = self.enc.formula(node, lazy=lazy)
         self._sync_axioms()
         return f
 

@@ -119,7 +119,7 @@ def obligations(env) -> list[Obligation]:
     for p in spec.properties:
         w = SmtLibWriter(spec)
         extras = w.extras()
-        claim = w.formula(p.claim)
+        claim = w.formula(p.claim, lazy=True)
         asserts = w.domain() + [f"(= {sym('decision')} {w.decision()})", f"(not {claim})"]
         out.append(Obligation(p.id, "property", p.text,
                               script(w, asserts, extras=extras,
@@ -224,7 +224,7 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
         return None
     p = next(p for p in spec.properties if p.id == ob.id)
     enc, fn = o.enc, compile_expr(p.claim, spec)
-    extra = [enc.extras["decision"] == enc.decision(), z3.Not(o.formula(p.claim))]
+    extra = [enc.extras["decision"] == enc.decision(), z3.Not(o.formula(p.claim, lazy=True))]
     conf = lambda s, m: claim_fails(env, fn, s, o.behaviour_of(m, enc.extras["candidate"]))
     w, model = o.witness((), conf, extra=extra,
                          conditions=[(p.claim, False)] + condition_nodes(spec, list(spec.constraints)))
@@ -263,8 +263,8 @@ def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: i
         return Outcome(ob, UNKNOWN, results, ce, True if ce else None, error)
     if ce is not None:
         return Outcome(ob, REFUTED, results, ce, True)
-    if vals == {"sat"}:
-        return Outcome(ob, REFUTED, results, None, None, note="both solvers refute the claim in "
+    if vals == {"sat"}:                  # refuted needs a runtime-confirmed counterexample
+        return Outcome(ob, UNKNOWN, results, None, None, note="both solvers refute the claim in "
                        "exact arithmetic, but no counterexample survived float rounding")
     return Outcome(ob, UNKNOWN, results)
 
