@@ -22,7 +22,7 @@ def why(env, state: dict, request: str | None = None, *, sufficient: bool = True
         reason, minimal, note = r.facts, r.minimal, r.note
     text = _text(env, d, binding, values, margins)
     if reason:
-        given = ", ".join(f"{k} = {_show(v)}" for k, v in reason.items())
+        given = ", ".join(f"{k} = {_exact(v)}" for k, v in reason.items())
         text += f" Proved: every state with {given} gets the same decision."
     return WhyAnswer(d.behaviour, d.candidate, request, binding, active, reason, minimal, text,
                      d.input_errors, note, constraints=facts)
@@ -45,6 +45,11 @@ def describe(f: ConstraintFact) -> str:
 
 def _show(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _exact(v) -> str:
+    """A proved fact exactly as proved (repr round-trips float64), not a rounded display."""
+    return repr(v) if isinstance(v, float) else str(v)
 
 
 def _text(env, d, binding, values, margins) -> str:
