@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from ..errors import QueryError
 from ..state import jsonable
 from . import grounding as engine
-from .hypothesis import Ambiguous, apply_steps
+from .hypothesis import Ambiguous, Refused, apply_steps, refuse_parameters
 from .memory import Proposal
 from .understand import Query, Step
 
@@ -39,7 +39,7 @@ class Answer:
         if self.decision is not None:
             out["decision"] = self.decision.to_json()
         for k in ("changes", "target", "target_permitted", "feasible", "level", "accepted",
-                  "conditions", "why_not", "counterfactual"):
+                  "conditions", "why_not", "counterfactual", "refused", "options"):
             if k in self.content:
                 out[k] = _clean(self.content[k])
         return out
@@ -185,6 +185,13 @@ def why_not(s, q: Query, rec: dict) -> Answer:
     env, mem = s.env, s.memory
     current = rec["behaviour"]
     b = None
+    other = _unnamed(s.lex, q) if not q.behaviours else None
+    if other:                                       # "why not fly?": no such behaviour
+        names = [s.lex.behaviour_name(x) for x in env.spec.behaviours]
+        a = _ask_back(s, rec, f"I have no behaviour called \"{other}\". I can "
+                      + ", ".join(names[:-1]) + " or " + names[-1] + ": which do you mean?", intent="clarify")
+        a.content["options"] = list(env.spec.behaviours)
+        return a
     if q.behaviours:
         opts = q.behaviours[0]
         b = next((x for x in opts if x != current), opts[0])
@@ -204,6 +211,26 @@ def why_not(s, q: Query, rec: dict) -> Answer:
                    "margins": env.margins(state)}, violated, facts)
 
 
+_CUE_WORDS = set("""why not no do does did you i we it can could would will should may might must is are
+was were be been being the a an to what how come still only instead now then so and but please just
+ever yet mode anymore there that this me us my your let right take need needed get make able allowed
+permitted possible ok okay safe from stop stopping stops prevent prevents preventing keep keeping
+block blocking blocks hold holding holds ? ! . = either again also too already yourself""".split())
+
+
+def _unnamed(lex, q: Query) -> str | None:
+    """The words a why-not names that are no behaviour, entity, variable or action of the
+    envelope ("fly" in "why not fly?"), or None when nothing is left over ("why not?")."""
+    from .words import normalise, quantities, tokens
+    from .understand import _AT, _match
+    from .words import stem
+    toks = tokens(_AT.sub(" ", normalise(q.text)))
+    spans = [(m.start, m.end) for m in _match(lex, [stem(t) for t in toks])]
+    spans += [(x.start, x.end) for x in quantities(toks)]
+    left = [t for i, t in enumerate(toks) if t not in _CUE_WORDS and not any(a <= i < b for a, b in spans)]
+    return " ".join(left) or None
+
+
 def what_if(s, q: Query, rec: dict) -> Answer:
     env, mem, lex = s.env, s.memory, s.lex
     state = rec["state"]
@@ -211,6 +238,8 @@ def what_if(s, q: Query, rec: dict) -> Answer:
         mem.discuss(rec["t"], rec["behaviour"])
     steps = list(q.steps)
     follow = False
+    if q.parameters and not steps:                  # "what if d_min were 1?": P is certified
+        return _refused(s, rec, refuse_parameters(env.spec, tuple(q.parameters)))
     if q.amount is not None and not steps:
         last = next((i for i in range(len(mem.steps) - 1, -1, -1)
                      if mem.steps[i].action and lex.actions[mem.steps[i].action].move is not None
@@ -234,6 +263,8 @@ def what_if(s, q: Query, rec: dict) -> Answer:
         a = _ask_back(s, rec, str(e))
         a.content["options"] = list(e.options)
         return a
+    except Refused as e:
+        return _refused(s, rec, e)
     target = None
     if q.behaviours:
         opts = q.behaviours[0]
@@ -331,6 +362,23 @@ def status(s, q: Query, rec: dict) -> Answer:
 
 def unknown(s, q: Query, rec: dict) -> Answer:
     return Answer("unknown", rec["t"], rec["behaviour"], {"examples": examples(s.lex, rec)})
+
+
+def _refused(s, rec, e: Refused) -> Answer:
+    """A what-if not answered, with why: nothing is guessed, the hypothetical is not kept."""
+    spec = s.env.spec
+    info = {"kind": e.kind, "reason": str(e), **e.info}
+    facts, cids = {}, []
+    if e.kind == "reading":
+        bad = [b["variable"] for b in e.info["readings"]]
+        facts = {v: rec["state"].get(v) for v in bad}
+        cids = [c for c, x in spec.constraints.items() if set(bad) & set(x.variables)]
+    elif e.kind == "parameter":
+        facts = {p: spec.parameters[p[2:]].value for p in e.info["parameters"]}
+        cids = [c for c, x in spec.constraints.items() if {p[2:] for p in e.info["parameters"]} & set(x.parameters)]
+    elif e.info.get("variable") in spec.variables:
+        facts = {e.info["variable"]: e.info.get("value")}
+    return Answer("what_if", rec["t"], rec["behaviour"], {"refused": info}, cids, facts)
 
 
 def _ask_back(s, rec, question: str, intent: str = "what_if") -> Answer:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from ..errors import QueryError
+from ..state import reading_problem
 from .lexicon import Lexicon
 from .understand import Step
 
@@ -21,12 +22,24 @@ class Ambiguous(QueryError):
         super().__init__(f"which {word} do you mean: {' or '.join(options)}?")
 
 
+class Refused(QueryError):
+    """A what-if that is not answered by guessing: a value outside a variable's declared
+    range, a fraction for an integer, a certified parameter, or a position computed from an
+    unusable reading. `kind` is range | integer | parameter | reading; `info` the details."""
+
+    def __init__(self, message: str, kind: str, **info):
+        self.kind, self.info = kind, info
+        super().__init__(message)
+
+
 def apply_steps(lex: Lexicon, state: dict, steps: list[Step], entities=()) -> dict:
     """The changes {var: new value} that the steps make to `state`, in order. A clear step
     with no facts ("it leaves") clears the entities last talked about."""
     spec = lex.env.spec
     cur = dict(state)
     for s in steps:
+        if s.params:
+            raise refuse_parameters(spec, s.params, s)
         if s.clear is not None:
             facts = s.clear or {k: v for e in entities for k, v in lex.entities[e].facts.items()
                                 if "none" in getattr(spec.variables[k].type, "values", ())}
@@ -44,16 +57,16 @@ def apply_steps(lex: Lexicon, state: dict, steps: list[Step], entities=()) -> di
                 _radial(spec, cur, a.move, a.anchor, delta=a.sign * amount)
         elif s.var == "distance":
             mover = next(a for a in lex.actions.values() if a.move is not None)
-            _radial(spec, cur, mover.move, mover.anchor, to=s.value)
+            _radial(spec, cur, mover.move, mover.anchor, to=_distance("the distance", s.value))
         elif s.var is not None:
             var = _choose(lex, s)
             if var in spec.defines:
                 mover = next((a for a in lex.actions.values() if a.move is not None), None)
                 if mover is None:
                     raise QueryError(f"{var} is computed from other readings; name the readings to change")
-                _radial(spec, cur, mover.move, mover.anchor, to=float(s.value))
+                _radial(spec, cur, mover.move, mover.anchor, to=_distance(var, s.value))
             else:
-                cur[var] = _typed(spec.variables[var], s.value)
+                cur[var] = _typed(spec.variables[var], s.value, s.unit)
     return {k: v for k, v in cur.items() if state.get(k) != v or k not in state}
 
 
@@ -67,16 +80,62 @@ def _choose(lex: Lexicon, s: Step) -> str:
     raise Ambiguous(s.var.split(".")[-1], opts)
 
 
-def _typed(var, value):
+def refuse_parameters(spec, params: tuple[str, ...], s: Step | None = None) -> Refused:
+    """P is certified: a what-if that would change it is refused, naming the parameters."""
+    s = s or Step()
+    names = [f"P.{p}" for p in params]
+    listed = "; ".join(f"P.{p} = {_g(spec.parameters[p].value)}"
+                       + (f" {spec.parameters[p].unit}" if getattr(spec.parameters[p], "unit", None) else "")
+                       + (f" - {spec.parameters[p].doc}" if spec.parameters[p].doc else "")
+                       for p in params)
+    one = len(names) == 1
+    msg = (f"I can't answer that what-if: {'that is' if one else 'those are'} the certified "
+           f"parameter{'' if one else 's'} {', '.join(names)} ({listed}), and a what-if never changes P.")
+    if s.var in spec.defines and isinstance(s.value, (int, float)) and not isinstance(s.value, bool):
+        msg += f" I can tell you what would happen if the reading changed, e.g. \"what if I were {s.value:g} m away?\""
+    return Refused(msg, "parameter", parameters=names,
+                   value=s.value if isinstance(s.value, (int, float)) else None,
+                   suggest=s.var in spec.defines)
+
+
+def _g(v) -> str:
+    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v).lower()
+
+
+def _number(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+        raise Refused(f"{name} is a number, not {value!r}", "range", variable=name, value=value)
+    return float(value)
+
+
+def _distance(name: str, value) -> float:
+    v = _number(name, value)
+    if v < 0:
+        raise Refused(f"a distance can't be negative ({v:g}); I don't guess what you meant",
+                      "range", variable=name, value=v)
+    return v
+
+
+def _typed(var, value, unit: str | None = None):
+    """The value as the variable's type; anything outside its declared range, or a fraction
+    for an integer, is refused rather than rescaled or rounded."""
     kind = var.type.kind
-    if kind == "real":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise QueryError(f"{var.name} is a number, not {value!r}")
-        if var.range and var.range[1] <= 1.0 and value > 1.0 and value <= 100:
-            value = value / 100.0                        # "visibility 70" read as 70 %
-        return float(value)
-    if kind == "int":
-        return int(round(value))
+    if kind in ("real", "int"):
+        value = _number(var.name, value)
+        if unit == "%" and var.range and var.range[1] > 1.0:
+            value *= 100.0                               # "70 %" of a 0..100 reading
+        lo, hi = var.range
+        if not lo <= value <= hi:
+            raise Refused(f"I can't answer that what-if: {var.name} = {value:g} is outside its declared "
+                          f"range [{lo:g}, {hi:g}]" + (" (for a percentage, write %, e.g. 70 %)" if hi <= 1.0 < value <= 100
+                                                        and unit != "%" else "") + ".",
+                          "range", variable=var.name, value=value, range=[lo, hi])
+        if kind == "int":
+            if value != int(value):
+                raise Refused(f"I can't answer that what-if: {var.name} is a whole number, not {value:g}.",
+                              "integer", variable=var.name, value=value)
+            return int(value)
+        return value
     if kind == "bool":
         return bool(value)
     if value not in var.type.values:
@@ -87,6 +146,13 @@ def _typed(var, value):
 def _radial(spec, cur: dict, point, anchor, delta: float | None = None, to: float | None = None) -> None:
     """Move `point` along the line from `anchor`: by `delta` metres, or to distance `to`."""
     (px, py), (ax, ay) = point, anchor
+    bad = [{"variable": v, "problem": p} for v in (px, py, ax, ay)
+           for p in [reading_problem(spec.variables[v], cur.get(v))] if p]
+    if bad:                                      # never guess a position from a bad reading
+        raise Refused("I can't work out where that would put you: "
+                      + "; ".join(f"{b['variable']} is unusable ({b['problem']})" for b in bad)
+                      + ". I never guess a position: with an unusable reading I fail safe and treat "
+                        "every check that reads it as failed.", "reading", readings=bad)
     dx, dy = cur[px] - cur[ax], cur[py] - cur[ay]
     d = math.hypot(dx, dy)
     ux, uy = (dx / d, dy / d) if d > 1e-9 else (1.0, 0.0)

@@ -102,6 +102,9 @@ class Speaker:
     def text(self, a: Answer, role: str) -> str:
         if "ask_back" in a.content:
             return a.content["ask_back"]
+        if "refused" in a.content:
+            body = self._refused(a, role)
+            return f"{self.engineer_head(a)} {body}" if role == "engineer" else body
         fn = getattr(self, "_" + a.intent)
         body = fn(a, role)
         return f"{self.engineer_head(a)} {body}" if role == "engineer" else body
@@ -359,6 +362,32 @@ class Speaker:
                 f" {self.env.spec.variables[k].unit}" if k in self.env.spec.variables and self.env.spec.variables[k].unit
                 else " m" if k == "separation" else "") + "."
         return txt
+
+    def _refused(self, a: Answer, role: str) -> str:
+        """A what-if not answered (nothing guessed): the engineer gets the ids, the worker words;
+        a certified parameter is named as P.<id> for both."""
+        r = a.content["refused"]
+        if role == "engineer" or r["kind"] == "parameter":
+            return r["reason"]
+        spec, lex = self.env.spec, self.lex
+
+        def whose(v):
+            return ("my " if spec.variables[v].group in ("robot", "env") else "your ") + lex.variable_name(v) \
+                if v in spec.variables else str(v)
+        if r["kind"] == "reading":
+            bad = " and ".join(f"{whose(b['variable'])} reading is unusable ({b['problem']})" for b in r["readings"])
+            return (f"I can't work out where that would put you: {bad}. I never guess a position: with an "
+                    f"unusable reading I fail safe and treat the checks that read it as failed, so I "
+                    f"{lex.behaviour_said(a.behaviour)}.")
+        v = r.get("variable")
+        if r["kind"] == "integer":
+            return f"I can't answer that what-if: {whose(v)} is a whole number, not {_n(r['value'])}."
+        if "range" in r:
+            lo, hi = r["range"]
+            hint = " (for a percentage, write %, e.g. 70 %)" if hi <= 1.0 < r["value"] <= 100 else ""
+            return (f"I can't answer that what-if: {_n(r['value'])} is outside the range of {whose(v)}, "
+                    f"which is {_n(lo)} to {_n(hi)}{hint}. I don't guess what you meant.")
+        return r["reason"]
 
     def _unknown(self, a: Answer, role: str) -> str:
         return "I answer questions about my safety decisions. You can ask: " + "; ".join(a.content["examples"]) + "."

@@ -66,12 +66,17 @@ class Session:
         role = check_role(role or self.role)
         if not isinstance(text, str) or not text.strip():
             raise QueryError("ask a question, for example \"why did you stop?\"")
-        q = understand(text, self.lex)
-        if q.at is not None:
-            self.at(q.at)                 # "why did you stop at 17 s?"
-        rec = self.record()
-        a = getattr(answers, q.intent)(self, q, rec)
-        a.text = self.speaker.text(a, role)
+        try:
+            q = understand(text, self.lex)
+            if q.at is not None:
+                self.at(q.at)                 # "why did you stop at 17 s?"
+            rec = self.record()
+            a = getattr(answers, q.intent)(self, q, rec)
+            a.text = self.speaker.text(a, role)
+        except (TypeError, KeyError, ValueError, ArithmeticError, AttributeError, IndexError) as e:
+            # a bug must not kill a chat or print a traceback: one turn fails, with the reason
+            raise QueryError(f"I could not answer that ({type(e).__name__}: {e}); "
+                             "please rephrase, or report this question") from e
         self.memory.last_intent = a.intent
         self.memory.history.append((text, a.text))
         return a

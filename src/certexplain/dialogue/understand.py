@@ -10,7 +10,7 @@ import re
 from dataclasses import dataclass, field
 
 from .lexicon import Lexicon
-from .words import Quantity, normalise, quantities, stem, tokens
+from .words import Quantity, normalise, quantities, stem, stems, tokens
 
 INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
 
@@ -32,6 +32,8 @@ class Step:
     options: tuple[str, ...] = ()     # when the variable is ambiguous
     value: object = None
     clear: dict | None = None         # entity facts to clear ("the forklift leaves")
+    unit: str | None = None           # the unit the value was given in ("%", "m")
+    params: tuple[str, ...] = ()      # certified parameters named ("the minimum separation"): refused
 
 
 @dataclass
@@ -47,6 +49,7 @@ class Query:
     go_ahead: bool = False            # "do it", "let's go"
     deeper: bool = False              # a bare "why?" / "how so?"
     at: float | None = None           # a time named in the question ("at 12 s", "t = 12")
+    parameters: list[str] = field(default_factory=list)   # certified parameters named (P ids)
 
     def behaviour(self, prefer: str | None = None, conservative: bool = False) -> str | None:
         """The behaviour meant: the first mention; an ambiguous one is resolved by `prefer`."""
@@ -160,6 +163,7 @@ def understand(text: str, lex: Lexicon) -> Query:
     q.entities = [k for m in mentions if m.kind == "entity" for k in m.keys[:1]]
     q.variables = [m.keys[0] for m in mentions if m.kind == "variable"]
     q.more = bool(_MORE.search(plain))
+    q.parameters = _parameters(lex, normalise(text), toks, mentions)
     if at:
         q.at = float(at.group(1) or at.group(2))
 
@@ -237,7 +241,8 @@ def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity], pla
         qi = next((i for i, x in enumerate(qty) if x.start == j and i not in used), None)
         if qi is not None:
             used.add(qi)
-            steps.append(Step(var=m.keys[0], options=_options(lex, m, toks), value=qty[qi].value))
+            steps.append(Step(var=m.keys[0], options=_options(lex, m, toks), value=qty[qi].value,
+                              unit=qty[qi].unit, params=_qualified(lex, m, toks)))
         elif nxt is not None and nxt.kind == "entity":
             e = lex.entities[nxt.keys[0]]
             var = next(iter(e.facts))
@@ -298,6 +303,47 @@ def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity], pla
         elif any(spec.variables[v].actionable for v in e.facts):
             steps.append(Step(var=next(iter(e.facts)), value=next(iter(e.facts.values()))))
     return steps
+
+
+_QUAL_BEFORE = {"minimum", "min", "maximum", "max", "required", "allowed", "permitted", "safety",
+                "certified", "needed", "lowest", "highest", "smallest", "largest"}
+_QUAL_AFTER = {"threshold", "thresholds", "limit", "limits", "minimum", "maximum", "requirement",
+               "parameter", "bound", "setting"}
+
+
+def _qualified(lex: Lexicon, m: Mention, toks) -> tuple[str, ...]:
+    """The certified parameters meant when a variable is named as a limit ("the minimum
+    separation", "the visibility threshold"): the parameters of the constraints about that
+    variable, narrowed to those whose doc shares the most words with the phrase."""
+    before = toks[m.start - 1] if m.start > 0 else None
+    after = toks[m.end] if m.end < len(toks) else None
+    qual = [w for w, ok in ((before, before in _QUAL_BEFORE), (after, after in _QUAL_AFTER)) if ok]
+    if not qual:
+        return ()
+    spec = lex.env.spec
+    key = m.keys[0]
+    cands = [p for c in spec.constraints.values() if key in c.variables or key in c.about
+             for p in sorted(c.parameters)]
+    cands = list(dict.fromkeys(cands))
+    if not cands:
+        return ()
+    said = {stem(w) for w in qual + toks[m.start:m.end]} | {"minimum" if w == "min" else "maximum" if w == "max"
+                                                           else w for w in qual}
+    score = {p: len(said & set(stems(f"{p.replace('_', ' ')} {spec.parameters[p].doc}"))) for p in cands}
+    best = max(score.values())
+    return tuple(p for p in cands if score[p] == best) if best else tuple(cands)
+
+
+def _parameters(lex: Lexicon, text: str, toks, mentions: list[Mention]) -> list[str]:
+    """Certified parameters named in the utterance: by id ("d_min", "P.d_min") or as a
+    qualified variable ("the minimum separation")."""
+    spec = lex.env.spec
+    out = [w for pre, w in re.findall(r"(?<![\w.])(p\.)?([a-z_][a-z0-9_]*)\b", text)
+           if w in spec.parameters and (pre or "_" in w)]
+    for m in mentions:
+        if m.kind == "variable":
+            out += _qualified(lex, m, toks)
+    return list(dict.fromkeys(out))
 
 
 def _options(lex: Lexicon, m: Mention, toks) -> tuple[str, ...]:
