@@ -204,3 +204,9 @@ def test_why_not_an_unknown_behaviour_asks_which(construction, q):
 def test_why_not_known_behaviours_unchanged(construction, q, b):
     a = session(construction, _state({"env.visibility": 0.35})).ask(q)
     assert a.intent == "why_not" and a.content["behaviour_asked"] == b, a.text
+
+
+def test_a_move_off_the_map_is_refused(construction):
+    a = session(construction).ask("what if I step back 40 m?")
+    assert a.intent == "what_if" and a.content["refused"]["kind"] == "range"
+    assert a.content["refused"]["range"] == [-30, 30] and "-30 to 30" in a.text

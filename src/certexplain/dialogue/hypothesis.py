@@ -161,5 +161,7 @@ def _radial(spec, cur: dict, point, anchor, delta: float | None = None, to: floa
     for name, v in ((px, x), (py, y)):
         lo, hi = spec.variables[name].range
         if not lo <= v <= hi:
-            raise QueryError(f"that would put {name} at {v:.2f}, outside its range [{lo}, {hi}]")
+            raise Refused(f"I can't answer that what-if: it would put {name} at {v:.2f}, outside its "
+                          f"declared range [{lo:g}, {hi:g}].", "range", variable=name, value=round(v, 2),
+                          range=[lo, hi])
     cur[px], cur[py] = round(x, 6), round(y, 6)
