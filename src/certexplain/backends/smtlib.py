@@ -23,13 +23,28 @@ def integer(value: int) -> str:
     return f"(- {abs(value)})" if value < 0 else str(value)
 
 
+# unit roundoff of binary64 round-to-nearest, and the smallest subnormal (absolute error
+# of a result that underflows)
+UNIT_ROUNDOFF = "(/ 1.0 9007199254740992.0)"
+SUBNORMAL = "(/ 1.0 " + str(2 ** 1074) + ".0)"
+
+
 class SmtLibWriter(Walker):
-    """IR -> SMT-LIB2 terms; collects the declarations and axioms the terms need."""
+    """IR -> SMT-LIB2 terms; collects the declarations and axioms the terms need.
+
+    With `float_model=True` the terms describe what the float64 runtime computes rather
+    than exact reals: every rounding operation (+ - * / sqrt, and each multiplication of a
+    power) on real values becomes an auxiliary `f` with |f - r| <= u*|r| + eta, where r is
+    the exact result on the operands' own float values (the standard model of IEEE
+    round-to-nearest), and f has the sign of r. Comparisons, min/max, abs and negation are exact in float64. A proof
+    under this model holds for the controller the robot runs, rounding included."""
     name = "smtlib"
 
-    def __init__(self, spec):
+    def __init__(self, spec, *, float_model: bool = False):
         super().__init__()
         self.spec = spec
+        self.float_model = float_model
+        self._rounded: dict[tuple[str, int], str] = {}
         self.aux: list[str] = []
         self.axioms: list[str] = []
         self.sorts: dict[str, tuple[str, tuple[str, ...]]] = {}
@@ -149,13 +164,31 @@ class SmtLibWriter(Walker):
             args = [self._real(a, t) for a, t in zip(n.args, args)]
         return f"({op} {' '.join(args)})"
 
-    walk_add = lambda self, n, a, b: self._arith(n, "+", [a, b])
-    walk_sub = lambda self, n, a, b: self._arith(n, "-", [a, b])
-    walk_mul = lambda self, n, a, b: self._arith(n, "*", [a, b])
+    def rounded(self, n, exact: str, ulps: int = 1) -> str:
+        """In the float model, the float64 result of an operation whose exact value is
+        `exact` (on float operands); otherwise `exact` itself. Int arithmetic is exact."""
+        if not self.float_model or n.type.kind == "int":
+            return exact
+        key = (exact, ulps)
+        if key in self._rounded:      # float64 is deterministic: the same operation on the
+            return self._rounded[key] # same float operands gives the same result
+        f = sym(f"fl!{len(self.aux) + 1}")
+        self._rounded[key] = f
+        self.aux.append(f)
+        r, bound = exact, f"(+ (* {ulps}.0 {UNIT_ROUNDOFF} (ite (>= {exact} 0.0) {exact} (- {exact}))) {SUBNORMAL})"
+        # rounding is within the bound, and keeps the sign (round-to-nearest maps 0 to 0
+        # and is monotone, so a non-negative exact result never rounds below zero)
+        self.axioms.append(f"(and (<= (- {f} {r}) {bound}) (<= (- {r} {f}) {bound}) "
+                           f"(=> (>= {r} 0.0) (>= {f} 0.0)) (=> (<= {r} 0.0) (<= {f} 0.0)))")
+        return f
+
+    walk_add = lambda self, n, a, b: self.rounded(n, self._arith(n, "+", [a, b]))
+    walk_sub = lambda self, n, a, b: self.rounded(n, self._arith(n, "-", [a, b]))
+    walk_mul = lambda self, n, a, b: self.rounded(n, self._arith(n, "*", [a, b]))
     walk_neg = lambda self, n, a: f"(- {a})"
 
     def walk_div(self, n, a, b):
-        return f"(/ {self._real(n.args[0], a)} {self._real(n.args[1], b)})"
+        return self.rounded(n, f"(/ {self._real(n.args[0], a)} {self._real(n.args[1], b)})")
 
     def _cmp(self, n, a, b, op):
         x, y = n.args
@@ -180,9 +213,17 @@ class SmtLibWriter(Walker):
         return f"(ite {c} {a} {b})"
 
     def walk_pow(self, n, a):
-        if n.value == 0:
+        k = n.value
+        if k == 0:
             return "1" if n.type.kind == "int" else "1.0"
-        return a if n.value == 1 else f"(* {' '.join([a] * n.value)})"
+        if k == 1:
+            return a
+        if k <= 3:                    # the runtime multiplies: x*x, (x*x)*x, each rounded
+            out = a
+            for _ in range(k - 1):
+                out = self.rounded(n, f"(* {out} {a})")
+            return out
+        return self.rounded(n, f"(* {' '.join([a] * k)})", ulps=2)   # libm pow: < 1 ulp
 
     def walk_abs(self, n, a):
         zero = "0" if n.type.kind == "int" else "0.0"
@@ -193,7 +234,7 @@ class SmtLibWriter(Walker):
         self.aux.append(y)
         x = self._real(n.args[0], a)
         self.axioms.append(f"(=> (>= {x} 0.0) (and (>= {y} 0.0) (= (* {y} {y}) {x})))")
-        return y
+        return self.rounded(n, y)     # math.sqrt is correctly rounded
 
     def _minmax(self, n, args, op):
         if n.type.kind == "real":

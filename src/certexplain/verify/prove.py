@@ -104,7 +104,7 @@ def obligations(env) -> list[Obligation]:
     """The built-in obligations, then one per declared assumption and per property."""
     spec = env.spec
     out = []
-    w = SmtLibWriter(spec)
+    w = SmtLibWriter(spec, float_model=True)
     t = spec.terminal
     out.append(Obligation(TERMINAL, "builtin", f"{t} is permitted in every state of the domain",
                           script(w, w.domain() + [f"(not {w.permitted(t)})"],
@@ -112,12 +112,12 @@ def obligations(env) -> list[Obligation]:
     out.append(Obligation(CHAINS, "builtin", f"every fallback chain ends at {t}",
                           _chains_script(spec)))
     for a in spec.assumptions:
-        w = SmtLibWriter(spec)
+        w = SmtLibWriter(spec, float_model=True)
         out.append(Obligation(f"assumption.{a.id}", "assumption", a.text,
                               script(w, [f"(not {w.formula(a.holds)})"],
                                      comment=f"{spec.id}: assumption {a.id}: {a.text}")))
     for p in spec.properties:
-        w = SmtLibWriter(spec)
+        w = SmtLibWriter(spec, float_model=True)
         extras = w.extras()
         claim = w.formula(p.claim, lazy=True)
         asserts = w.domain() + [f"(= {sym('decision')} {w.decision()})", f"(not {claim})"]
@@ -131,7 +131,7 @@ def obligations(env) -> list[Obligation]:
 def _chains_script(spec) -> str:
     """`fallback` as a function on behaviours (a dangling fallback is stuck in place); every
     candidate reaches the terminal within |behaviours| steps iff the negation is unsat."""
-    w = SmtLibWriter(spec)
+    w = SmtLibWriter(spec, float_model=True)
     extras = w.extras()
     sort = w.sort_of(w.behaviour_type)
     t = spec.terminal
