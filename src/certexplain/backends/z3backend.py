@@ -33,13 +33,24 @@ def enum_sort(name: str, values: tuple[str, ...]):
     return _SORTS[key]
 
 
+_U = z3.RealVal("1/9007199254740992")          # unit roundoff of binary64
+_ETA = z3.RealVal(f"1/{2 ** 1074}")              # smallest subnormal
+
+
 class Z3Encoder(Walker):
-    """IR -> z3 terms for one spec. Keep one encoder per spec and reuse it (terms are cached)."""
+    """IR -> z3 terms for one spec. Keep one encoder per spec and reuse it (terms are cached).
+
+    `float_model=True`: the terms describe the float64 runtime instead of exact reals, as in
+    `SmtLibWriter(float_model=True)` — each rounding operation is an auxiliary within one
+    unit roundoff (plus the smallest subnormal) of the exact result on float operands,
+    with its sign, shared by identical operations (float64 is deterministic)."""
     name = "z3"
 
-    def __init__(self, spec, prefix: str = ""):
+    def __init__(self, spec, prefix: str = "", *, float_model: bool = False):
         super().__init__()
         self.spec, self.prefix = spec, prefix
+        self.float_model = float_model
+        self._rounded: dict[tuple[int, int], z3.ArithRef] = {}
         self.vars: dict[str, z3.ExprRef] = {}
         self.axioms: list[z3.BoolRef] = []
         self._aux = 0
@@ -172,9 +183,25 @@ class Z3Encoder(Walker):
             return z3.IntVal(p.value)
         return _real(p.value)
 
-    walk_add = lambda self, n, a, b: a + b
-    walk_sub = lambda self, n, a, b: a - b
-    walk_mul = lambda self, n, a, b: a * b
+    def rounded(self, n, exact, ulps: int = 1):
+        """The float64 result of an operation with this exact value (float model only)."""
+        if not self.float_model or n.type.kind == "int":
+            return exact
+        if z3.is_int(exact):
+            exact = z3.ToReal(exact)
+        key = (exact.get_id(), ulps)
+        if key not in self._rounded:
+            self._aux += 1
+            f = z3.Real(f"{self.prefix}fl!{self._aux}")
+            bound = ulps * _U * z3.If(exact >= 0, exact, -exact) + _ETA
+            self.axioms.append(z3.And(f - exact <= bound, exact - f <= bound,
+                                      z3.Implies(exact >= 0, f >= 0), z3.Implies(exact <= 0, f <= 0)))
+            self._rounded[key] = f
+        return self._rounded[key]
+
+    walk_add = lambda self, n, a, b: self.rounded(n, a + b)
+    walk_sub = lambda self, n, a, b: self.rounded(n, a - b)
+    walk_mul = lambda self, n, a, b: self.rounded(n, a * b)
     walk_neg = lambda self, n, a: -a
     walk_lt = lambda self, n, a, b: a < b
     walk_le = lambda self, n, a, b: a <= b
@@ -191,15 +218,16 @@ class Z3Encoder(Walker):
     def walk_div(self, n, a, b):
         if z3.is_int(a):
             a = z3.ToReal(a)
-        return a / b
+        return self.rounded(n, a / b)
 
     def walk_pow(self, n, a):
-        if n.value == 0:
+        k = n.value
+        if k == 0:
             return z3.IntVal(1) if z3.is_int(a) else z3.RealVal(1)
         out = a
-        for _ in range(n.value - 1):
-            out = out * a
-        return out
+        for _ in range(k - 1):                 # the runtime multiplies for k <= 3
+            out = self.rounded(n, out * a) if k <= 3 else out * a
+        return out if k <= 3 else self.rounded(n, out, ulps=2)   # libm pow: < 1 ulp
 
     def walk_abs(self, n, a):
         return z3.If(a >= 0, a, -a)
@@ -209,7 +237,7 @@ class Z3Encoder(Walker):
         y = z3.Real(f"{self.prefix}sqrt!{self._aux}")
         x = z3.ToReal(a) if z3.is_int(a) else a
         self.axioms.append(z3.Implies(x >= 0, z3.And(y >= 0, y * y == x)))
-        return y
+        return self.rounded(n, y)              # math.sqrt is correctly rounded
 
     def walk_min(self, n, *a):
         out = a[0]

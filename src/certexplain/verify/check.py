@@ -92,6 +92,21 @@ class _Checker:
         self.o = Oracle(env, timeout_ms, incremental)
         self.findings: list[Finding] = []
         self.vacuous: set[str] = set()
+        self.fo: Oracle | None = None          # float-model oracle, built on first need
+
+    def sure_unsat(self, *lits) -> bool:
+        """An exact-real `unsat` holds for the float64 controller too only if the float model
+        of the runtime (rounding as bounded auxiliaries) is unsat as well."""
+        if self.fo is None:
+            self.fo = Oracle(self.env, self.o.timeout_ms, incremental=False, float_model=True)
+        return not lits or self.fo.ask_fresh(*lits) == UNSAT
+
+    def rounding(self, subject: str, about: str, claim: str):
+        """Exact reals exclude it, float64 rounding may not: claim nothing, as severe as `about`."""
+        self.findings.append(Finding("inconclusive", SEVERITY[about], subject,
+                                     f"in exact arithmetic {claim}; float64 rounding, as the "
+                                     "controller computes, may break that, so nothing is "
+                                     "claimed", None, {"about": about}))
 
     def add(self, check: str, subject: str, message: str, witness=None, **details):
         self.findings.append(Finding(check, SEVERITY[check], subject, message, witness, details))
@@ -160,6 +175,9 @@ class _Checker:
         for cid, c in self.spec.constraints.items():
             h = self.o.h[cid]
             r = self.o.ask(h)
+            if r == UNSAT and not self.sure_unsat(h):
+                self.rounding(cid, "unsatisfiable_constraint", f"no state satisfies {cid}")
+                continue
             if r == UNSAT:
                 self.add("unsatisfiable_constraint", cid, f"{cid} can never hold: no state in the "
                          f"domain satisfies `{c.text}`{self.params([cid])}{self.ranges([cid])}; every "
@@ -168,7 +186,9 @@ class _Checker:
             if r == UNKNOWN:
                 self.inconclusive(cid, f"whether {cid} can hold", "unsatisfiable_constraint")
             r = self.o.ask(self.o.n[cid])
-            if r == UNSAT:
+            if r == UNSAT and not self.sure_unsat(self.o.n[cid]):
+                self.rounding(cid, "vacuous_constraint", f"{cid} holds in every state")
+            elif r == UNSAT:
                 self.vacuous.add(cid)
                 self.add("vacuous_constraint", cid, f"{cid} holds in every state of the domain: "
                          f"`{c.text}`{self.params([cid])}{self.ranges([cid])} can never be "
@@ -186,6 +206,9 @@ class _Checker:
         w, _ = self.o.witness((self.o.q[t],), conf,
                               conditions=condition_nodes(self.spec, self.spec.behaviours[t].requires))
         r = SAT if w is not None else self.o.ask(self.o.q[t])
+        if r == UNSAT and not self.sure_unsat(self.o.q[t]):
+            self.rounding(t, "terminal_not_always_permitted", f"{t} is permitted everywhere")
+            return
         if r == SAT:
             self.add("terminal_not_always_permitted", t, f"the terminal behaviour {t} is blocked "
                      f"where {' or '.join(self.cond(c) for c in self.spec.behaviours[t].requires)} "
@@ -202,6 +225,9 @@ class _Checker:
                 continue
             lits = [o.h[c] for c in beh.requires]
             r = o.ask(*lits)
+            if r == UNSAT and not self.sure_unsat(*lits):
+                self.rounding(b, "unreachable_behaviour", f"{b} can never be permitted")
+                continue
             if r == UNSAT:
                 core, minimal = o.minimal_core(lits)
                 names = [str(x)[2:] for x in core]
@@ -246,7 +272,10 @@ class _Checker:
                 continue
             others = [o.h[c] for c in beh.requires if c != r]
             ans = o.ask(*others, o.n[r])
-            if ans == UNSAT:
+            if ans == UNSAT and not self.sure_unsat(*others, o.n[r]):
+                self.rounding(f"{b}.{r}", "redundant_requirement",
+                              f"{b}'s other requirements imply {r}")
+            elif ans == UNSAT:
                 core, _ = o.minimal_core(others, fixed=(o.n[r],))
                 names = [str(x)[2:] for x in core]
                 self.add("redundant_requirement", f"{b}.{r}", f"{b}'s requirement {self.cond(r)} "
@@ -268,6 +297,10 @@ class _Checker:
                          conditions=condition_nodes(self.spec, sorted(cids)))
         if w is None:
             r = o.ask(o.p[b], o.q[f])
+            if r == UNSAT and not self.sure_unsat(o.p[b], o.q[f]):
+                self.rounding(b, "non_monotone_fallback",
+                              f"{f} is permitted wherever {b} is")
+                return
             if r == UNKNOWN:
                 self.inconclusive(b, f"whether {b}'s fallback {f} can be blocked where {b} is "
                                   "permitted", "non_monotone_fallback")
@@ -285,35 +318,46 @@ class _Checker:
                  f"itself is permitted{extra}", w, fallback=f)
 
     def properties(self):
-        o, env, spec = self.o, self.env, self.spec
-        enc = o.enc
+        env, spec = self.env, self.spec
         for p in spec.properties:
-            claim = o.formula(p.claim, lazy=True)
-            decided = enc.extras["decision"] == enc.decision()
-            negated = [decided, z3.Not(claim)]
-            fn = compile_expr(p.claim, spec)
-
-            def conf(state, model, fn=fn):
-                cand = o.behaviour_of(model, enc.extras["candidate"])
-                return claim_fails(env, fn, state, cand)
-
-            cids = sorted(spec.constraints)
-            w, model = o.witness((), conf, extra=negated,
-                                 conditions=[(p.claim, False)] + condition_nodes(spec, cids))
+            w, cand, r = self._property(self.o, p)
+            if w is None and r == UNSAT and not self._float_holds(p):
+                w, cand, r = self._property(self.fo, p)       # look again in float64 terms
+                if w is None:
+                    self.rounding(p.id, "property_violated", f"the claim `{p.text}` holds")
+                    continue
             if w is not None:
-                cand = o.behaviour_of(model, enc.extras["candidate"])
                 dec = env.decide(w, request=cand).behaviour
                 self.add("property_violated", p.id, f"the claim `{p.text}` fails: with candidate "
                          f"{cand} the controller decides {dec} in the witness state", w,
                          candidate=cand, decision=dec)
-                continue
-            r = o.ask(extra=negated)
-            if r == SAT:                 # no confirmed witness: never claim a violation
+            elif r == SAT:               # no confirmed witness: never claim a violation
                 self.inconclusive(p.id, "", "property_violated",
                                   f"the claim `{p.text}` fails in exact arithmetic, but no "
                                   "counterexample survived float rounding; nothing is claimed")
             elif r == UNKNOWN:
                 self.inconclusive(p.id, f"whether the claim `{p.text}` holds", "property_violated")
+
+    def _negated(self, o, p) -> list:
+        enc = o.enc
+        return [enc.extras["decision"] == enc.decision(), z3.Not(o.formula(p.claim, lazy=True))]
+
+    def _property(self, o, p):
+        """(runtime-confirmed witness or None, its candidate, the solver's answer)."""
+        env, spec, enc = self.env, self.spec, o.enc
+        fn = compile_expr(p.claim, spec)
+        negated = self._negated(o, p)
+        conf = lambda state, model: claim_fails(env, fn, state, o.behaviour_of(model, enc.extras["candidate"]))
+        w, model = o.witness((), conf, extra=negated,
+                             conditions=[(p.claim, False)] + condition_nodes(spec, sorted(spec.constraints)))
+        if w is not None:
+            return w, o.behaviour_of(model, enc.extras["candidate"]), SAT
+        return None, None, o.ask(extra=negated)
+
+    def _float_holds(self, p) -> bool:
+        """The claim also holds in the float model of the runtime."""
+        self.sure_unsat()                      # builds the float oracle
+        return self.fo.ask_fresh(extra=self._negated(self.fo, p)) == UNSAT
 
 
 def claim_fails(env, fn, state: dict, candidate: str) -> bool:

@@ -26,8 +26,11 @@ class Oracle:
     `p!b -> permitted(b)`, `q!b -> not permitted(b)`). With incremental=False every question
     gets a fresh solver instead (the naive baseline of the benchmark)."""
 
-    def __init__(self, env, timeout_ms: int = 10000, incremental: bool = True):
-        self.env, self.spec, self.enc = env, env.spec, env.z3
+    def __init__(self, env, timeout_ms: int = 10000, incremental: bool = True,
+                 float_model: bool = False):
+        from ..backends.z3backend import Z3Encoder
+        self.env, self.spec = env, env.spec
+        self.enc = Z3Encoder(env.spec, float_model=True) if float_model else env.z3
         self.timeout_ms, self.incremental = timeout_ms, incremental
         self.questions = 0
         enc, spec = self.enc, self.spec
@@ -109,6 +112,14 @@ class Oracle:
         finally:
             s.pop()
         return _answer(r)
+
+    def ask_fresh(self, *literals, extra: list | None = None) -> str:
+        """The question in a fresh solver with the literals asserted (not assumed), so
+        z3 may pick its nonlinear engine; used to confirm an `unsat` in the float model."""
+        self.questions += 1
+        s = self._fresh()
+        s.add(*self.enc.axioms, *self._definitions(literals), *literals, *(extra or []))
+        return _answer(s.check())
 
     def model(self):
         if not self.incremental:
