@@ -3,7 +3,6 @@
 Each entry: (expression, state, expected value). Expected values are written out by hand."""
 from __future__ import annotations
 
-import math
 
 CORPUS_SPEC = """
 [envelope]

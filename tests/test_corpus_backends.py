@@ -53,7 +53,6 @@ def z3_(n, state):
 def smtlib_holds(n, state) -> bool:
     w = SmtLibWriter(SPEC)
     f = w.formula(n)
-    enc = Z3Encoder(SPEC)
     pins = [f"(= |{k}| {w.walk(parse(repr(v) if not isinstance(v, bool) else str(v), SCOPE))})"
             if SPEC.variables[k].type.kind != "enum" else f"(= |{k}| |{SPEC.variables[k].type.name}:{v}|)"
             for k, v in state.items()]

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import json
-from fractions import Fraction
 
 import pytest
 import z3

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import pytest
 
@@ -15,7 +14,7 @@ from certexplain.verify.check import claim_fails
 from certexplain.backends.runtime import compile_expr
 from certexplain.verify.prove import (CHAINS, TERMINAL, combine, obligations, prove)
 from certexplain.verify.solvers import SolverResult, run_cvc5, run_z3
-from conftest import ACCEPTANCE, CONSTRUCTION, ROOT, SPECS
+from conftest import ACCEPTANCE, ROOT, SPECS
 
 SPEC = """
 [envelope]

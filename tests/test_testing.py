@@ -3,7 +3,7 @@ really does land next to the boundary, on both sides."""
 from __future__ import annotations
 
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import InvalidArgument
 
 import certexplain.testing as testing

@@ -106,3 +106,13 @@ def test_digest_ignores_formatting_not_content(construction):
 def test_unwritable_trace_is_an_error_not_a_crash(construction, tmp_path):
     with pytest.raises(TraceError, match="cannot write the trace"):
         TraceWriter(tmp_path / "no" / "such" / "dir" / "t.jsonl", construction)
+
+
+def test_numpy_scalar_readings_are_recorded(construction, tmp_path):
+    import numpy as np
+    p = tmp_path / "t.jsonl"
+    s = dict(BASE, **{"env.visibility": np.float64(0.52), "human.x": np.int64(4)})
+    with TraceWriter(p, construction) as w:
+        w.append(construction.decide(s), t=0.0)
+    [rec] = open_trace(p, construction).records()
+    assert rec["behaviour"] == "slow" and rec["state"]["human.x"] == 4

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .backends.runtime import compile_envelope
+from .backends.runtime import EVAL_ERRORS, compile_envelope
 from .decision import BatchDecision, Decision
 from .errors import QueryError, StateError
 from .loader import load_spec
@@ -20,7 +20,7 @@ class Envelope:
     def __init__(self, spec: Spec):
         self.spec = spec
         self._evaluate, self.constraint_ids, self.source = compile_envelope(spec)
-        index = {c: i for i, c in enumerate(self.constraint_ids)}
+        self._index = index = {c: i for i, c in enumerate(self.constraint_ids)}
         self._varset = frozenset(spec.variables)
         self._chains = {b: tuple((x, tuple(index[c] for c in sorted(
             spec.behaviours[x].requires, key=index.__getitem__))) for x in spec.chain(b))
@@ -108,8 +108,7 @@ class Envelope:
 
     def permitted(self, behaviour: str, state: dict) -> bool:
         m, _ = self._evaluate(self.state(state))
-        idx = {c: i for i, c in enumerate(self.constraint_ids)}
-        return all(m[idx[c]] >= 0 for c in self.spec.behaviours[self.check_behaviour(behaviour)].requires)
+        return all(m[self._index[c]] >= 0 for c in self.spec.behaviours[self.check_behaviour(behaviour)].requires)
 
     def decide_batch(self, columns: dict, request: str | None = None) -> BatchDecision:
         """Decisions over numpy columns (one array per variable, aligned)."""
@@ -171,7 +170,7 @@ class Envelope:
         for name, fn in self._define_fns.items():
             try:
                 out[name] = fn(state)
-            except Exception:             # missing/bad reading or undefined arithmetic
+            except (KeyError, *EVAL_ERRORS):   # missing/bad reading or undefined arithmetic
                 pass
         return out
 

@@ -38,7 +38,7 @@ class _Locator:
 
     def find(self, header: str | None, key: str | None = None, nth: int = 0,
              needle: str | None = None) -> tuple[int | None, int | None]:
-        current, count, start = None, -1, None
+        current, count = None, -1
         for i, raw in enumerate(self.lines):
             line = raw.strip()
             if line.startswith("["):

@@ -110,7 +110,10 @@ def input_errors(spec, state: dict, names=None) -> list[dict]:
 
 
 def jsonable(value):
-    """A state value as JSON can carry it (NaN/inf as strings, never silently)."""
+    """A state value as JSON can carry it (numpy scalars as Python numbers, NaN/inf as
+    strings, never silently)."""
+    if isinstance(value, (np.generic,)):
+        value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
     return value

@@ -8,7 +8,6 @@ without reading the whole file."""
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,7 +71,7 @@ class TraceWriter:
         """Write one tick and flush it (a crash loses at most the line being written)."""
         try:                                   # fast path: every number finite
             line = self._encode(record(decision, t, sanitize=False))
-        except ValueError:                     # -inf margins (fail-safe) or NaN readings
+        except (ValueError, TypeError):        # -inf margins (fail-safe), NaN, numpy scalars
             line = self._encode(record(decision, t))
         self._f.write(line + "\n")
         self._f.flush()

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ir import Node, Walker, fold, defined, margin
+from ..ir import Walker, fold, defined, margin
 from ..ir.nodes import TRUE
 from ..state import is_number
 

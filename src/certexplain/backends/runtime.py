@@ -146,7 +146,6 @@ def compile_envelope(spec) -> tuple[Callable, tuple[str, ...], str]:
     names = list(spec.variables)
     vlocal = {name: f"v{i}" for i, name in enumerate(names)}
     margins = {cid: margin(c.holds) for cid, c in spec.constraints.items()}
-    define_ids = {id(node): name for name, node in spec.defines.items()}
     strict = {cid: _strict_nodes(m) for cid, m in margins.items()}
     alln = {cid: {id(x) for x in iter_nodes(m)} for cid, m in margins.items()}
     hoist = [name for name, node in spec.defines.items()

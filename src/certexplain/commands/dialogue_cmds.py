@@ -1,7 +1,6 @@
 """`simulate`, `ask`, `chat`, `demo`, `plot`: the dialogue over recorded traces (issue 5)."""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile

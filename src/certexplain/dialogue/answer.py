@@ -7,7 +7,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from ..errors import QueryError
 from ..state import jsonable
 from . import grounding as engine
 from .hypothesis import Ambiguous, Refused, apply_steps, refuse_parameters

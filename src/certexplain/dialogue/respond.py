@@ -306,7 +306,7 @@ class Speaker:
 
     def _moved_words(self, ch: dict) -> str:
         """'you were 4.1 m away (now 2.1 m)' when the worker's position changes."""
-        env, lex = self.env, self.lex
+        lex = self.lex
         mover = next((x for x in lex.actions.values() if x.move is not None), None)
         if mover is None:
             return "you moved"

@@ -12,7 +12,7 @@ computes them the same way:
 from __future__ import annotations
 
 from .nodes import FLIP, Node, TRUE, FALSE, const
-from .types import BOOL, REAL, INT
+from .types import BOOL, REAL
 
 
 def _mk(op, args, type_=BOOL, value=None) -> Node:

@@ -92,14 +92,19 @@ class _Checker:
         self.o = Oracle(env, timeout_ms, incremental)
         self.findings: list[Finding] = []
         self.vacuous: set[str] = set()
-        self.fo: Oracle | None = None          # float-model oracle, built on first need
+        self._fo: Oracle | None = None
+
+    @property
+    def fo(self) -> Oracle:
+        """The float-model oracle (rounding as bounded auxiliaries), built on first need."""
+        if self._fo is None:
+            self._fo = Oracle(self.env, self.o.timeout_ms, incremental=False, float_model=True)
+        return self._fo
 
     def sure_unsat(self, *lits) -> bool:
         """An exact-real `unsat` holds for the float64 controller too only if the float model
-        of the runtime (rounding as bounded auxiliaries) is unsat as well."""
-        if self.fo is None:
-            self.fo = Oracle(self.env, self.o.timeout_ms, incremental=False, float_model=True)
-        return not lits or self.fo.ask_fresh(*lits) == UNSAT
+        of the runtime is unsat as well."""
+        return self.fo.ask_fresh(*lits) == UNSAT
 
     def rounding(self, subject: str, about: str, claim: str):
         """Exact reals exclude it, float64 rounding may not: claim nothing, as severe as `about`."""
@@ -356,7 +361,6 @@ class _Checker:
 
     def _float_holds(self, p) -> bool:
         """The claim also holds in the float model of the runtime."""
-        self.sure_unsat()                      # builds the float oracle
         return self.fo.ask_fresh(extra=self._negated(self.fo, p)) == UNSAT
 
 
