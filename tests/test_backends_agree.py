@@ -13,7 +13,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from certexplain.backends.z3backend import evaluate_holds
+from z3ref import Fresh
 
 from conftest import COBOT_BASE, CONSTRUCTION_BASE
 
@@ -82,6 +82,15 @@ def exact_comparison(c) -> bool:
     return not any(n.op in ("add", "sub", "mul", "div", "sqrt", "pow") for n in iter_nodes(c.holds))
 
 
+def z3_holds(env, state, cid) -> bool:
+    """Does cid hold in state, decided by z3 on the exact values of the readings?"""
+    import z3
+    f = Fresh(env, domain=False)
+    f.pin(state, sorted(env.spec.constraints[cid].variables))
+    f.add(z3.Not(f.holds(cid)))
+    return f.check() == z3.unsat
+
+
 def assert_agree(env, state):
     d = env.decide(state)
     cols = {k: np.array([v]) for k, v in state.items()}
@@ -92,7 +101,7 @@ def assert_agree(env, state):
         assert bool(b.holds[cid][0]) == (m >= 0), cid
         assert b.margins[cid][0] == m or math.isclose(b.margins[cid][0], m, rel_tol=1e-12, abs_tol=1e-12)
         if exact_comparison(c) or abs(m) > 1e-9:
-            assert evaluate_holds(env.spec, env.z3, state, cid) == (m >= 0), (cid, m, state)
+            assert z3_holds(env, state, cid) == (m >= 0), (cid, m, state)
 
 
 @SETTINGS

@@ -279,12 +279,12 @@ def test_generated_envelopes_incremental_equals_naive(seed):
     assert key(a) == key(b)
     assert any(f.check == "unreachable_behaviour" for f in a.findings)
     import z3
-    enc = env.z3
+    from z3ref import Fresh
 
     def sat(cids):
-        s = z3.Solver()
-        s.add(*enc.domain(), *enc.axioms, *[enc.holds(c) for c in cids])
-        return s.check() == z3.sat
+        f = Fresh(env)
+        f.add(*[f.holds(c) for c in cids])
+        return f.check() == z3.sat
 
     for f in a.findings:
         if f.check == "unreachable_behaviour":        # the core is unsat, and minimal

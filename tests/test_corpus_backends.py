@@ -8,14 +8,20 @@ import numpy as np
 import pytest
 import z3
 
-from certexplain.backends import CasadiEncoder, NumpyEval, SmtLibWriter, Z3Encoder, compile_expr, script
-from certexplain.backends.batch import prepare_columns
-from certexplain.ir import Scope, margin, parse
+from certexplain.backends import batch
+from certexplain.backends.casadi_backend import CasadiTranslator
+from certexplain.backends.exact import holds_exactly, value as exact_value
+from certexplain.backends.runtime import compile_expr
+from certexplain.backends.smtlib import Script
+from certexplain.backends.z3backend import Z3Translator
+from certexplain.ir import Scope, cmp, conj, const, margin, neg_bool, parse
+from certexplain.ir.passes import Lowering
 from certexplain.loader import load_text
 
 from corpus import CONDITIONS, CORPUS_SPEC, NUMERIC
 
 SPEC = load_text(CORPUS_SPEC, "corpus.toml")
+LOW = Lowering(SPEC, "exact")
 SCOPE = Scope({v.name: v.type for v in SPEC.variables.values()},
               {p.name: p.type for p in SPEC.parameters.values()}, SPEC.defines.get)
 
@@ -29,18 +35,22 @@ def runtime(n, state):
 
 
 def numpy_(n, state):
-    arrays, _, _ = prepare_columns(SPEC, {k: np.array([v]) for k, v in state.items()})
-    out = NumpyEval(arrays, {p.name: p.value for p in SPEC.parameters.values()}).walk(n)
+    cols = batch.convert(SPEC, {k: np.array([v]) for k, v in state.items()})
+    out = batch.compile_expr(n, SPEC)(cols)
     return np.asarray(out).reshape(-1)[0].item()
 
 
+def pins(state):
+    return [cmp("eq", LOW.var(k), const(v, SPEC.variables[k].type)) for k, v in state.items()]
+
+
 def z3_(n, state):
-    enc = Z3Encoder(SPEC)
-    term = enc.walk(n)
+    low = LOW.lower(LOW.prepare(n))
+    t = Z3Translator(SPEC)
     s = z3.Solver()
-    s.add(*enc.axioms, *enc.pin(state))
+    s.add(*(t.walk(x) for x in low.side), *(t.walk(p) for p in pins(state)))
     assert s.check() == z3.sat
-    v = s.model().eval(term, model_completion=True)
+    v = s.model().eval(t.walk(low.body), model_completion=True)
     if z3.is_bool(v):
         return z3.is_true(v)
     if z3.is_int_value(v):
@@ -51,17 +61,18 @@ def z3_(n, state):
 
 
 def smtlib_holds(n, state) -> bool:
-    w = SmtLibWriter(SPEC)
-    f = w.formula(n)
-    pins = [f"(= |{k}| {w.walk(parse(repr(v) if not isinstance(v, bool) else str(v), SCOPE))})"
-            if SPEC.variables[k].type.kind != "enum" else f"(= |{k}| |{SPEC.variables[k].type.name}:{v}|)"
-            for k, v in state.items()]
-    text = script(w, pins + [f"(not {f})"])
+    sc = Script(SPEC)
+    sc.add(LOW.lower(conj(pins(state) + [neg_bool(LOW.condition(n))])))
     s = z3.Solver()
-    s.from_string(text)
+    s.from_string(sc.text())
     r = s.check()
     assert r != z3.unknown
     return r == z3.unsat
+
+
+def exact_(n, state):
+    lo, hi = exact_value(LOW.prepare(n), state)
+    return float(lo) if lo == hi else float((lo + hi) / 2)
 
 
 @pytest.mark.parametrize("text,state,expected", NUMERIC)
@@ -72,7 +83,8 @@ def test_numeric_corpus(text, state, expected):
     assert float(z3_(n, state)) == pytest.approx(expected, abs=1e-9)
     reals = {k: ca.SX.sym(k) for k, v in SPEC.variables.items() if v.type.numeric}
     fixed = {k: state[k] for k, v in SPEC.variables.items() if not v.type.numeric}
-    expr = CasadiEncoder(SPEC, reals, fixed).walk(n)
+    assert exact_(n, state) == pytest.approx(expected, abs=1e-12)
+    expr = CasadiTranslator(SPEC, reals, fixed).walk(LOW.prepare(n))
     f = ca.Function("f", list(reals.values()), [expr])
     assert float(f(*[state[k] for k in reals])) == pytest.approx(expected, abs=1e-12)
 
@@ -88,6 +100,7 @@ def test_condition_corpus(text, state, holds, expected_margin):
     assert numpy_(margin(n), state) == pytest.approx(expected_margin, abs=1e-12)
     assert z3_(n, state) == holds
     assert smtlib_holds(n, state) == holds
+    assert holds_exactly(LOW.condition(n), state) == holds
 
 
 def test_walker_reports_missing_handler():

@@ -14,18 +14,15 @@ from certexplain.errors import QueryError
 from certexplain.explain import blocking_cores
 from certexplain.loader import load_text
 from conftest import COBOT_BASE, CONSTRUCTION_BASE
+from z3ref import Fresh
 
 
 def reachable(env, state, constraints) -> bool:
     """Fresh z3: some in-range setting of the actionable variables makes all of them hold."""
-    enc = env.z3
-    fs = [enc.holds(c) for c in constraints]
-    s = z3.Solver()
-    fixed = [v for v, var in env.spec.variables.items() if not var.actionable]
-    s.add(*fs, *enc.axioms, *enc.domain(), *enc.pin(state, fixed))
-    r = s.check()
-    assert r != z3.unknown
-    return r == z3.sat
+    f = Fresh(env)
+    f.add(*[f.holds(c) for c in constraints])
+    f.pin(state, [v for v, var in env.spec.variables.items() if not var.actionable])
+    return f.check() == z3.sat
 
 
 def brute_force_cores(env, state, behaviour):

@@ -8,6 +8,8 @@ import json
 
 import pytest
 import z3
+
+from z3ref import Fresh
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from certexplain import Envelope
@@ -20,21 +22,18 @@ SETTINGS = settings(max_examples=50, deadline=None, suppress_health_check=list(H
 
 def z3_permits(env, state, behaviour) -> bool:
     """An independent z3 check on the exact values: fresh solver, every variable pinned."""
-    enc = env.z3
-    s = z3.Solver()
-    f = enc.permitted(behaviour)
-    s.add(*enc.axioms, *enc.pin(state, env.spec.variables), z3.Not(f))
-    return s.check() == z3.unsat
+    f = Fresh(env, domain=False)
+    f.pin(state, list(env.spec.variables))
+    f.add(z3.Not(f.permitted(behaviour)))
+    return f.check() == z3.unsat
 
 
 def reachable(env, state, constraints) -> bool:
     """Can the actionable variables (in range) make all `constraints` hold? (fresh z3)"""
-    enc = env.z3
-    fs = [enc.holds(c) for c in constraints]
-    s = z3.Solver()
-    fixed = [v for v, var in env.spec.variables.items() if not var.actionable]
-    s.add(*fs, *enc.axioms, *enc.domain(), *enc.pin(state, fixed))
-    return s.check() == z3.sat
+    f = Fresh(env)
+    f.add(*[f.holds(c) for c in constraints])
+    f.pin(state, [v for v, var in env.spec.variables.items() if not var.actionable])
+    return f.check() == z3.sat
 
 
 def assert_certified(env, base, ans, target):

@@ -9,8 +9,8 @@ from fractions import Fraction
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from certexplain import Envelope
-from certexplain.explain.context import Context
-from certexplain.explain.rounding import printable, round_away, verified
+from certexplain.explain.problem import Problem
+from certexplain.explain.rounding import printable, round_to, verified
 from certexplain.loader import load_text
 
 fractions = st.fractions(min_value=-10, max_value=10, max_denominator=10 ** 9)
@@ -19,7 +19,7 @@ fractions = st.fractions(min_value=-10, max_value=10, max_denominator=10 ** 9)
 @settings(max_examples=200, deadline=None)
 @given(fractions, fractions, st.integers(0, 8))
 def test_round_away_moves_outward_and_is_short(x, x0, digits):
-    r = round_away(x, x0, digits, -10, 10)
+    r = round_to(x, x0, digits, -10, 10, 1)
     assert -10 <= r <= 10
     if x == x0:
         assert r == float(x0)
@@ -57,16 +57,17 @@ def test_printed_boundary_points_recheck(x, angle):
     """Exact points on the circle (algebraic in general) print as decimals that re-check."""
     import math
     env = Envelope(load_text(RING))
-    ctx = Context.of(env)
     base = {"h.x": x, "h.y": 0.0}
+    prob = Problem(env, base, "go", "l1")
     exact = {"h.x": Fraction(1.5 * math.cos(angle)), "h.y": Fraction(1.5 * math.sin(angle))}
 
     def cost(vals):
         return sum(abs(Fraction(vals[v]) - Fraction(base[v])) for v in vals)
-    got = printable(ctx, base, exact, ("out",), cost, cost(exact) + Fraction(1, 10 ** 4), snap=True)
+    assert prob.cost_of(exact) == cost(exact)
+    got = printable(prob, exact, cost(exact) + Fraction(1, 10 ** 4))
     assert got is not None
     full, c = got
     printed = json.loads(json.dumps(full))
-    assert verified(ctx, printed, ("out",))
+    assert verified(env, printed, ("out",))
     assert env.permitted("go", printed)
     assert c <= cost(exact) + Fraction(1, 10 ** 4)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import pytest
 import z3
+
+from z3ref import Fresh
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from certexplain import Envelope
@@ -16,14 +18,10 @@ from conftest import COBOT_BASE, CONSTRUCTION_BASE
 
 def entails(env, facts: dict, candidate: str, behaviour: str) -> bool:
     """Every in-domain state agreeing with facts gets `behaviour` (fresh z3 solver)."""
-    enc = env.z3
-    term = enc.decision_of(candidate)
-    s = z3.Solver()
-    s.add(*enc.axioms, *enc.domain(), *enc.pin(facts))
-    s.add(term != enc.behaviour_consts[behaviour])
-    r = s.check()
-    assert r != z3.unknown
-    return r == z3.unsat
+    f = Fresh(env)
+    f.pin(facts)
+    f.add(f.decision_of(candidate) != f.behaviour(behaviour))
+    return f.check() == z3.unsat
 
 
 def assert_sufficient_and_minimal(env, state, request=None):

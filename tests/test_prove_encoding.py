@@ -5,33 +5,25 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import certexplain
-from certexplain.backends.smtlib import SmtLibWriter, rational, script, sym
+from certexplain.backends.smtlib import Script
+from certexplain.ir import cmp, conj, const
+from certexplain.ir.passes import Lowering
 from certexplain.testing import boundary_states, states
 from certexplain.verify.solvers import run_cvc5, run_z3
 from conftest import CONSTRUCTION, SPECS
 
 
-def literal(w: SmtLibWriter, var, value) -> str:
-    k = var.type.kind
-    if k == "real":
-        return rational(value)
-    if k == "int":
-        return str(value) if value >= 0 else f"(- {-value})"
-    if k == "bool":
-        return "true" if value else "false"
-    return w.ctor(var.type, value)
-
-
 def decided(env, state: dict, candidate: str, run) -> str:
     """The decision the SMT-LIB text forces for a pinned state and candidate."""
-    w = SmtLibWriter(env.spec)
-    extras = w.extras()
-    pins = [f"(= {sym(n)} {literal(w, env.spec.variables[n], v)})" for n, v in state.items()]
-    text = script(w, w.domain() + pins + [f"(= {sym('candidate')} {w.behaviour(candidate)})",
-                                          f"(= {sym('decision')} {w.decision()})"], extras=extras)
-    r = run(text)
+    low = Lowering(env.spec, "exact")
+    pins = [cmp("eq", low.var(n), const(v, env.spec.variables[n].type)) for n, v in state.items()]
+    body = conj([low.domain(), *pins, cmp("eq", low.candidate, low.behaviour(candidate)),
+                 cmp("eq", low.decided, low.decision())])
+    sc = Script(env.spec)
+    sc.add(low.lower(body))
+    r = run(sc.text())
     assert r.result == "sat", r.reason
-    return str(r.model["decision"]).split(":", 1)[1]
+    return sc.decode(r.model, low.behaviour_type, "decision")
 
 
 @pytest.mark.parametrize("spec", [CONSTRUCTION, SPECS / "paper_table2.toml"])

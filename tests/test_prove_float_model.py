@@ -9,7 +9,9 @@ import random
 import z3
 
 from certexplain import Envelope
-from certexplain.backends.smtlib import SmtLibWriter, script
+from certexplain.backends.smtlib import Script
+from certexplain.ir import cmp, conj, const, neg_bool
+from certexplain.ir.passes import Lowering
 from certexplain.loader import load_text
 from certexplain.verify.prove import prove
 
@@ -41,16 +43,6 @@ def test_rounding_only_constraint_is_refuted_with_a_runtime_counterexample():
     assert ob["status"] == "refuted" and ob["counterexample"] is not None
 
 
-def _pin(w: SmtLibWriter, name: str, value, spec) -> str:
-    var = spec.variables[name]
-    if var.type.kind == "enum":
-        return f"(= |{name}| |{var.type.name}:{value}|)"
-    if var.type.kind == "bool":
-        return f"(= |{name}| {'true' if value else 'false'})"
-    from certexplain.backends.smtlib import rational
-    return f"(= |{name}| {rational(value)})"
-
-
 def test_every_float_execution_is_a_behaviour_of_the_model(construction):
     """Pin random (and boundary) states; the runtime's verdict on every constraint must be
     consistent with the float model (sat), while contradicting it must not be forced."""
@@ -64,9 +56,12 @@ def test_every_float_execution_is_a_behaviour_of_the_model(construction):
         s["human.x"], s["human.y"] = s["robot.x"] + r * math.cos(a), s["robot.y"] + r * math.sin(a)
         s["human.side"] = rng.choice(["left", "right"])
         margins = construction.margins(s)
-        w = SmtLibWriter(spec, float_model=True)
-        verdicts = [w.holds(c) if m >= 0 else f"(not {w.holds(c)})" for c, m in margins.items()]
-        text = script(w, [_pin(w, k, v, spec) for k, v in s.items()] + verdicts)
+        low = Lowering(spec, "float")
+        verdicts = [low.holds(c) if m >= 0 else neg_bool(low.holds(c)) for c, m in margins.items()]
+        pins = [cmp("eq", low.var(k), const(v, spec.variables[k].type)) for k, v in s.items()]
+        sc = Script(spec)
+        sc.add(low.lower(conj(pins + verdicts)))
+        text = sc.text()
         solver = z3.Solver()
         solver.from_string(text)
         assert solver.check() == z3.sat, (s, margins)

@@ -1,17 +1,5 @@
 ; paper-table2: builtin.terminal-always-permitted
 ; sat = a state where stop is blocked
 (set-logic ALL)
-(declare-datatypes ((E_human_side 0)) (((|human.side:left|) (|human.side:right|) (|human.side:front|) (|human.side:back|))))
-(declare-const |human.x| Real)
-(declare-const |human.y| Real)
-(declare-const |human.side| E_human_side)
-(declare-const |robot.x| Real)
-(declare-const |robot.y| Real)
-(declare-const |env.visibility| Real)
-(assert (and (<= (- 30.0) |human.x|) (<= |human.x| 30.0)))
-(assert (and (<= (- 30.0) |human.y|) (<= |human.y| 30.0)))
-(assert (and (<= (- 30.0) |robot.x|) (<= |robot.x| 30.0)))
-(assert (and (<= (- 30.0) |robot.y|) (<= |robot.y| 30.0)))
-(assert (and (<= 0.0 |env.visibility|) (<= |env.visibility| 1.0)))
-(assert (not true))
+(assert false)
 (check-sat)

@@ -9,9 +9,10 @@ import numpy as np
 from .backends.runtime import EVAL_ERRORS, compile_envelope
 from .decision import BatchDecision, Decision
 from .errors import QueryError, StateError
+from .ir.passes import Lowering
 from .loader import load_spec
 from .spec import Spec
-from .state import input_errors, normalize
+from .state import input_errors, normalize, reading_problem
 
 
 class Envelope:
@@ -19,12 +20,12 @@ class Envelope:
 
     def __init__(self, spec: Spec):
         self.spec = spec
-        self._evaluate, self.constraint_ids, self.source = compile_envelope(spec)
-        self._index = index = {c: i for i, c in enumerate(self.constraint_ids)}
+        self._lowerings: dict[str, Lowering] = {"exact": Lowering(spec, "exact")}
+        self._encodings: dict = {}
+        self._evaluate, self.constraint_ids, self.source = compile_envelope(spec, self._lowerings["exact"])
+        self._index = {c: i for i, c in enumerate(self.constraint_ids)}
         self._varset = frozenset(spec.variables)
-        self._chains = {b: tuple((x, tuple(index[c] for c in sorted(
-            spec.behaviours[x].requires, key=index.__getitem__))) for x in spec.chain(b))
-            for b in spec.behaviours}
+        self._chains: dict[str, tuple] = {}
 
     # identity ----------------------------------------------------------------
     @property
@@ -68,9 +69,7 @@ class Envelope:
         if state.__class__ is not dict or not self._varset.issuperset(state):
             state = normalize(self.spec, state)
         candidate = self.spec.nominal if request is None else request
-        chain = self._chains.get(candidate)
-        if chain is None:
-            self.check_behaviour(candidate, "request")
+        chain = self._chains.get(candidate) or self._chain(candidate)
         m, bad = self._evaluate(state)
         active: set[int] = set()
         binding: list[int] = []
@@ -93,6 +92,15 @@ class Envelope:
                         tuple(ids[i] for i in binding) if behaviour != candidate else (),
                         ids, m, state, errors)
 
+    def _chain(self, candidate: str) -> tuple:
+        """The candidate's fallback chain with each behaviour's requirement indices."""
+        self.check_behaviour(candidate, "request")
+        index = self._index
+        chain = tuple((x, tuple(sorted(index[c] for c in self.spec.behaviours[x].requires)))
+                      for x in self.spec.chain(candidate))
+        self._chains[candidate] = chain
+        return chain
+
     def _errors(self, state, bad, m) -> list[dict]:
         out = input_errors(self.spec, state, bad or [])
         blamed = {c for e in out for c in e["constraints"]}
@@ -112,13 +120,14 @@ class Envelope:
 
     def decide_batch(self, columns: dict, request: str | None = None) -> BatchDecision:
         """Decisions over numpy columns (one array per variable, aligned)."""
-        from .backends.batch import evaluate_batch
+        if not isinstance(columns, dict):
+            raise StateError(f"decide_batch takes a dict of columns, got {type(columns).__name__}")
         unknown = [k for k in columns if k not in self._varset]
         if unknown:
             raise StateError(f"column {unknown[0]!r} names no variable of {self.id} "
                              f"(variables: {', '.join(self.spec.variables)})")
         candidate = self.spec.nominal if request is None else self.check_behaviour(request, "request")
-        holds, margins, oks, n = evaluate_batch(self.spec, columns)
+        holds, margins, oks, n = self._batch(columns)
         permitted = {}
         for b, beh in self.spec.behaviours.items():
             p = np.ones(n, dtype=bool)
@@ -132,6 +141,25 @@ class Envelope:
             idx[permitted[chain[i]]] = i
         return BatchDecision(names[idx], candidate, holds, margins, permitted,
                              {v: ~ok for v, ok in oks.items() if not ok.all()})
+
+    @cached_property
+    def _batch(self):
+        from .backends.batch import BatchEvaluator
+        return BatchEvaluator(self.spec, self._lowerings["exact"])
+
+    # lowering and solver encodings (shared by explain/ and verify/) -------------------
+    def lowering(self, mode: str = "exact") -> Lowering:
+        """The IR passes of this envelope in `mode` (exact reals | the float64 model)."""
+        if mode not in self._lowerings:
+            self._lowerings[mode] = Lowering(self.spec, mode)
+        return self._lowerings[mode]
+
+    def encoding(self, mode: str = "exact"):
+        """The z3 terms of this envelope in `mode`, built once and shared by every question."""
+        if mode not in self._encodings:
+            from .solve.encoding import Encoding
+            self._encodings[mode] = Encoding(self, mode)
+        return self._encodings[mode]
 
     # explanations and verification (the engines live in explain/ and verify/) --
     def why(self, state: dict, request: str | None = None):
@@ -158,35 +186,38 @@ class Envelope:
     @cached_property
     def _define_fns(self):
         from .backends.runtime import compile_expr
-        return {name: compile_expr(node, self.spec) for name, node in self.spec.defines.items()}
+        low = self._lowerings["exact"]
+        return {name: compile_expr(node, self.spec, lowering=low)
+                for name, node in self.spec.defines.items()}
 
     def values(self, state: dict) -> dict[str, object]:
-        """Every named quantity in a state: variables, `P.name` parameters and definitions.
-
-        A definition that cannot be computed (a bad reading) is absent, never guessed."""
+        """Every named quantity in a state: usable readings, `P.name` parameters and
+        definitions. An unusable reading, and a definition that cannot be computed from
+        the usable ones, is absent, never guessed (no "nan m away")."""
         state = self.state(state)
         out: dict[str, object] = {f"P.{p.name}": p.value for p in self.spec.parameters.values()}
-        out.update(state)
+        variables = self.spec.variables
+        good = {k: v for k, v in state.items() if not reading_problem(variables[k], v)}
+        out.update(good)
         for name, fn in self._define_fns.items():
             try:
-                out[name] = fn(state)
+                v = fn(good)
             except (KeyError, *EVAL_ERRORS):   # missing/bad reading or undefined arithmetic
-                pass
+                continue
+            if not (isinstance(v, float) and v - v != 0):
+                out[name] = v
         return out
 
     def says(self, cid: str, state: dict, values: dict | None = None) -> str:
         """The constraint's `says` template filled in for this state (its condition if none)."""
         from .template import render
+        if cid not in self.spec.constraints:
+            raise QueryError(f"{cid!r} is not a constraint of {self.id} "
+                             f"(constraints: {', '.join(self.spec.constraints)})")
         c = self.spec.constraints[cid]
         if not c.says:
             return c.text
         return render(c.says, values if values is not None else self.values(state))
-
-    @cached_property
-    def z3(self):
-        """The envelope's z3 encoding (built once, shared by the engines)."""
-        from .backends.z3backend import Z3Encoder
-        return Z3Encoder(self.spec)
 
 
 def load(path: str | Path, *, lenient: bool = False) -> Envelope:

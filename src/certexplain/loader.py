@@ -10,6 +10,7 @@ from pathlib import Path
 
 from .errors import SpecError
 from .ir import BOOL, INT, REAL, ExprError, Node, Scope, enum, parameters, parse, variables
+from .ir.parse import names_used
 from .spec import (Assumption, Behaviour, Constraint, Parameter, Problem, Property, Spec,
                    Variable)
 from .template import placeholders
@@ -21,7 +22,8 @@ PARAM_KEYS = {"value", "unit", "range", "doc", "type"}
 CONSTRAINT_KEYS = {"holds", "says", "about", "doc"}
 BEHAVIOUR_KEYS = {"requires", "fallback", "terminal", "doc"}
 RESERVED = {"P", "decision", "candidate", "abs", "min", "max", "sqrt", "implies", "True", "False"}
-NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+MAX_FORMAT = 100            # width / precision in a `says` placeholder
 
 
 def canonical_digest(data: dict) -> str:
@@ -38,6 +40,18 @@ class _Locator:
 
     def find(self, header: str | None, key: str | None = None, nth: int = 0,
              needle: str | None = None) -> tuple[int | None, int | None]:
+        line, col = self._find(header, key, nth, needle)
+        if line is None and key is not None:              # at least the section
+            line, col = self._find(header, None, nth, None)
+        if line is None and header and "." in header:     # or its parent table
+            line, col = self._find(header.rsplit(".", 1)[0], header.rsplit(".", 1)[1], 0, None)
+        if line is None and needle:
+            for i, raw in enumerate(self.lines):
+                if needle in raw:
+                    return i + 1, raw.index(needle) + 1
+        return line, col
+
+    def _find(self, header, key, nth, needle):
         current, count = None, -1
         for i, raw in enumerate(self.lines):
             line = raw.strip()
@@ -125,6 +139,7 @@ class _Loader:
                        {"decision": btype, "candidate": btype})
         properties = self.properties(data.get("properties", []), pscope)
         assumptions = self.assumptions(data.get("assumptions", []), scope)
+        self.integers(scope, params, variables_, defines, constraints, properties)
         lexicon = data.get("lexicon", {})
         if not isinstance(lexicon, dict):
             raise self.error("[lexicon] must be a table", "[lexicon]", "lexicon")
@@ -134,6 +149,27 @@ class _Loader:
                     constraints=constraints, behaviours=behaviours, nominal=nominal,
                     properties=properties, assumptions=assumptions, lexicon=lexicon,
                     problems=self.problems, raw=data, source=self.text)
+
+    def integers(self, scope, params, variables_, defines, constraints, properties) -> None:
+        """Integer arithmetic must stay within 2**53 over the declared ranges: beyond, the
+        float64 controller and the exact solvers would compute different numbers."""
+        from .ir.passes.intervals import Intervals
+        from .ir import iter_nodes
+        iv = Intervals({v.name: v.range for v in variables_.values() if v.range is not None},
+                       {p.name: p.value for p in params.values()})
+        items = [(f"[define].{k}", "define", k, n) for k, n in defines.items()]
+        items += [(f"[constraints.{c.id}] holds", f"constraints.{c.id}", "holds", c.holds)
+                  for c in constraints.values()]
+        items += [(f"[[properties]] ({p.id}) claim", "properties", "claim", p.claim)
+                  for p in properties]
+        for where, header, key, node in items:
+            for n in iter_nodes(node):
+                if n.type.kind == "int" and n.op not in ("const", "var"):
+                    r = iv.walk(n)
+                    if r is not None and max(abs(r[0]), abs(r[1])) > 2 ** 53:
+                        raise self.error("integer arithmetic here can exceed 2**53 over the "
+                                         "declared ranges, where float64 (what the controller "
+                                         "computes in) is no longer exact", where, header, key)
 
     def table(self, data: dict, name: str, required: bool = False) -> dict:
         if name not in data:
@@ -146,7 +182,7 @@ class _Loader:
         return t
 
     def check_name(self, name: str, where: str, header: str | None, key: str | None):
-        if not NAME.match(name) or name in RESERVED:
+        if not isinstance(name, str) or not NAME.fullmatch(name) or name in RESERVED:
             raise self.error(f"{name!r} is not a usable name (letters, digits, _; not one of "
                              f"{', '.join(sorted(RESERVED))})", where, header, key)
 
@@ -162,15 +198,28 @@ class _Loader:
                 raise self.error(f"unknown key {sorted(bad)[0]!r} (known: "
                                  f"{', '.join(sorted(PARAM_KEYS))})", where, "parameters", name)
             value = spec.get("value")
+            kind = spec.get("type")
+            if kind is not None and kind not in ("real", "int", "bool"):
+                raise self.error(f"a parameter's type is real, int or bool; got {kind!r}",
+                                 where, "parameters", name)
             if isinstance(value, bool):
                 t = BOOL
             elif isinstance(value, int):
-                t = INT if spec.get("type") == "int" else REAL
+                if abs(value) > 2 ** 53:
+                    raise self.error(f"parameter value {str(value)[:40]} is beyond 2**53, where "
+                                     "float64 is no longer exact", where, "parameters", name)
+                t = INT if kind == "int" else REAL
             elif isinstance(value, float) and math.isfinite(value):
                 t = REAL
             else:
-                raise self.error(f"parameter value must be a finite number or bool, got {value!r}",
+                raise self.error(f"parameter value must be a finite number or bool, got "
+                                 f"{str(value)[:40]}", where, "parameters", name)
+            if kind is not None and kind != t.kind:
+                raise self.error(f"type = {kind!r} but the value {value!r} is "
+                                 f"{'a bool' if t.kind == 'bool' else 'a number' if kind == 'bool' else 'not an integer'}",
                                  where, "parameters", name)
+            self.text_field(spec, "unit", where, "parameters", name)
+            self.text_field(spec, "doc", where, "parameters", name)
             rng = self.range(spec.get("range"), where, "parameters", name) if "range" in spec else None
             if rng is not None and not (rng[0] <= value <= rng[1]):
                 self.structural("parameter_out_of_range", name,
@@ -179,12 +228,18 @@ class _Loader:
             out[name] = Parameter(name, value, t, spec.get("unit"), rng, spec.get("doc", ""))
         return out
 
+    def text_field(self, spec: dict, key: str, where, header, name) -> None:
+        if key in spec and not isinstance(spec[key], str):
+            raise self.error(f"{key} must be a string, got {str(spec[key])[:40]}", where, header, name)
+
     def range(self, rng, where, header, key) -> tuple[float, float]:
-        if (not isinstance(rng, list) or len(rng) != 2
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                           and math.isfinite(x) for x in rng)):
-            raise self.error(f"range must be [low, high] with finite numbers, got {rng!r}",
-                             where, header, key)
+        def ok(x) -> bool:
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                return False
+            return abs(x) <= 2 ** 53 if isinstance(x, int) else math.isfinite(x)
+        if not isinstance(rng, list) or len(rng) != 2 or not all(ok(x) for x in rng):
+            raise self.error(f"range must be [low, high] with finite float64 numbers (integers "
+                             f"within 2**53), got {str(rng)[:60]}", where, header, key)
         if rng[0] > rng[1]:
             raise self.error(f"range [{rng[0]}, {rng[1]}] is empty (low > high)", where, header, key)
         return (rng[0], rng[1])
@@ -228,6 +283,8 @@ class _Loader:
                 else:
                     raise self.error(f"type must be one of real, int, bool, enum; got {kind!r}",
                                      where, header, name)
+                self.text_field(spec, "unit", where, header, name)
+                self.text_field(spec, "doc", where, header, name)
                 cost = spec.get("cost", 1.0)
                 if isinstance(cost, bool) or not isinstance(cost, (int, float)) or not cost > 0 \
                         or not math.isfinite(cost):
@@ -242,7 +299,6 @@ class _Loader:
 
     def defines(self, table: dict, scope: Scope, variables_) -> tuple[dict[str, Node], dict[str, str]]:
         done: dict[str, Node] = {}
-        resolving: list[str] = []
         groups = {v.group for v in variables_.values()}
 
         for name in table:
@@ -254,26 +310,34 @@ class _Loader:
                 raise self.error("a definition is an expression string", f"[define].{name}",
                                  "define", name)
 
-        def resolve(name: str) -> Node | None:
-            if name not in table:
-                return None
-            if name in done:
-                return done[name]
-            if name in resolving:
-                cycle = " -> ".join(resolving[resolving.index(name):] + [name])
-                raise self.error(f"definition refers to itself ({cycle})", f"[define].{name}",
-                                 "define", name, expr=table[name])
-            resolving.append(name)
-            sub = Scope(scope.variables, scope.parameters, resolve)
-            node = self.expr(table[name], sub, f"[define].{name}", "define", name)
-            resolving.pop()
-            node = Node(node.op, node.args, node.value, node.type, name)   # text = its name
-            done[name] = node
-            return node
-
-        for name in table:
-            resolve(name)
-        return done, dict(table)
+        # parse in dependency order (iteratively: a long chain of definitions costs no stack)
+        uses = {name: names_used(table[name]) & table.keys() for name in table}
+        order: list[str] = []
+        state: dict[str, int] = {}                  # 1: on the path, 2: done
+        for start in table:
+            if state.get(start):
+                continue
+            path = [(start, iter(sorted(uses[start])))]
+            state[start] = 1
+            while path:
+                name, it = path[-1]
+                nxt = next(it, None)
+                if nxt is None:
+                    path.pop()
+                    state[name] = 2
+                    order.append(name)
+                elif state.get(nxt) == 1:
+                    names = [p[0] for p in path]
+                    cycle = " -> ".join(names[names.index(nxt):] + [nxt])
+                    raise self.error(f"definition refers to itself ({cycle})", f"[define].{nxt}",
+                                     "define", nxt, expr=table[nxt])
+                elif not state.get(nxt):
+                    state[nxt] = 1
+                    path.append((nxt, iter(sorted(uses[nxt]))))
+        sub = Scope(scope.variables, scope.parameters, done.get)
+        for name in order:
+            done[name] = self.expr(table[name], sub, f"[define].{name}", "define", name)
+        return {name: done[name] for name in table}, dict(table)
 
     def constraints(self, table, scope, params, variables_, defines) -> dict[str, Constraint]:
         out = {}
@@ -299,7 +363,11 @@ class _Loader:
                 if not isinstance(says, str):
                     raise self.error("says must be a string template", where + " says", header, "says")
                 try:
-                    for name, _fmt in placeholders(says):
+                    for name, fmt in placeholders(says):
+                        if _format_too_big(fmt):
+                            raise self.error(f"format {{{name}:{fmt}}} asks for more than "
+                                             f"{MAX_FORMAT} characters", where + " says", header,
+                                             "says", expr=says)
                         if (name not in variables_ and name not in defines
                                 and not (name.startswith("P.") and name[2:] in params)):
                             raise self.error(f"template names {{{name}}}, which is no variable, "
@@ -415,6 +483,11 @@ class _Loader:
         return out
 
 
+def _format_too_big(fmt: str | None) -> bool:
+    """A format spec whose width or precision exceeds MAX_FORMAT (a memory bomb)."""
+    return bool(fmt) and any(int(d) > MAX_FORMAT for d in re.findall(r"\d+", fmt))
+
+
 def load_spec(path: str | Path, *, lenient: bool = False) -> Spec:
     """Read and check a spec file. lenient=True records structural faults instead of raising."""
     file = str(path)
@@ -430,7 +503,11 @@ def load_spec(path: str | Path, *, lenient: bool = False) -> Spec:
 def load_text(text: str, file: str = "<spec>", *, lenient: bool = False) -> Spec:
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
+    except (ValueError, RecursionError) as e:
+        if not isinstance(e, tomllib.TOMLDecodeError):
+            line = next((i + 1 for i, raw in enumerate(text.splitlines())
+                         if re.search(r"[0-9a-fA-F_]{1000}", raw)), None)
+            raise SpecError(f"TOML: {str(e)[:200]}", file=file, line=line) from None
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(e))
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(e))
         raise SpecError(f"TOML syntax: {msg}", file=file,

@@ -21,7 +21,6 @@ from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
 
 from .envelope import Envelope
-from .ir import defined, margin
 from .state import reading_problem
 
 __all__ = ["states", "boundary_states", "decisions"]
@@ -92,16 +91,18 @@ class _Boundary:
     """The solver side of boundary_states: one incremental z3 solver per strategy."""
 
     def __init__(self, env: Envelope, pins: dict, width: float, timeout_ms: int = 2000):
+        from .solve import Session
         self.env, self.pins, self.width = env, pins, width
-        self.enc = enc = env.z3
-        self.m = {}
-        self.d = {}
+        self.timeout_ms = timeout_ms
+        enc = env.encoding("exact")
+        low = enc.lowering
+        self.s = s = Session(enc)
+        self.m, self.d = {}, {}
         for cid, c in env.spec.constraints.items():
-            self.m[cid] = enc.walk(margin(c.holds))
-            self.d[cid] = enc.walk(defined(margin(c.holds)))
-        self.s = z3.Solver()
-        self.s.set("timeout", timeout_ms)
-        self.s.add(*enc.domain(), *enc.axioms, *enc.pin(pins))
+            m = low.margin(c.holds)
+            self.m[cid] = s.prepared(m)
+            self.d[cid] = s.prepared(low.defined(m))
+        s.add(*enc.pin(pins, list(pins)))
         self.pool: dict[tuple[str, bool], dict | None] = {}
 
     def band(self, cid: str, holds: bool, shrink: float = 1.0):
@@ -119,20 +120,14 @@ class _Boundary:
         return (0 <= m <= self.width) if holds else (-self.width <= m < 0)
 
     def solve(self, cid: str, holds: bool, pin: dict) -> dict | None:
-        enc = self.enc
+        from .solve import Deadline
+        s = self.s
         for shrink in (1.0, 0.5):
-            self.s.push()
-            try:
-                self.s.add(*enc.pin(pin), *self.band(cid, holds, shrink))
-                if self.s.check() != z3.sat:
-                    return None
-                model = self.s.model()
-            finally:
-                self.s.pop()
-            state = {}
-            for name, var in self.env.spec.variables.items():
-                v = enc.read(model, name)
-                state[name] = float(v) if var.type.kind == "real" else v
+            s.deadline = Deadline(self.timeout_ms / 1000)
+            facts = s.enc.pin(pin, list(pin)) + self.band(cid, holds, shrink)
+            if s.check(facts=facts) != "sat":
+                return None
+            state = s.state()
             state.update(self.pins)
             if self.ok(state, cid, holds):
                 return state

@@ -1,29 +1,12 @@
-"""Backends: each compiles the IR for one consumer. Registered here, in one place.
+"""Backends: each translates the (lowered) IR for one consumer, operator by operator.
 
-Imported lazily (PEP 562), so the per-tick runtime path never loads z3 or casadi."""
-from importlib import import_module
+  runtime   generated straight-line Python, per tick        (compile_envelope, compile_expr)
+  batch     generated straight-line numpy over columns      (BatchEvaluator)
+  exact     exact rational evaluation at one state          (holds_exactly, value)
+  z3        z3 terms, and models decoded back to states     (Z3Translator)
+  smtlib    SMT-LIB2 text that z3 and cvc5 both parse       (Script)
+  casadi    casadi SX expressions for IPOPT                 (CasadiTranslator)
+  highs     linear rows for the HiGHS MILP solver           (MilpTranslator)
 
-_WHERE = {
-    "compile_envelope": "runtime", "compile_expr": "runtime", "PythonCode": "runtime",
-    "NumpyEval": "batch", "evaluate_batch": "batch", "prepare_columns": "batch",
-    "Z3Encoder": "z3backend", "SmtLibWriter": "smtlib", "script": "smtlib",
-    "CasadiEncoder": "casadi_backend",
-}
-# backend name -> the walker class that implements it
-BACKENDS = {"runtime": "PythonCode", "numpy": "NumpyEval", "z3": "Z3Encoder",
-            "smtlib": "SmtLibWriter", "casadi": "CasadiEncoder"}
-
-__all__ = sorted(_WHERE) + ["BACKENDS", "backend"]
-
-
-def __getattr__(name: str):
-    if name in _WHERE:
-        return getattr(import_module(f".{_WHERE[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def backend(name: str):
-    """The walker class of a backend by name (runtime, numpy, z3, smtlib, casadi)."""
-    if name not in BACKENDS:
-        raise KeyError(f"no backend {name!r} (known: {', '.join(BACKENDS)})")
-    return __getattr__(BACKENDS[name])
+Import the module you need (`from certexplain.backends.z3backend import Z3Translator`);
+the per-tick path imports only `runtime`, so z3, casadi and highspy load on first use."""

@@ -1,133 +1,235 @@
-"""Numpy batch evaluator: the same IR, over columns of states at once."""
+"""Numpy batch evaluator: the IR compiled to straight-line numpy over columns of states.
+
+Column layout: one 1-d array per variable, aligned by row. Real/int columns are converted
+to float64; bool columns must be numpy bool; enum columns may hold the value strings
+(any numpy str dtype or a list of str) or integer codes (index into the declared values),
+and become int8 codes. A row whose reading is missing, of the wrong type or out of range
+is not usable: every constraint reading that column is violated there (-inf), as in the
+runtime. Only the columns some constraint reads are converted and validated.
+
+The code is generated once per envelope: every subexpression is one numpy operation
+computed once for all constraints; a constraint's margin is kept where its readings are
+usable and its definedness condition (the same IR the solvers use) holds, and is finite.
+"""
 from __future__ import annotations
+
+from typing import Callable
 
 import numpy as np
 
-from ..ir import Walker, fold, defined, margin
-from ..ir.nodes import TRUE
+from ..errors import StateError
+from ..ir import Node, margin, variables
+from ..ir.passes import Lowering
+from ..ir.passes.intervals import may_overflow
+from ..ir.walk import post_order
 from ..state import is_number
 
 TINY = -5e-324
 
-
-class NumpyEval(Walker):
-    """IR -> numpy arrays (or scalars); enums are integer codes, bools are bool arrays."""
-    name = "numpy"
-
-    def __init__(self, columns: dict[str, np.ndarray], params: dict[str, object]):
-        super().__init__()
-        self.columns, self.params = columns, params
-
-    def walk_const(self, n):
-        if n.type.kind == "enum":
-            return n.type.values.index(n.value)
-        return n.value
-
-    def walk_var(self, n):
-        return self.columns[n.value]
-
-    def walk_param(self, n):
-        return self.params[n.value]
-
-    walk_add = lambda self, n, a, b: np.add(a, b)
-    walk_sub = lambda self, n, a, b: np.subtract(a, b)
-    walk_mul = lambda self, n, a, b: np.multiply(a, b)
-    walk_div = lambda self, n, a, b: np.true_divide(a, b)
-    walk_neg = lambda self, n, a: np.negative(a)
-    walk_abs = lambda self, n, a: np.abs(a)
-    walk_sqrt = lambda self, n, a: np.sqrt(a)
-    walk_lt = lambda self, n, a, b: np.less(a, b)
-    walk_le = lambda self, n, a, b: np.less_equal(a, b)
-    walk_gt = lambda self, n, a, b: np.greater(a, b)
-    walk_ge = lambda self, n, a, b: np.greater_equal(a, b)
-    walk_eq = lambda self, n, a, b: np.equal(a, b)
-    walk_ne = lambda self, n, a, b: np.not_equal(a, b)
-    walk_not = lambda self, n, a: np.logical_not(a)
-    walk_implies = lambda self, n, a, b: np.logical_or(np.logical_not(a), b)
-    walk_ite = lambda self, n, c, a, b: np.where(c, a, b)
-    walk_strict = lambda self, n, a: np.where(np.not_equal(a, 0), a, TINY)
-
-    def walk_pow(self, n, a):
-        k = n.value
-        if k == 2:
-            return np.multiply(a, a)
-        return np.power(np.asarray(a, dtype=float), k)
-
-    walk_min = fold(np.minimum)
-    walk_max = fold(np.maximum)
-    walk_and = fold(np.logical_and)
-    walk_or = fold(np.logical_or)
+# operator -> numpy expression template over operand names (this backend's table)
+TABLE = {
+    "add": "{0} + {1}", "sub": "{0} - {1}", "mul": "{0} * {1}", "div": "_div({0}, {1})",
+    "neg": "-{0}", "abs": "_abs({0})", "sqrt": "_sqrt({0})", "to_real": "{0}",
+    "strict": "_where({0} != 0, {0}, -5e-324)",
+    "lt": "{0} < {1}", "le": "{0} <= {1}", "gt": "{0} > {1}", "ge": "{0} >= {1}",
+    "eq": "{0} == {1}", "ne": "{0} != {1}",
+    "not": "~{0}", "implies": "~{0} | {1}", "ite": "_where({0}, {1}, {2})",
+    "finite": "_isfinite({0})",
+}
+_NARY = {"min": "_minimum", "max": "_maximum", "and": "&", "or": "|"}
 
 
-def prepare_columns(spec, columns: dict, n: int | None = None, needed=None):
-    """Validate columns: returns (arrays, ok masks, n). Missing/bad entries get ok=False.
+class _Batch:
+    def __init__(self, spec, lowering: Lowering):
+        self.spec, self.lowering = spec, lowering
+        self.lines: list[str] = []
+        self.names: dict[Node, str] = {}
+        self.count = 0
 
-    Only the variables in `needed` (default: all) are converted and validated."""
-    if n is None:
-        lengths = {len(np.asarray(v).reshape(-1)) for v in columns.values()}
-        if len(lengths) > 1:
-            raise ValueError(f"columns have different lengths: {sorted(lengths)}")
-        n = lengths.pop() if lengths else 0
-    arrays, oks = {}, {}
-    for name, var in spec.variables.items():
-        if needed is not None and name not in needed:
-            continue
-        kind = var.type.kind
-        col = columns.get(name)
-        if col is None:
-            arrays[name] = np.zeros(n, dtype=np.int8 if kind == "enum" else
-                                    bool if kind == "bool" else float)
-            oks[name] = np.zeros(n, dtype=bool)
-            continue
-        col = np.asarray(col).reshape(-1)
-        if kind in ("real", "int"):
+    def leaf(self, n: Node) -> str:
+        if n.op == "const":
+            if n.type.kind == "enum":
+                return repr(n.type.values.index(n.value))
+            return repr(n.value)
+        if n.op == "var":
+            return f"x{self.index[n.value]}"
+        raise NotImplementedError(f"numpy backend has no translation for {n.op!r}")
+
+    def value(self, root: Node) -> str:
+        for n in post_order([root]):
+            if n in self.names:
+                continue
+            if not n.args:
+                self.names[n] = self.leaf(n)
+                continue
+            a = [self.names[x] for x in n.args]
+            if n.op in _NARY:
+                op = _NARY[n.op]
+                expr = a[0]
+                for b in a[1:]:
+                    expr = f"{op}({expr}, {b})" if op[0] == "_" else f"({expr} {op} {b})"
+            elif n.op in TABLE:
+                expr = TABLE[n.op].format(*a)
+            else:
+                raise NotImplementedError(f"numpy backend has no translation for {n.op!r}")
+            self.count += 1
+            t = f"t{self.count}"
+            self.lines.append(f"    {t} = {expr}")
+            self.names[n] = t
+        return self.names[root]
+
+    def compile(self):
+        spec, low = self.spec, self.lowering
+        needed = [v for v in spec.variables if any(v in c.variables for c in spec.constraints.values())]
+        self.index = {v: i for i, v in enumerate(needed)}
+        self.lines = ["def evaluate(cols, n):"]
+        for v, i in self.index.items():
+            self.lines.append(f"    x{i}, ok{i} = _col{i}(cols.get({v!r}), n)")
+        self.lines.append("    with _errstate(all='ignore'):")
+        body_start = len(self.lines)
+        iv = low.intervals.walk
+        outs = []
+        for k, (cid, c) in enumerate(spec.constraints.items()):
+            m = low.margin(c.holds)
+            mname = self.value(m)
+            reads = [f"ok{self.index[v]}" for v in sorted(c.variables)]
+            d = low.defined(m)
+            if d.op != "const":
+                reads.append(self.value(d))
+            elif d.value is False:
+                reads.append("_false(n)")
+            ok = " & ".join(reads)
+            finite = may_overflow(iv(m)) or _may_be_nan(m, iv)
+            if finite:
+                ok = f"{ok} & _isfinite({mname})" if ok else f"_isfinite({mname})"
+            if ok:
+                self.lines.append(f"    m{k} = _where({ok}, {mname}, _NINF)")
+            else:
+                self.lines.append(f"    m{k} = _full(n, {mname})")
+            outs.append(f"m{k}")
+        self.lines[body_start:] = ["    " + line for line in self.lines[body_start:]]
+        self.lines.append(f"    return ({', '.join(outs)}{',' if len(outs) == 1 else ''}), "
+                          f"{{{', '.join(f'{v!r}: ok{i}' for v, i in self.index.items())}}}")
+        ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
+              "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
+              "_isfinite": np.isfinite, "_NINF": -np.inf,
+              "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
+              "_false": lambda n: np.zeros(n, dtype=bool)}
+        for v, i in self.index.items():
+            ns[f"_col{i}"] = _converter(spec.variables[v])
+        source = "\n".join(self.lines)
+        exec(compile(source, f"<certexplain-batch:{spec.id}>", "exec"), ns)
+        return ns["evaluate"], source
+
+
+def _may_be_nan(m: Node, iv) -> bool:
+    """Whether some operation under m may yield NaN or inf in numpy (where the runtime
+    would raise or overflow): a division whose denominator may be 0, a sqrt of a value
+    that may be negative, or an overflow."""
+    for n in post_order([m]):
+        if n.op == "div":
+            r = iv(n.args[1])
+            if r is None or r[0] <= 0 <= r[1]:
+                return True
+        elif n.op == "sqrt":
+            r = iv(n.args[0])
+            if r is None or r[0] < 0:
+                return True
+        if n.type.numeric and may_overflow(iv(n)):
+            return True
+    return False
+
+
+def _converter(var) -> Callable:
+    """column (or None) -> (float64 / bool / int8 codes array, ok mask)."""
+    kind = var.type.kind
+    if kind in ("real", "int"):
+        lo, hi = float(var.range[0]), float(var.range[1])
+
+        def num(col, n):
+            if col is None:
+                return np.zeros(n), np.zeros(n, dtype=bool)
+            col = np.asarray(col).reshape(-1)
             if col.dtype.kind in "iuf":
                 x = col.astype(float, copy=False)
-                ok = (x >= var.range[0]) & (x <= var.range[1])
-            elif col.dtype == object:                    # mixed column: judge each entry
-                ok = np.array([is_number(v) for v in col], dtype=bool)
+                ok = (x >= lo) & (x <= hi)
+            elif col.dtype == object:                 # mixed: judge each entry
+                ok = np.fromiter((is_number(v) for v in col), dtype=bool, count=len(col))
                 x = np.array([float(v) if k else 0.0 for v, k in zip(col, ok)])
-                ok &= (x >= var.range[0]) & (x <= var.range[1])
+                ok &= (x >= lo) & (x <= hi)
             else:
-                x, ok = np.zeros(n), np.zeros(n, dtype=bool)
+                return np.zeros(n), np.zeros(n, dtype=bool)
             if kind == "int":
                 ok &= np.equal(np.floor(x), x)
-        elif kind == "bool":
-            if col.dtype == bool:
-                x, ok = col, np.ones(n, dtype=bool)
-            else:
-                x, ok = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        else:
-            x = np.full(n, -1, dtype=np.int8)
-            if col.dtype.kind in "iu":                   # already integer codes
-                ok = (col >= 0) & (col < len(var.type.values))
-                x = np.where(ok, col, -1).astype(np.int8)
-            else:
-                for i, v in enumerate(var.type.values):
-                    x[col == v] = i
-                ok = x >= 0
-        arrays[name], oks[name] = x, ok
-    return arrays, oks, n
+            return x, ok
+        return num
+    if kind == "bool":
+        def boolean(col, n):
+            col = None if col is None else np.asarray(col).reshape(-1)
+            if col is None or col.dtype != bool:
+                return np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+            return col, np.ones(n, dtype=bool)
+        return boolean
+    values = var.type.values
+
+    def codes(col, n):
+        if col is None:
+            return np.full(n, -1, dtype=np.int8), np.zeros(n, dtype=bool)
+        col = np.asarray(col).reshape(-1)
+        if col.dtype.kind in "iu":
+            ok = (col >= 0) & (col < len(values))
+            return np.where(ok, col, -1).astype(np.int8), ok
+        x = np.full(n, -1, dtype=np.int8)
+        if col.dtype.kind in "UO":
+            for i, v in enumerate(values):
+                x[col == v] = i
+        return x, x >= 0
+    return codes
 
 
-def evaluate_batch(spec, columns: dict):
-    """Per-constraint (holds, margin) arrays and ok masks of the variables constraints read
-    (a column no constraint reads cannot change a decision, so it is not converted)."""
-    needed = set().union(*(c.variables for c in spec.constraints.values()))
-    arrays, oks, n = prepare_columns(spec, columns, needed=needed)
-    params = {p.name: p.value for p in spec.parameters.values()}
-    ev = NumpyEval(arrays, params)
-    holds, margins = {}, {}
-    with np.errstate(all="ignore"):
-        for cid, c in spec.constraints.items():
-            m_node = margin(c.holds)
-            m = np.broadcast_to(np.asarray(ev.walk(m_node), dtype=float), (n,))
-            ok = np.ones(n, dtype=bool)
-            for v in c.variables:
-                ok &= oks[v]
-            d_node = defined(m_node)
-            if d_node is not TRUE:
-                ok &= np.broadcast_to(np.asarray(ev.walk(d_node), dtype=bool), (n,))
-            m = np.where(ok & np.isfinite(m), m, -np.inf)     # overflow/NaN: violated
-            margins[cid], holds[cid] = m, m >= 0
-    return holds, margins, oks, n
+def compile_expr(node: Node, spec, lowering: Lowering | None = None) -> Callable:
+    """One expression over columns (already converted: floats, bools, int8 enum codes):
+    `f(columns) -> array`. For tests and tools; decide_batch uses BatchEvaluator."""
+    low = lowering or Lowering(spec, "exact")
+    b = _Batch(spec, low)
+    names = sorted(variables(node))
+    b.index = {v: i for i, v in enumerate(names)}
+    b.lines = []
+    out = b.value(low.prepare(node))
+    src = ["def f(cols):"] + [f"    x{i} = cols[{v!r}]" for v, i in b.index.items()]
+    src += ["    with _errstate(all='ignore'):"] + ["    " + line for line in b.lines]
+    src.append(f"        return {out}")
+    ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
+          "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
+          "_isfinite": np.isfinite}
+    exec(compile("\n".join(src), "<certexplain-batch:expr>", "exec"), ns)
+    return ns["f"]
+
+
+def convert(spec, columns: dict) -> dict:
+    """Columns converted as decide_batch converts them (see the module doc)."""
+    n = len(np.asarray(next(iter(columns.values()))).reshape(-1)) if columns else 0
+    return {v: _converter(spec.variables[v])(c, n)[0] for v, c in columns.items()}
+
+
+class BatchEvaluator:
+    """The compiled batch evaluator of one envelope."""
+
+    def __init__(self, spec, lowering: Lowering | None = None):
+        self.spec = spec
+        self.ids = tuple(spec.constraints)
+        self._fn, self.source = _Batch(spec, lowering or Lowering(spec, "exact")).compile()
+
+    def __call__(self, columns: dict):
+        """(holds, margins, ok masks, n) with dicts keyed by constraint id / variable."""
+        lengths = {len(np.asarray(v).reshape(-1)) for v in columns.values()}
+        if len(lengths) > 1:
+            raise StateError(f"columns have different lengths: {sorted(lengths)}")
+        n = lengths.pop() if lengths else 0
+        ms, oks = self._fn(columns, n)
+        margins = dict(zip(self.ids, ms))
+        holds = {c: m >= 0 for c, m in margins.items()}
+        return holds, margins, oks, n
+
+
+__all__ = ["BatchEvaluator", "compile_expr", "convert", "TABLE", "margin", "variables"]

@@ -1,116 +1,143 @@
 """Runtime evaluator: IR -> generated straight-line Python (the per-tick hot path).
 
-The generated code is built from the checked IR (names are mangled to locals, numbers
-are printed with repr, which round-trips float64 exactly); spec text never reaches it.
+Generated from the checked IR only (variable names become locals `v0, v1, ...`, numbers
+are printed with repr, which round-trips float64); spec text never reaches it. Every
+operation is one line assigning a temporary, so depth costs no parentheses and a
+subexpression shared by several constraints is computed once. The branches of a numeric
+`ite` (and, in claims, the later operands of and/or) are evaluated only when taken.
+
+Fail-safe: a constraint whose margin raises (division by zero, sqrt of a negative) or
+whose evaluation meets a non-finite value is violated (-inf). A non-finite value can only
+hide where it is absorbed (a comparison, min/max, a division's denominator); the code
+checks exactly there, and only where the operand's enclosure over the declared ranges
+leaves the float64 range (usually nowhere), and then checks the margin itself.
 """
 from __future__ import annotations
 
 import math
 from typing import Callable
 
-from ..ir import Node, Walker, iter_nodes, margin, variables
+from ..ir import Node, margin, variables
+from ..ir.passes import Lowering
+from ..ir.passes.intervals import may_overflow
 from ..state import is_integral, is_number
 
 NEG_INF = float("-inf")
 TINY = -5e-324                      # the margin of a strict comparison at equality
-EVAL_ERRORS = (ZeroDivisionError, ValueError, OverflowError, TypeError)
+
+
+class Undefined(ArithmeticError):
+    """A value the controller cannot use (not a finite float64)."""
+
+
+EVAL_ERRORS = (ZeroDivisionError, ValueError, OverflowError, TypeError, Undefined)
 _MISSING = object()
 
-
-def _strict(d):
-    return d if d != 0 else TINY
-
-
-def _min(*a):
-    """min() that propagates NaN wherever it stands (Python's min drops a NaN that is not first)."""
-    r = min(a)
-    return r if r == r and not any(x != x for x in a) else NAN
-
-
-def _max(*a):
-    r = max(a)
-    return r if r == r and not any(x != x for x in a) else NAN
+# operator -> template over operand names (the translation table of this backend)
+TABLE = {
+    "add": "{0} + {1}", "sub": "{0} - {1}", "mul": "{0} * {1}", "div": "{0} / {1}",
+    "neg": "-{0}", "abs": "abs({0})", "sqrt": "_sqrt({0})", "to_real": "{0}",
+    "strict": "{0} if {0} != 0 else -5e-324",
+    "lt": "{0} < {1}", "le": "{0} <= {1}", "gt": "{0} > {1}", "ge": "{0} >= {1}",
+    "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
+}
+_ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max"})
 
 
-NAN = float("nan")
+class _Codegen:
+    """Emits statements computing IR nodes into temporaries, block by block."""
+
+    def __init__(self, locals_: dict[str, str], guarded: Callable[[Node], bool], lazy: bool):
+        self.locals, self.guarded, self.lazy = locals_, guarded, lazy
+        self.lines: list[str] = []
+        self.count = 0
+
+    def temp(self) -> str:
+        self.count += 1
+        return f"t{self.count}"
+
+    def value(self, root: Node, avail: dict[Node, str], ind: str) -> str:
+        """The name (or literal) of root's value, emitting what is missing at indent ind."""
+        if root in avail:
+            return avail[root]
+        stack = [(root, False)]
+        while stack:
+            n, ready = stack.pop()
+            if n in avail:
+                continue
+            if n.op == "const":
+                avail[n] = repr(n.value)
+                continue
+            if n.op == "var":
+                avail[n] = self.locals[n.value]
+                continue
+            kids = self.strict_args(n)
+            if not ready and any(k not in avail for k in kids):
+                stack.append((n, True))
+                stack.extend((k, False) for k in kids if k not in avail)
+                continue
+            avail[n] = self.emit(n, avail, ind)
+        return avail[root]
+
+    def strict_args(self, n: Node) -> tuple[Node, ...]:
+        if n.op == "ite":
+            return n.args[:1]
+        if self.lazy and n.op in ("and", "or", "implies"):
+            return n.args[:1]
+        return n.args
+
+    def check(self, name: str, node: Node, ind: str) -> None:
+        if self.guarded(node):
+            self.lines.append(f"{ind}if {name} - {name}: raise _Undefined")
+
+    def emit(self, n: Node, avail: dict[Node, str], ind: str) -> str:
+        op, t = n.op, self.temp()
+        if op == "ite":
+            c = avail[n.args[0]]
+            self.lines.append(f"{ind}if {c}:")
+            self.branch(n.args[1], t, dict(avail), ind + "    ")
+            self.lines.append(f"{ind}else:")
+            self.branch(n.args[2], t, dict(avail), ind + "    ")
+            return t
+        if op in ("and", "or", "implies") and self.lazy:
+            first = avail[n.args[0]]
+            self.lines.append(f"{ind}{t} = {'not ' if op == 'implies' else ''}{first}")
+            for a in n.args[1:]:
+                self.lines.append(f"{ind}if {'not ' if op == 'and' else ''}{t}:")
+                self.branch(a, t, dict(avail), ind + "    ")
+            return t
+        a = [avail[x] for x in n.args]
+        if op in _ABSORBING:
+            for name, x in zip(a, n.args):
+                self.check(name, x, ind)
+        elif op == "div":
+            self.check(a[1], n.args[1], ind)
+        if op in ("and", "or"):
+            expr = f" {op} ".join(a)
+        elif op == "implies":
+            expr = f"(not {a[0]}) or {a[1]}"
+        elif op in ("min", "max"):
+            expr = a[0]
+            for b in a[1:]:
+                self.lines.append(f"{ind}{t} = {expr} if {expr} {'<=' if op == 'min' else '>='} {b} else {b}")
+                expr = t
+            return t
+        elif op in TABLE:
+            expr = TABLE[op].format(*a)
+        else:
+            raise NotImplementedError(f"runtime backend has no translation for {op!r}")
+        self.lines.append(f"{ind}{t} = {expr}")
+        return t
+
+    def branch(self, node: Node, target: str, avail: dict[Node, str], ind: str) -> None:
+        start = len(self.lines)
+        v = self.value(node, avail, ind)
+        self.lines.append(f"{ind}{target} = {v}")
+        if len(self.lines) == start:
+            self.lines.append(f"{ind}pass")
 
 
-_BIN = {"add": "+", "sub": "-", "mul": "*", "div": "/", "lt": "<", "le": "<=", "gt": ">",
-        "ge": ">=", "eq": "==", "ne": "!="}
-
-
-class PythonCode(Walker):
-    """IR -> Python expression text; variables and defines map to given local names."""
-    name = "runtime"
-
-    def __init__(self, locals_: dict[str, str], params: dict[str, object]):
-        super().__init__()
-        self.locals, self.params = locals_, params
-
-    def walk_const(self, n):
-        return repr(n.value)
-
-    def walk_var(self, n):
-        return self.locals[n.value]
-
-    def walk_param(self, n):
-        return repr(self.params[n.value])
-
-    def _bin(self, n, a, b):
-        return f"({a} {_BIN[n.op]} {b})"
-
-    walk_add = walk_sub = walk_mul = walk_div = _bin
-    walk_lt = walk_le = walk_gt = walk_ge = walk_eq = walk_ne = _bin
-
-    def walk_neg(self, n, a):
-        return f"(-{a})"
-
-    def walk_pow(self, n, a):
-        k = n.value
-        if k == 0:
-            return "1"
-        if k <= 3:
-            return "(" + "*".join([a] * k) + ")"
-        return f"({a} ** {k})"
-
-    def walk_abs(self, n, a):
-        return f"abs({a})"
-
-    def walk_sqrt(self, n, a):
-        return f"_sqrt({a})"
-
-    def walk_min(self, n, *a):
-        return f"_min({', '.join(a)})"
-
-    def walk_max(self, n, *a):
-        return f"_max({', '.join(a)})"
-
-    def walk_strict(self, n, a):
-        return f"_strict({a})"
-
-    def walk_and(self, n, *a):
-        return "(" + " and ".join(a) + ")"
-
-    def walk_or(self, n, *a):
-        return "(" + " or ".join(a) + ")"
-
-    def walk_not(self, n, a):
-        return f"(not {a})"
-
-    def walk_implies(self, n, a, b):
-        return f"((not {a}) or {b})"
-
-    def walk_ite(self, n, c, a, b):
-        return f"({a} if {c} else {b})"
-
-
-GLOBALS = {"_sqrt": math.sqrt, "_strict": _strict, "_E": EVAL_ERRORS, "_NINF": NEG_INF,
-           "_INF": float("inf"), "_min": _min, "_max": _max, "_num": is_number, "_int": is_integral,
-           "_M": _MISSING, "__builtins__": {"min": min, "max": max, "abs": abs, "zip": zip,
-                                            "float": float, "int": int, "str": str}}
-
-
-def _valid_code(var, local: str) -> str:
+def _valid_code(var, local: str, enum_set: str) -> str:
     kind = var.type.kind
     if kind == "real":
         lo, hi = var.range
@@ -122,66 +149,74 @@ def _valid_code(var, local: str) -> str:
                 f"and {int(lo)!r} <= {local} <= {int(hi)!r}")
     if kind == "bool":
         return f"({local} is True or {local} is False)"
-    return f"{local}.__class__ is str and {local} in _S{local[1:]}"
+    return f"{local}.__class__ is str and {local} in {enum_set}"
 
 
-def _strict_nodes(root: Node) -> set[int]:
+GLOBALS = {"_sqrt": math.sqrt, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
+           "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
+           "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str}}
+
+
+def _guard(lowering: Lowering) -> Callable[[Node], bool]:
+    iv = lowering.intervals.walk
+    return lambda n: n.type.numeric and may_overflow(iv(n))
+
+
+def _strict_nodes(root: Node) -> set[Node]:
     """Nodes that evaluating root always evaluates (everything but numeric-ite branches)."""
     seen, stack = set(), [root]
     while stack:
         n = stack.pop()
-        if id(n) in seen:
+        if n in seen:
             continue
-        seen.add(id(n))
+        seen.add(n)
         stack.extend(n.args[:1] if n.op == "ite" else n.args)
     return seen
 
 
-def compile_envelope(spec) -> tuple[Callable, tuple[str, ...], str]:
+def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, tuple[str, ...], str]:
     """Generate `evaluate(state) -> (margins tuple, bad variable names or None)`.
 
     A bad reading (missing, wrong type, NaN, out of range) makes every constraint that reads
-    it -inf (violated); so does a constraint whose evaluation fails (division by zero,
-    sqrt of a negative) or overflows to a non-finite margin (NaN never slips through)."""
+    it -inf (violated); so does a constraint whose evaluation fails or is not finite."""
+    lowering = lowering or Lowering(spec, "exact")
     names = list(spec.variables)
     vlocal = {name: f"v{i}" for i, name in enumerate(names)}
-    margins = {cid: margin(c.holds) for cid, c in spec.constraints.items()}
-    strict = {cid: _strict_nodes(m) for cid, m in margins.items()}
-    alln = {cid: {id(x) for x in iter_nodes(m)} for cid, m in margins.items()}
-    hoist = [name for name, node in spec.defines.items()
-             if any(id(node) in alln[c] for c in margins)
-             and all(id(node) in strict[c] for c in margins if id(node) in alln[c])]
-    params = {p.name: p.value for p in spec.parameters.values()}
-    lines = ["def evaluate(s):", "    g = s.get"]
-    for name in names:
+    okname = {name: f"ok{i}" for i, name in enumerate(names)}
+    margins = {cid: lowering.margin(c.holds) for cid, c in spec.constraints.items()}
+    gen = _Codegen(vlocal, _guard(lowering), lazy=False)
+    lines = gen.lines
+    lines += ["def evaluate(s):", "    g = s.get"]
+    for i, name in enumerate(names):
         v = vlocal[name]
         lines.append(f"    {v} = g({name!r}, _M)")
-        lines.append(f"    ok{v[1:]} = {_valid_code(spec.variables[name], v)}")
-    oks = [f"ok{i}" for i in range(len(names))]
+        lines.append(f"    {okname[name]} = {_valid_code(spec.variables[name], v, f'_S{i}')}")
+    oks = [okname[n] for n in names]
     lines.append(f"    bad = None if ({' and '.join(oks)}) else "
                  f"[n for n, k in zip({tuple(names)!r}, ({', '.join(oks)},)) if not k]")
-    code = PythonCode(dict(vlocal), params)
-    dlocal, dflags = {}, {}
-    for j, name in enumerate(hoist):
-        node = spec.defines[name]
-        deps = [f"ok{names.index(v)}" for v in sorted(variables(node))]
-        deps += [dflags[d] for d in dflags if id(spec.defines[d]) in {id(x) for x in iter_nodes(node)}]
-        text = code.walk(node)
-        dl, df = f"d{j}", f"dk{j}"
-        lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:",
-                  f"            {dl} = {text}", f"            {df} = True",
-                  "        except _E:", f"            {df} = False",
-                  "    else:", f"        {df} = False"]
-        code.memo[id(node)] = dl
-        dlocal[name], dflags[name] = dl, df
+    shared = _shared(margins)
+    avail: dict[Node, str] = {}
+    flags: dict[Node, str] = {}
+    for j, node in enumerate(shared):
+        deps = [okname[v] for v in sorted(variables(node))]
+        deps += [flags[h] for h in shared[:j] if h in _strict_nodes(node)]
+        flag = f"h{j}"
+        lines.append(f"    if {' and '.join(deps) or 'True'}:")
+        lines.append("        try:")
+        inner = dict(avail)
+        name = gen.value(node, inner, "            ")
+        lines += [f"            {flag} = True", "        except _E:", f"            {flag} = False",
+                  "    else:", f"        {flag} = False"]
+        avail[node] = name
+        flags[node] = flag
     outs = []
     for k, (cid, m) in enumerate(margins.items()):
-        c = spec.constraints[cid]
-        deps = [f"ok{names.index(v)}" for v in sorted(c.variables)]
-        deps += [dflags[d] for d in hoist if id(spec.defines[d]) in alln[cid]]
-        text = code.walk(m)
-        lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:",
-                  f"            m{k} = {text}", "        except _E:", f"            m{k} = _NINF",
+        strict = _strict_nodes(m)
+        deps = [okname[v] for v in sorted(spec.constraints[cid].variables)]
+        deps += [flags[h] for h in shared if h in strict]
+        lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:"]
+        name = gen.value(m, {h: avail[h] for h in shared if h in strict}, "            ")
+        lines += [f"            m{k} = {name}", "        except _E:", f"            m{k} = _NINF",
                   f"        if not -_INF < m{k} < _INF:", f"            m{k} = _NINF",
                   "    else:", f"        m{k} = _NINF"]
         outs.append(f"m{k}")
@@ -195,13 +230,53 @@ def compile_envelope(spec) -> tuple[Callable, tuple[str, ...], str]:
     return ns["evaluate"], tuple(margins), source
 
 
-def compile_expr(node: Node, spec) -> Callable[[dict], object]:
-    """A single expression as a function of a (valid) state dict; for tests and templates."""
+def _shared(margins: dict[str, Node]) -> list[Node]:
+    """Maximal non-leaf subexpressions that several constraints always evaluate (and no
+    constraint reads only in an untaken-maybe branch), in dependency order."""
+    users: dict[Node, int] = {}
+    anywhere: dict[Node, int] = {}
+    strict_of = {}
+    for cid, m in margins.items():
+        s = _strict_nodes(m)
+        strict_of[cid] = s
+        for n in s:
+            if n.args:
+                users[n] = users.get(n, 0) + 1
+        from ..ir import iter_nodes
+        for n in iter_nodes(m):
+            if n.args:
+                anywhere[n] = anywhere.get(n, 0) + 1
+    cands = {n for n, k in users.items() if k >= 2 and anywhere[n] == k and n.type.numeric}
+    inner = set()
+    for n in cands:
+        stack = list(n.args)
+        while stack:
+            x = stack.pop()
+            if x in inner:
+                continue
+            if x in cands:
+                inner.add(x)
+            stack.extend(x.args)
+    top = [n for n in cands if n not in inner]
+    from ..ir.walk import post_order
+    order = {n: i for i, n in enumerate(post_order(list(margins.values())))}
+    return sorted(top, key=order.__getitem__)
+
+
+def compile_expr(node: Node, spec, *, lazy: bool = False,
+                 lowering: Lowering | None = None) -> Callable[[dict], object]:
+    """One expression as a function of a (valid) state dict: raises one of EVAL_ERRORS where
+    the runtime cannot compute it. `lazy`: and/or/implies short-circuit (claims)."""
+    lowering = lowering or Lowering(spec, "exact")
+    node = lowering.prepare(node)
     names = sorted(variables(node))
     loc = {n: f"v{i}" for i, n in enumerate(names)}
-    text = PythonCode(loc, {p.name: p.value for p in spec.parameters.values()}).walk(node)
-    src = "def f(s):\n" + "".join(f"    {loc[n]} = s[{n!r}]\n" for n in names) + f"    return {text}\n"
+    gen = _Codegen(loc, _guard(lowering), lazy=lazy)
+    body = gen.value(node, {}, "    ")
+    src = ["def f(s):"] + [f"    {loc[n]} = s[{n!r}]" for n in names] + gen.lines + [f"    return {body}"]
     ns = dict(GLOBALS)
-    exec(compile(src, "<certexplain:expr>", "exec"), ns)
+    exec(compile("\n".join(src), "<certexplain:expr>", "exec"), ns)
     return ns["f"]
 
+
+__all__ = ["compile_envelope", "compile_expr", "EVAL_ERRORS", "Undefined", "TABLE", "margin"]

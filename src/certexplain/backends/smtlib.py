@@ -1,15 +1,24 @@
-"""SMT-LIB2 text backend: the same encoding as the z3 backend, as solver-neutral text.
+"""SMT-LIB2 text backend: lowered IR -> solver-neutral text that z3 and cvc5 both parse.
 
-Reals are exact rationals; enums are datatypes with one constructor per value; sqrt is an
-auxiliary constant with the same guarded axiom as in z3."""
+Pure translation (the same lowered IR the z3 backend translates): reals are exact
+rationals, enums are datatypes with one constructor per value (named by index, so any
+value text is safe), auxiliaries are declared constants, and every subterm shared in the
+DAG becomes one `define-fun`, so the text grows with the number of distinct
+subexpressions, never with their repetitions."""
 from __future__ import annotations
 
 from fractions import Fraction
 
-from ..ir import Node, Walker, defined, defined_lazy, margin, nnf
+from ..ir import Node
+from ..ir.passes import Lowered
+from ..ir.passes.intervals import MAXF
+from ..ir.walk import post_order
 
 
 def sym(name: str) -> str:
+    """A quoted symbol; names with | or \\ (which SMT-LIB cannot quote) are escaped."""
+    if "|" in name or "\\" in name:
+        name = name.replace("\\", "\\x5c").replace("|", "\\x7c")
     return f"|{name}|"
 
 
@@ -23,241 +32,158 @@ def integer(value: int) -> str:
     return f"(- {abs(value)})" if value < 0 else str(value)
 
 
-# unit roundoff of binary64 round-to-nearest, and the smallest subnormal (absolute error
-# of a result that underflows)
-UNIT_ROUNDOFF = "(/ 1.0 9007199254740992.0)"
-SUBNORMAL = "(/ 1.0 " + str(2 ** 1074) + ".0)"
+def _chain(op: str, args) -> str:
+    return f"({op} {' '.join(args)})"
 
 
-class SmtLibWriter(Walker):
-    """IR -> SMT-LIB2 terms; collects the declarations and axioms the terms need.
+def _minmax(cmp: str, args) -> str:
+    out = args[0]
+    for b in args[1:]:
+        out = f"(ite ({cmp} {out} {b}) {out} {b})"
+    return out
 
-    With `float_model=True` the terms describe what the float64 runtime computes rather
-    than exact reals: every rounding operation (+ - * / sqrt, and each multiplication of a
-    power) on real values becomes an auxiliary `f` with |f - r| <= u*|r| + eta, where r is
-    the exact result on the operands' own float values (the standard model of IEEE
-    round-to-nearest), and f has the sign of r. Comparisons, min/max, abs and negation are exact in float64. A proof
-    under this model holds for the controller the robot runs, rounding included."""
-    name = "smtlib"
 
-    def __init__(self, spec, *, float_model: bool = False):
-        super().__init__()
-        self.spec = spec
-        self.float_model = float_model
-        self._rounded: dict[tuple[str, int], str] = {}
-        self.aux: list[str] = []
-        self.axioms: list[str] = []
-        self.sorts: dict[str, tuple[str, tuple[str, ...]]] = {}
-        for var in spec.variables.values():
-            if var.type.kind == "enum":
-                self._sort(var.type)
+_MAXF = rational(MAXF)
+TABLE = {
+    "add": lambda a, b: f"(+ {a} {b})", "sub": lambda a, b: f"(- {a} {b})",
+    "mul": lambda a, b: f"(* {a} {b})", "div": lambda a, b: f"(/ {a} {b})",
+    "neg": lambda a: f"(- {a})", "to_real": lambda a: f"(to_real {a})",
+    "strict": lambda a: f"(ite (= {a} 0.0) {rational(-5e-324)} {a})",
+    "finite": lambda a: f"(and (<= (- {_MAXF}) {a}) (<= {a} {_MAXF}))",
+    "lt": lambda a, b: f"(< {a} {b})", "le": lambda a, b: f"(<= {a} {b})",
+    "gt": lambda a, b: f"(> {a} {b})", "ge": lambda a, b: f"(>= {a} {b})",
+    "eq": lambda a, b: f"(= {a} {b})", "ne": lambda a, b: f"(not (= {a} {b}))",
+    "not": lambda a: f"(not {a})", "implies": lambda a, b: f"(=> {a} {b})",
+    "ite": lambda c, a, b: f"(ite {c} {a} {b})",
+    "and": lambda *a: _chain("and", a), "or": lambda *a: _chain("or", a),
+    "min": lambda *a: _minmax("<=", a), "max": lambda *a: _minmax(">=", a),
+}
 
-    def _sort(self, t) -> str:
-        name = "E_" + t.name.replace(".", "_")
-        self.sorts.setdefault(name, (t.name, t.values))
-        return name
+
+class Script:
+    """Builds one SMT-LIB2 script from lowered assertions (sides first, then bodies)."""
+
+    def __init__(self, spec, *, logic: str = "ALL", comment: str = ""):
+        self.spec, self.logic, self.comment = spec, logic, comment
+        self.sorts: dict[tuple, str] = {}
+        self.asserts: list[Node] = []
+        self.extra_decls: list[str] = []
+        self.definitions: list[str] = []
 
     def sort_of(self, t) -> str:
-        return {"real": "Real", "int": "Int", "bool": "Bool"}.get(t.kind) or self._sort(t)
+        if t.kind in ("real", "int", "bool"):
+            return {"real": "Real", "int": "Int", "bool": "Bool"}[t.kind]
+        key = (t.name, t.values)
+        if key not in self.sorts:
+            self.sorts[key] = sym(f"enum:{t.name}")
+        return self.sorts[key]
 
     def ctor(self, t, value: str) -> str:
-        return sym(f"{t.name}:{value}")
+        """Constructors are named by the value's index (any value text is safe)."""
+        self.sort_of(t)
+        return sym(f"{t.name}!{t.values.index(value)}")
 
-    def declarations(self, extras: dict[str, object] | None = None) -> list[str]:
-        out = []
-        for sname, (tname, values) in self.sorts.items():
-            ctors = " ".join(f"({sym(f'{tname}:{v}')})" for v in values)
-            out.append(f"(declare-datatypes (({sname} 0)) (({ctors})))")
-        for var in self.spec.variables.values():
-            out.append(f"(declare-const {sym(var.name)} {self.sort_of(var.type)})")
-        for name, t in (extras or {}).items():
-            out.append(f"(declare-const {sym(name)} {self.sort_of(t)})")
-        out += [f"(declare-const {a} Real)" for a in self.aux]
-        return out
+    def add(self, *items: Lowered | Node) -> None:
+        for it in items:
+            if isinstance(it, Lowered):
+                self.asserts += [*it.side, it.body]
+            else:
+                self.asserts.append(it)
 
-    def domain(self) -> list[str]:
-        out = []
-        for var in self.spec.variables.values():
-            if var.range is not None:
-                lo, hi = var.range
-                f = integer if var.type.kind == "int" else rational
-                lo_s, hi_s = (f(int(lo)), f(int(hi))) if var.type.kind == "int" else (f(lo), f(hi))
-                out.append(f"(and (<= {lo_s} {sym(var.name)}) (<= {sym(var.name)} {hi_s}))")
-        return out
+    def define(self, text: str) -> None:
+        """A hand-written definition (e.g. a function over behaviours) placed before the
+        assertions."""
+        self.definitions.append(text)
 
-    def formula(self, node: Node, *, lazy: bool = False) -> str:
-        """A condition with the same definedness guard as the z3 backend."""
-        d = defined_lazy(node) if lazy else defined(margin(node))
-        body = self.walk(nnf(node))
-        return body if d.op == "const" and d.value is True else f"(and {self.walk(d)} {body})"
+    def declare(self, name: str, t) -> None:
+        self.extra_decls.append(f"(declare-const {sym(name)} {self.sort_of(t)})")
 
-    def holds(self, cid: str) -> str:
-        return self.formula(self.spec.constraints[cid].holds)
+    def text(self) -> str:
+        asserts = list(dict.fromkeys(self.asserts))
+        order = post_order(asserts)
+        parents: dict[Node, int] = {}
+        for n in order:
+            for a in dict.fromkeys(n.args):
+                parents[a] = parents.get(a, 0) + 1
+        roots = set(asserts)
+        names: dict[Node, str] = {}
+        defs: list[str] = []
+        decls: dict[str, str] = {}
+        for n in order:
+            if not n.args:
+                names[n] = self.leaf(n, decls)
+                if n.op == "const" and len(names[n]) > 40 and parents.get(n, 0) >= 2:
+                    k = f"|c!{len(defs) + 1}|"
+                    defs.append(f"(define-fun {k} () {self.sort_of(n.type)} {names[n]})")
+                    names[n] = k
+                continue
+            if n.op == "abs":
+                a, zero = names[n.args[0]], "0" if n.type.kind == "int" else "0.0"
+                t = f"(ite (>= {a} {zero}) {a} (- {a}))"
+            else:
+                fn = TABLE.get(n.op)
+                if fn is None:
+                    raise NotImplementedError(f"smtlib backend has no translation for {n.op!r}")
+                t = fn(*(names[a] for a in n.args))
+            if parents.get(n, 0) >= 2 and n not in roots:
+                k = f"|t!{len(defs) + 1}|"
+                defs.append(f"(define-fun {k} () {self.sort_of(n.type)} {t})")
+                t = k
+            names[n] = t
+        lines = [f"; {line}" for line in self.comment.splitlines()] if self.comment else []
+        lines.append(f"(set-logic {self.logic})")
+        for (tname, values), sname in self.sorts.items():
+            ctors = " ".join(f"({sym(f'{tname}!{i}')})" for i in range(len(values)))
+            lines.append(f"(declare-datatypes (({sname} 0)) (({ctors})))")
+        lines += [decls[k] for k in sorted(decls, key=self._decl_order)]
+        lines += self.extra_decls + self.definitions + defs
+        lines += [f"(assert {names[a]})" for a in asserts]
+        lines.append("(check-sat)")
+        return "\n".join(lines) + "\n"
 
-    # the decision function (mirrors Z3Encoder.permitted / decision_of / decision) -----
+    def _decl_order(self, symbol: str):
+        """State variables in spec order, then other names, then auxiliaries by number."""
+        name = symbol.strip("|")
+        order = self._var_order
+        if name in order:
+            return (0, order[name], "")
+        head, _, num = name.rpartition("!")
+        if num.isdigit():
+            return (2, int(num), head)
+        return (1, 0, name)
+
     @property
-    def behaviour_type(self):
-        """The enum type of behaviour names, as the loader gives `decision` and `candidate`."""
-        from ..ir import enum
-        return enum("behaviour", list(self.spec.behaviours))
+    def _var_order(self) -> dict[str, int]:
+        return {v: i for i, v in enumerate(self.spec.variables)}
 
-    def extras(self) -> dict:
-        """Declarations for the `decision` and `candidate` constants of properties."""
-        t = self.behaviour_type
-        self._sort(t)
-        return {"decision": t, "candidate": t}
-
-    def behaviour(self, b: str) -> str:
-        t = self.behaviour_type
-        self._sort(t)
-        return self.ctor(t, b)
-
-    def permitted(self, b: str) -> str:
-        req = self.spec.behaviours[b].requires
-        if not req:
-            return "true"
-        parts = [self.holds(c) for c in req]
-        return parts[0] if len(parts) == 1 else f"(and {' '.join(parts)})"
-
-    def decision_of(self, candidate: str) -> str:
-        """First permitted behaviour along the candidate's chain, else the terminal."""
-        term = self.behaviour(self.spec.terminal)
-        for b in reversed(self.spec.chain(candidate)):
-            term = f"(ite {self.permitted(b)} {self.behaviour(b)} {term})"
-        return term
-
-    def decision(self, candidate: str | None = None) -> str:
-        """The decision as a function of a candidate term (default: the `candidate` const)."""
-        cand = sym("candidate") if candidate is None else candidate
-        names = list(self.spec.behaviours)
-        term = self.decision_of(names[-1])
-        for b in reversed(names[:-1]):
-            term = f"(ite (= {cand} {self.behaviour(b)}) {self.decision_of(b)} {term})"
-        return term
-
-    # handlers ----------------------------------------------------------------
-    def walk_const(self, n):
+    def leaf(self, n: Node, decls: dict[str, str]) -> str:
         k = n.type.kind
-        if k == "bool":
-            return "true" if n.value else "false"
-        if k == "enum":
-            self._sort(n.type)
-            return self.ctor(n.type, n.value)
-        if k == "int":
-            return integer(n.value)
-        return rational(n.value)
+        if n.op == "const":
+            if k == "bool":
+                return "true" if n.value else "false"
+            if k == "enum":
+                return self.ctor(n.type, n.value)
+            if k == "int":
+                return integer(n.value)
+            return rational(n.value)
+        if n.op in ("var", "aux"):
+            s = sym(n.value)
+            decls.setdefault(s, f"(declare-const {s} {self.sort_of(n.type)})")
+            return s
+        raise NotImplementedError(f"smtlib backend has no translation for {n.op!r}")
 
-    def walk_var(self, n):
-        return sym(n.value)
-
-    def walk_param(self, n):
-        p = self.spec.parameters[n.value]
-        if p.type.kind == "bool":
-            return "true" if p.value else "false"
-        return integer(p.value) if p.type.kind == "int" else rational(p.value)
-
-    def _real(self, node: Node, text: str) -> str:
-        return f"(to_real {text})" if node.type.kind == "int" else text
-
-    def _arith(self, n, op, args):
-        if n.type.kind == "real":
-            args = [self._real(a, t) for a, t in zip(n.args, args)]
-        return f"({op} {' '.join(args)})"
-
-    def rounded(self, n, exact: str, ulps: int = 1) -> str:
-        """In the float model, the float64 result of an operation whose exact value is
-        `exact` (on float operands); otherwise `exact` itself. Int arithmetic is exact."""
-        if not self.float_model or n.type.kind == "int":
-            return exact
-        key = (exact, ulps)
-        if key in self._rounded:      # float64 is deterministic: the same operation on the
-            return self._rounded[key] # same float operands gives the same result
-        f = sym(f"fl!{len(self.aux) + 1}")
-        self._rounded[key] = f
-        self.aux.append(f)
-        r, bound = exact, f"(+ (* {ulps}.0 {UNIT_ROUNDOFF} (ite (>= {exact} 0.0) {exact} (- {exact}))) {SUBNORMAL})"
-        # rounding is within the bound, and keeps the sign (round-to-nearest maps 0 to 0
-        # and is monotone, so a non-negative exact result never rounds below zero)
-        self.axioms.append(f"(and (<= (- {f} {r}) {bound}) (<= (- {r} {f}) {bound}) "
-                           f"(=> (>= {r} 0.0) (>= {f} 0.0)) (=> (<= {r} 0.0) (<= {f} 0.0)))")
-        return f
-
-    walk_add = lambda self, n, a, b: self.rounded(n, self._arith(n, "+", [a, b]))
-    walk_sub = lambda self, n, a, b: self.rounded(n, self._arith(n, "-", [a, b]))
-    walk_mul = lambda self, n, a, b: self.rounded(n, self._arith(n, "*", [a, b]))
-    walk_neg = lambda self, n, a: f"(- {a})"
-
-    def walk_div(self, n, a, b):
-        return self.rounded(n, f"(/ {self._real(n.args[0], a)} {self._real(n.args[1], b)})")
-
-    def _cmp(self, n, a, b, op):
-        x, y = n.args
-        if x.type.numeric and (x.type.kind != y.type.kind):
-            a, b = self._real(x, a), self._real(y, b)
-        return f"({op} {a} {b})"
-
-    walk_lt = lambda self, n, a, b: self._cmp(n, a, b, "<")
-    walk_le = lambda self, n, a, b: self._cmp(n, a, b, "<=")
-    walk_gt = lambda self, n, a, b: self._cmp(n, a, b, ">")
-    walk_ge = lambda self, n, a, b: self._cmp(n, a, b, ">=")
-    walk_eq = lambda self, n, a, b: self._cmp(n, a, b, "=")
-    walk_ne = lambda self, n, a, b: f"(not {self._cmp(n, a, b, '=')})"
-    walk_not = lambda self, n, a: f"(not {a})"
-    walk_implies = lambda self, n, a, b: f"(=> {a} {b})"
-    walk_and = lambda self, n, *a: f"(and {' '.join(a)})"
-    walk_or = lambda self, n, *a: f"(or {' '.join(a)})"
-
-    def walk_ite(self, n, c, a, b):
-        if n.type.kind == "real":
-            a, b = self._real(n.args[1], a), self._real(n.args[2], b)
-        return f"(ite {c} {a} {b})"
-
-    def walk_pow(self, n, a):
-        k = n.value
-        if k == 0:
-            return "1" if n.type.kind == "int" else "1.0"
-        if k == 1:
-            return a
-        if k <= 3:                    # the runtime multiplies: x*x, (x*x)*x, each rounded
-            out = a
-            for _ in range(k - 1):
-                out = self.rounded(n, f"(* {out} {a})")
-            return out
-        return self.rounded(n, f"(* {' '.join([a] * k)})", ulps=2)   # libm pow: < 1 ulp
-
-    def walk_abs(self, n, a):
-        zero = "0" if n.type.kind == "int" else "0.0"
-        return f"(ite (>= {a} {zero}) {a} (- {a}))"
-
-    def walk_sqrt(self, n, a):
-        y = sym(f"sqrt!{len(self.aux) + 1}")
-        self.aux.append(y)
-        x = self._real(n.args[0], a)
-        self.axioms.append(f"(=> (>= {x} 0.0) (and (>= {y} 0.0) (= (* {y} {y}) {x})))")
-        return self.rounded(n, y)     # math.sqrt is correctly rounded
-
-    def _minmax(self, n, args, op):
-        if n.type.kind == "real":
-            args = [self._real(x, t) for x, t in zip(n.args, args)]
-        out = args[0]
-        for b in args[1:]:
-            out = f"(ite ({op} {out} {b}) {out} {b})"
-        return out
-
-    walk_min = lambda self, n, *a: self._minmax(n, a, "<=")
-    walk_max = lambda self, n, *a: self._minmax(n, a, ">=")
-
-    def walk_strict(self, n, a):
-        return f"(ite (= {a} 0.0) {rational(-5e-324)} {a})"
-
-
-def script(writer: SmtLibWriter, assertions: list[str], *, logic: str = "ALL",
-           extras: dict | None = None, comment: str = "", definitions: tuple = ()) -> str:
-    """A complete SMT-LIB2 script: declarations, definitions (define-fun), axioms,
-    assertions, (check-sat)."""
-    lines = [f"; {line}" for line in comment.splitlines()] if comment else []
-    lines += [f"(set-logic {logic})"] + writer.declarations(extras) + list(definitions)
-    lines += [f"(assert {a})" for a in writer.axioms]
-    lines += [f"(assert {a})" for a in assertions]
-    lines.append("(check-sat)")
-    return "\n".join(lines) + "\n"
+    def decode(self, model: dict, t, name: str):
+        """A solver's model value of a declared constant as the state value of type t."""
+        v = model.get(name)
+        if v is None:
+            return None
+        if t.kind == "enum":
+            name, _, index = str(v).strip("|").rpartition("!")
+            if name == t.name and index.isdigit() and int(index) < len(t.values):
+                return t.values[int(index)]
+            return None
+        if t.kind == "real":
+            return Fraction(v)
+        if t.kind == "int":
+            return int(v)
+        return bool(v)

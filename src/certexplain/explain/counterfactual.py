@@ -1,28 +1,42 @@
-"""Counterfactuals (contract §3): the cheapest state permitting a target behaviour, changing
-only actionable variables within their ranges, with P fixed - and a proof of how cheap.
+"""Counterfactuals: the cheapest state permitting a target behaviour, changing only
+actionable variables within their ranges, with P fixed — and a proof of how cheap.
 
-A candidate comes from z3's Optimize (linear requirements), IPOPT (smooth nonlinear ones,
-see nlp.py) or a plain model; the incremental solver then proves a lower bound by checking
-`cost < bound` unsat, bisecting where the candidate was not yet close. The answer is
-`optimal` only when that bound is within the tolerance (1e-6 absolute + 1e-4 relative) of
-the reported cost; the reported state is rounded outward and re-checked (rounding.py)."""
+One question is solved in stages, every solver call drawing on one deadline:
+  candidate   HiGHS on linear questions (a MILP of the same IR), IPOPT on smooth nonlinear
+              ones (nlp.py), else a z3 model
+  l0          the least number of changed variables, proved by `count <= k-1` unsat
+  bound       a lower bound proved by `cost < bound` unsat (z3, exact arithmetic),
+              bisecting only while the candidate is not yet within the tolerance
+  print       the state rounded to short decimals that re-check (rounding.py); never a
+              variable moved that the answer does not need (no sideways dust)
+`optimal` needs the proved bound within the tolerance (1e-6 absolute + 1e-4 relative) of
+the printed cost; a timeout weakens the status (`feasible`, or `unknown` when no state was
+found) and never invents a bound: `lower_bound` is only ever what was proved.
+
+Alternatives (`k`): regions of the state space, each given by the variables held at their
+values and which alternative of each disjunction holds; every answer is the proved
+optimum of its own region, and no two answers share a region (see docs/explain.md)."""
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-import z3
-
 from ..errors import QueryError
+from ..ir import conj, iter_nodes
+from ..ir.rewrite import nnf
+from ..solve import SAT, UNKNOWN, UNSAT, Deadline
 from .answers import Alternative, CounterfactualAnswer
-from .context import Context, Deadline
-from .cores import blocking_cores
-from .problem import DEFAULT_TIMEOUT, Problem, Prover, rv, tolerance
+from .cores import bad_readings, blocking_cores, reads, requirements
+from .problem import DEFAULT_TIMEOUT, Problem, Search, tolerance
 from .rounding import printable, verified
 
 METRICS = ("l1", "l0", "linf", "l2")
+MAX_REGION_VARS = 6
+
+
 @dataclass
 class _Result:
     status: str
@@ -32,6 +46,7 @@ class _Result:
     count: int | None = None
     changed: tuple[str, ...] = ()
     reason: str = ""
+    signature: tuple = ()
 
 
 @dataclass
@@ -47,29 +62,25 @@ class _Stats:
 
 def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int = 1,
                    timeout: float | None = DEFAULT_TIMEOUT, multistart: int = 4) -> CounterfactualAnswer:
-    """The closest state permitting `target`, and up to k-1 alternatives that each keep at
-    least one variable of every earlier answer unchanged (different ways to get there)."""
+    """The closest state permitting `target`, and up to k-1 alternatives: the optima of
+    other regions (other variables moved, or another alternative of a disjunction)."""
     if metric not in METRICS:
         raise QueryError(f"metric {metric!r} is not known (metrics: {', '.join(METRICS)})")
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:
         raise QueryError(f"k must be a positive integer, got {k!r}")
+    if timeout is not None and (not isinstance(timeout, (int, float)) or not timeout > 0
+                                or not math.isfinite(timeout)):
+        raise QueryError(f"timeout must be a positive number of seconds, got {timeout!r}")
     env.check_behaviour(target, "target")
     state = env.state(state)
-    ctx = Context.of(env)
-    reqs = ctx.requirements(target)
-    margins = env.margins(state)
+    spec = env.spec
+    reqs = requirements(spec, target)
     stats = _Stats()
-    bad = ctx.bad_readings(state, ctx.reads(reqs))
-    boundary = ""
-    if all(margins[c] >= 0 for c in reqs):
-        if verified(ctx, state, reqs):
-            return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0), Fraction(0), 0),
-                           state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
-        boundary = (f"{target} holds here only through float64 rounding at a boundary (exact "
-                    "arithmetic disagrees); the state below permits it in both")
+    deadline = Deadline(timeout)
+    bad = bad_readings(spec, state, reads(spec, reqs))
     if bad:
         errors = [{"variable": v, "problem": p, "constraints": [c for c in reqs if v in
-                   env.spec.constraints[c].variables]} for v, p in bad.items()]
+                   spec.constraints[c].variables]} for v, p in bad.items()]
         reason = ("the requirements of " + target + " read unusable inputs (" +
                   ", ".join(f"{v}: {p}" for v, p in bad.items()) +
                   "); no counterfactual is computed from a guessed value")
@@ -77,164 +88,240 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
                       f"I cannot say how to reach {target}: {reason}.")
         ans.input_errors = errors
         return ans
-    prob = Problem(ctx, state, target, metric)
-    deadline = Deadline(timeout)
-    results: list[_Result] = []
-    extra: list[z3.BoolRef] = []
-    frozen: list[tuple[str, ...]] = []
-    for i in range(k):
-        res = solve(prob, extra, deadline, stats, multistart, frozen)
-        if res.status in ("optimal", "feasible"):
-            results.append(res)
-            extra.append(z3.Or([z3.Not(prob.changed[v]) for v in res.changed]))
-            frozen.append(res.changed)
-            continue
-        if i == 0:
-            results.append(res)
-        break
-    main = results[0]
+    margins = env.margins(state)
+    boundary = ""
+    if all(margins[c] >= 0 for c in reqs):
+        if verified(env, state, reqs):
+            return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0),
+                                                        Fraction(0), 0),
+                           state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
+        boundary = (f"{target} holds here only through float64 rounding at a boundary (exact "
+                    "arithmetic disagrees); the state below permits it in both")
+    prob = Problem(env, state, target, metric)
+    main = solve(prob, (), deadline, stats, multistart)
+    alts = alternatives(prob, main, k, deadline, stats, multistart) if k > 1 and main.state else []
     cores = []
     if main.status == "infeasible":
-        cores = blocking_cores(env, state, target, timeout=max(deadline.left(), 0.5)
-                               if deadline.end is not None else None).cores
-    ans = _answer(env, target, metric, main, state, results[1:], cores, stats, None)
+        cores = blocking_cores(env, state, target, deadline=deadline.part(1.0)).cores
+    ans = _answer(env, target, metric, main, state, alts, cores, stats, None)
     if boundary:
         ans.reason = "; ".join(x for x in (boundary, ans.reason) if x)
     return ans
 
 
-def solve(prob: Problem, extra: list, deadline: Deadline, stats: _Stats, multistart: int = 4,
-          frozen: list | None = None) -> _Result:
-    """Find, certify and print one counterfactual under the extra constraints (`frozen`:
-    the same constraints as sets of which one variable must stay, for the NLP seeds)."""
-    ctx = prob.ctx
+# one region --------------------------------------------------------------------------------
+def solve(prob: Problem, held, deadline: Deadline, stats: _Stats, multistart: int = 4,
+          extra=()) -> _Result:
+    """Find, certify and print the optimum with the `held` variables at their values (and
+    the `extra` IR conditions)."""
+    free = [v for v in prob.free if v not in held]
     if not prob.free:
         return _Result("infeasible", reason="no actionable variable is read by the requirements")
-    linear = prob.metric != "l2" and ctx.is_linear(prob.requirements, prob.free)
-    prover = Prover(prob, extra, linear, deadline, stats)
+    search = Search(prob, deadline, held=held, extra=list(extra))
     try:
-        r = prover.check()
-        if r == z3.unsat:
-            return _Result("infeasible")
-        if r == z3.unknown:
-            return _Result("unknown", reason="the solver timed out before finding any state")
-        best = prover.read()
-        optimistic = False
-        if linear:
-            seed, infimum = _optimize(prob, extra, deadline)
-            if seed is not None:
-                best, optimistic, stats.seed = seed, True, "z3-optimize"
-                if infimum is not None and prob.metric != "l0" and \
-                        prob.cost(best) > infimum + tolerance(infimum) / 4:
-                    # a strict bound: the optimum is an infimum, not attained; take a
-                    # model just above it
-                    if prover.check(prob.objective <= rv(infimum + tolerance(infimum) / 4)) == z3.sat:
-                        best = prover.read()
-        elif prob.numeric:
-            from .nlp import nlp_seed
-            seed, tight = nlp_seed(prob, frozen or [], deadline, multistart, start=best)
-            if seed is not None:
-                optimistic, stats.seed = tight, "ipopt" if tight else "ipopt-rounded"
-                if prob.cost(seed) <= prob.cost(best):
-                    best = seed
-        stats.seed = stats.seed or "z3-model"
-        proven = True
-        count = None
-        if prob.metric == "l0":
-            best, count, proven = _min_count(prob, prover, best)
-            prover.limit_changes(count)
-            held = len(prob.free) - count
-            if not linear and prob.numeric and held > 0:
-                # re-seed the l1 tie-break with `held` variables kept unchanged
-                from .nlp import nlp_seed
-                seed, tight = nlp_seed(prob, (frozen or []) + [tuple(prob.free)] * held,
-                                       deadline, multistart, start=best)
-                if seed is not None and prob.count_of(seed) <= count and \
-                        prob.cost(seed) <= prob.cost(best):
-                    best, optimistic = seed, tight
-                else:
-                    optimistic = False
-        best_cost = prob.cost(best)
-        lower = Fraction(0)
-        while proven:
-            tol = tolerance(best_cost)
-            if best_cost - lower <= tol / 2:
-                break
-            if optimistic:
-                mid, optimistic = best_cost - tol / 2, False
-            else:
-                mid = min(best_cost - tol / 2, (lower + best_cost) / 2)
-            r = prover.check(prob.objective < rv(mid))
-            if r == z3.unsat:
-                lower = mid
-            elif r == z3.sat:
-                cand = prover.read()
-                c = prob.cost(cand)
-                if c >= best_cost:           # an algebraic model read back too coarsely
-                    proven = False
-                else:
-                    best, best_cost = cand, c
-            else:
-                proven = False
-        tol = tolerance(best_cost)
+        return _solve(prob, search, free, held, deadline, stats, multistart)
     finally:
-        prover.close()
-    printed = printable(ctx, prob.state, best, prob.requirements, prob.cost, best_cost + tol / 2,
-                        snap=True) \
-        or printable(ctx, prob.state, best, prob.requirements, prob.cost, math.inf)
+        stats.checks += search.checks
+
+
+def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
+    body = search.body
+    if body.op == "const" and not body.value:
+        return _Result("infeasible")
+    best, optimistic = None, False
+    if prob.linear:
+        from .milp import milp_candidate
+        status, cand = milp_candidate(prob, search, free, held, deadline)
+        if cand is not None:
+            best, optimistic, stats.seed = cand, True, "highs"
+    if best is None:
+        r = search.check()
+        if r == UNSAT:
+            return _Result("infeasible")
+        if r == UNKNOWN:
+            return _Result("unknown", reason="the solver timed out before finding any state")
+        best = search.model_vals
+        stats.seed = "z3-model"
+        if not prob.linear and prob.numeric:
+            from .nlp import nlp_seed
+            seed, tight = nlp_seed(prob, set(held), deadline, multistart, start=best)
+            if seed is not None and prob.cost_of(seed) <= prob.cost_of(best):
+                best, optimistic, stats.seed = seed, tight, "ipopt" if tight else "ipopt-rounded"
+    count, count_proved = None, True
+    if prob.metric == "l0":
+        best, count, count_proved = _min_count(prob, search, best)
+        if count_proved and not prob.linear and prob.numeric and count < len(prob.free):
+            from .nlp import nlp_seed
+            seed, tight = nlp_seed(prob, set(held), deadline, multistart, start=best, count=count)
+            if seed is not None and prob.count_of(seed) <= count and prob.cost_of(seed) <= prob.cost_of(best):
+                best, optimistic = seed, tight
+            else:
+                optimistic = False
+    best_cost = prob.cost_of(best)
+    lower, proven = Fraction(0), count_proved
+    while proven:
+        tol = tolerance(best_cost)
+        if best_cost - lower <= tol / 2:
+            break
+        if optimistic:
+            mid, optimistic = best_cost - tol / 2, False
+        else:
+            mid = min(best_cost - tol / 2, (lower + best_cost) / 2)
+        r = search.check(objective_below=mid, count_at_most=count)
+        if r == UNSAT:
+            lower = mid
+        elif r == SAT:
+            cand = search.model_vals
+            c = prob.cost_of(cand)
+            if c >= best_cost:               # an algebraic model read back too coarsely
+                proven = False
+            else:
+                best, best_cost = cand, c
+        else:
+            proven = False
+    limit = (lower + tolerance(best_cost)) if proven else math.inf
+    printed = _print(prob, search, best, best_cost, limit, count, deadline)
     if printed is None:
-        return _Result("unknown", reason="no printable state re-checks under the runtime evaluator")
+        return _Result("unknown", reason="the solver timed out before a state that re-checks "
+                                         "was printed")
     full, cost = printed
     status = "optimal" if proven and cost - lower <= tolerance(cost) else "feasible"
-    changed = tuple(v for v in prob.free if full[v] != prob.state[v])
-    lb = Fraction(count) if prob.metric == "l0" and count is not None else lower
-    return _Result(status, full, cost, lb, count, changed,
-                   "" if status == "optimal" else "timed out before the lower bound met the cost")
+    changed = prob.changed(full)
+    lb = lower if proven else None
+    if prob.metric == "l0":
+        lb = Fraction(count) if count_proved else None
+    reason = ""
+    if status == "feasible":
+        reason = ("timed out before the lower bound met the cost" if deadline.expired() or not proven
+                  else "the printed state is further from the bound than the tolerance")
+    return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
+                   changed, reason, _signature(prob, full))
 
 
-def _optimize(prob: Problem, extra: list, deadline: Deadline):
-    """z3 Optimize on the linear problem: (an optimal model, the exact optimum or infimum of
-    the objective), or (None, None) on timeout."""
-    ctx = prob.ctx
-    o = ctx.optimize
-    o.push()
-    try:
-        o.add(*ctx.pin(prob.state, prob.pinned))
-        o.add(*prob.defs)
-        o.add(*extra)
-        o.add(*(ctx.holds[c] for c in prob.requirements))
-        if prob.metric == "l0":
-            o.minimize(prob.count)
-        h = o.minimize(prob.objective)
-        if deadline.expired():
-            return None, None
-        o.set("timeout", deadline.ms() if deadline.end is not None else 4294967295)
-        if o.check() != z3.sat:
-            return None, None
-        infimum = None
-        inf, rational, _eps = h.lower_values()
-        if z3.is_arith(inf) and str(inf) == "0" and (z3.is_int_value(rational) or
-                                                       z3.is_rational_value(rational)):
-            infimum = Fraction(str(rational))
-        return prob.read(o.model()), infimum
-    finally:
-        o.pop()
-
-
-def _min_count(prob: Problem, prover: Prover, best: dict):
+def _min_count(prob: Problem, search: Search, best: dict):
     """The least number of changed variables (l0), proved by an unsat check below it."""
     count = prob.count_of(best)
     while count > 0:
-        r = prover.check(prob.count <= count - 1)
-        if r == z3.unsat:
+        r = search.check(count_at_most=count - 1)
+        if r == UNSAT:
             return best, count, True
-        if r == z3.unknown:
+        if r == UNKNOWN:
             return best, count, False
-        best = prover.read()
+        best = search.model_vals
         count = prob.count_of(best)
     return best, count, True
 
 
+def _print(prob, search, best, best_cost, limit, count, deadline):
+    """A printed state within `limit` that re-checks: rounding the best assignment, else an
+    exact model under the limit, else a model kept off every boundary."""
+    slack = limit if limit != math.inf else math.inf
+    got = printable(prob, _undust(prob, best, limit - best_cost if limit != math.inf else 0),
+                    slack, count=count)
+    if got is not None or deadline.expired():
+        return got
+    target = limit if limit != math.inf else best_cost
+    if search.check(objective_at_most=target, count_at_most=count) == SAT:
+        got = printable(prob, search.model_vals, slack, count=count)
+        if got is not None:
+            return got
+    for eps in (Fraction(1, 10 ** 9), Fraction(1, 10 ** 6), Fraction(1, 10 ** 3)):
+        if deadline.expired():
+            return None
+        inner = Search(prob, deadline, held=search.held, extra=_interior(prob, eps))
+        r = inner.check(objective_at_most=target, count_at_most=count)
+        search.checks += inner.checks
+        if r == SAT:
+            got = printable(prob, inner.model_vals, slack, count=count)
+            if got is not None:
+                return got
+    return None
+
+
+def _undust(prob: Problem, vals: dict, slack) -> dict:
+    """vals with each number moved by no more than it costs within the slack kept at its
+    value (solvers leave such dust; people should not see it)."""
+    out = dict(vals)
+    budget = Fraction(slack) if slack else Fraction(0)
+    for v in prob.numeric:
+        d = abs(Fraction(vals[v]) - Fraction(prob.state[v])) * prob.cost.weight[v]
+        if 0 < d <= max(budget, Fraction(1, 10 ** 9)):
+            out[v] = prob.state[v]
+            budget -= d
+    return out
+
+
+def _interior(prob: Problem, eps: Fraction):
+    """Conditions keeping every atom of the requirements eps inside its boundary."""
+    from ..ir import cmp, const
+    out = []
+    for c in prob.requirements:
+        m = prob.low.margin(prob.spec.constraints[c].holds)
+        out.append(cmp("ge", m, const(float(eps))))
+    return out
+
+
+# alternatives -------------------------------------------------------------------------------
+def _signature(prob: Problem, state: dict) -> tuple:
+    """Which alternative of each disjunction in the requirements holds in state."""
+    from ..backends.exact import holds_exactly
+    sig = []
+    for c in prob.requirements:
+        n = nnf(prob.spec.constraints[c].holds)
+        for node in iter_nodes(n):
+            if node.op == "or":
+                sig.append(tuple(bool(holds_exactly(prob.low.prepare(a), state)) for a in node.args))
+    return tuple(sig)
+
+
+def _disjunct_choices(prob: Problem) -> list[list]:
+    """One list of IR conditions per way of choosing an alternative of each top-level
+    disjunction of the requirements (at most 16 ways)."""
+    options = []
+    for c in prob.requirements:
+        n = nnf(prob.spec.constraints[c].holds)
+        for part in (n.args if n.op == "and" else (n,)):
+            if part.op == "or":
+                options.append([prob.low.prepare(a) for a in part.args])
+    combos = list(itertools.islice(itertools.product(*options), 17))
+    return [list(x) for x in combos] if len(combos) <= 16 and options else [[]]
+
+
+def alternatives(prob: Problem, main: _Result, k: int, deadline: Deadline, stats: _Stats,
+                 multistart: int) -> list[_Result]:
+    """Up to k-1 further answers: the optima of other regions (variables held at their
+    values x alternatives chosen), cheapest first, each proved optimal in its region and
+    genuinely different (its own moved variables or alternative; an answer equal to one
+    already given, or that moves a variable its region does not need, is not another)."""
+    free = list(prob.free)
+    if len(free) > MAX_REGION_VARS:
+        subsets = [tuple(v for v in free if v != w) for w in free]
+    else:
+        subsets = [s for r in range(len(free) - 1, -1, -1) for s in itertools.combinations(free, r)]
+    seen = {(main.changed, main.signature)}
+    found: list[_Result] = []
+    for choice in _disjunct_choices(prob):
+        for keep_free in [tuple(free)] + subsets:
+            if deadline.expired():
+                break
+            held = tuple(v for v in free if v not in keep_free)
+            if not choice and not held:
+                continue
+            res = solve(prob, held, deadline, stats, multistart, extra=choice)
+            if res.status not in ("optimal", "feasible") or res.state is None:
+                continue
+            if set(res.changed) != set(keep_free) and keep_free != tuple(free):
+                continue                 # the region's optimum does not use all it may move
+            key = (res.changed, res.signature)
+            if key in seen:
+                continue
+            seen.add(key)
+            found.append(res)
+    found.sort(key=lambda r: (r.cost if r.cost is not None else math.inf))
+    return found[:k - 1]
+
+
+# answers --------------------------------------------------------------------------------------
 def _float(f: Fraction | None, down: bool = False):
     if f is None:
         return None
@@ -244,30 +331,26 @@ def _float(f: Fraction | None, down: bool = False):
     return x
 
 
-def _changes(base: dict, full: dict | None, free) -> dict:
+def _changes(base: dict, full: dict | None) -> dict:
     if full is None:
         return {}
     return {v: {"from": base.get(v), "to": full[v]} for v in full if full[v] != base.get(v)}
 
 
-def _alt(res: _Result, base: dict) -> Alternative:
-    return Alternative(res.status, _float(res.cost), _float(res.lower_bound, down=True),
-                       _changes(base, res.state, ()), res.state)
+def _alt(res: _Result, base: dict, metric: str) -> Alternative:
+    a = Alternative(res.status, _float(res.cost), _float(res.lower_bound, down=True),
+                    _changes(base, res.state), res.state)
+    if metric == "l0" and res.state is not None:
+        a.cost = float(len(res.changed))
+    return a
 
 
 def _answer(env, target, metric, main: _Result, base: dict, alts: list[_Result], cores, stats,
             text) -> CounterfactualAnswer:
-    a = _alt(main, base)
-    if metric == "l0" and main.count is not None and main.state is not None:
-        a.cost = float(main.count)
+    a = _alt(main, base, metric)
     if text is None:
         text = _text(target, main, a, cores)
-    alternatives = []
-    for r in alts:
-        x = _alt(r, base)
-        if metric == "l0" and r.count is not None:
-            x.cost = float(r.count)
-        alternatives.append(x)
+    alternatives = [_alt(r, base, metric) for r in alts]
     return CounterfactualAnswer(target, metric, main.status, a.cost, a.lower_bound, a.changes, a.state,
                                 list(cores), alternatives, text, main.reason, [], stats.to_json())
 
@@ -286,3 +369,6 @@ def _text(target, main: _Result, a: Alternative, cores) -> str:
 
 def _show(v) -> str:
     return repr(v) if isinstance(v, float) else str(v)
+
+
+__all__ = ["counterfactual", "solve", "METRICS", "conj"]

@@ -12,24 +12,21 @@ from __future__ import annotations
 
 import itertools
 import math
+import weakref
 from fractions import Fraction
 
 import casadi as ca
 import numpy as np
 
-from ..backends.casadi_backend import CasadiEncoder
-from ..ir import Node, nnf
+from ..backends.casadi_backend import CasadiTranslator
+from ..ir import Node, atoms
 from .rounding import printable
 
 MAX_COMBOS = 64
 _OPTS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.max_iter": 200,
+         "ipopt.max_wall_time": 0.25,
          "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10,
          "show_eval_warnings": False}
-
-
-def _atoms(node: Node) -> list[Node]:
-    n = nnf(node)
-    return list(n.args) if n.op == "and" else [n]
 
 
 def _constant(m):
@@ -46,7 +43,7 @@ class _NLP:
     """One cached NLP: free numeric variables (+ l1/linf slacks), pinned numeric parameters."""
 
     def __init__(self, prob, fixed: dict):
-        spec = prob.ctx.spec
+        spec = prob.spec
         self.free = prob.numeric
         self.params = [v for v in prob.pinned if spec.variables[v].type.numeric]
         n = len(self.free)
@@ -54,13 +51,13 @@ class _NLP:
         p = ca.SX.sym("p", len(self.params) + n)
         symbols = {v: x[i] for i, v in enumerate(self.free)}
         symbols.update({v: p[i] for i, v in enumerate(self.params)})
-        enc = CasadiEncoder(spec, symbols, fixed)
+        enc = CasadiTranslator(spec, symbols, fixed)
         x0 = p[len(self.params):]
-        w = np.array([float(prob.weight[v]) for v in self.free])
+        w = np.array([float(prob.cost.weight[v]) for v in self.free])
         g, self.constant_ok = [], True
         for c in prob.requirements:
-            for atom in _atoms(spec.constraints[c].holds):
-                m = _constant(enc.margin(atom))
+            for atom in atoms(spec.constraints[c].holds):
+                m = _constant(enc.walk(prob.low.margin(atom)))
                 if isinstance(m, float):
                     if m < 0:
                         self.constant_ok = False
@@ -94,7 +91,7 @@ class _NLP:
         self.lbx = lo + lbx_extra
         self.ubx = hi + [ca.inf] * self.n_extra
 
-    def solve(self, start: list[float], pvals: list[float], held=()):
+    def solve(self, start: list[float], pvals: list[float], held=(), seconds: float = math.inf):
         n = len(self.free)
         x0 = np.array(pvals[len(self.params):])
         lbx, ubx = list(self.lbx), list(self.ubx)
@@ -103,33 +100,34 @@ class _NLP:
             lbx[i] = ubx[i] = start[i] = float(x0[i])
         d = np.abs(np.array(start) - x0)
         guess = start + (list(d) if self.n_extra == n else [float(d.max())] * self.n_extra)
+        if seconds <= 0:
+            return None
         r = self.solver(x0=guess, p=pvals, lbg=0.0, ubg=ca.inf, lbx=lbx, ubx=ubx)
         if not self.solver.stats().get("success"):
             return None
         return [float(v) for v in r["x"].full().ravel()[:n]]
 
 
-MAX_CHOICES = 16
+_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def nlp_seed(prob, frozen_sets, deadline, multistart: int = 4, start: dict | None = None):
-    """(assignment, tight): a re-checked (runtime and z3), outward-rounded near-optimal assignment of
-    prob.free, tight when it is within the tolerance of IPOPT's local optimum (integers
-    relaxed by IPOPT and rounded outward may not be); (None, False) when none is found. `frozen_sets`: for alternatives, each earlier answer's changed variables, of
-    which at least one must stay unchanged; every way to choose them is tried."""
+def nlp_seed(prob, held: set, deadline, multistart: int = 4, start: dict | None = None,
+             count: int | None = None):
+    """(assignment, tight): a re-checked, rounded near-optimal assignment of prob.free with
+    the `held` variables at their values; tight when it is within the tolerance of IPOPT's
+    local optimum (integers relaxed by IPOPT and rounded may not be); (None, False) when
+    none is found."""
     if not prob.numeric:
         return None, False
-    choices = list(itertools.islice(itertools.product(*frozen_sets), MAX_CHOICES + 1))
-    if len(choices) > MAX_CHOICES:
-        return None, False
     found = []
-    for choice in choices:
-        _seed_into(prob, set(choice), deadline, multistart, start, found)
+    _seed_into(prob, set(held), deadline, multistart, start, found)
     ranked = sorted(found, key=lambda t: (t[0], t[1]))[:3]
     for limit in ("tight", "loose"):
         for c, _, vals in ranked:
-            got = printable(prob.ctx, prob.state, vals, prob.requirements, prob.cost,
-                            c + _slack(c) if limit == "tight" else math.inf, snap=True)
+            if deadline.expired():
+                return None, False
+            got = printable(prob, vals, c + _slack(c) if limit == "tight" else math.inf,
+                            count=count)
             if got is not None:
                 full = got[0]
                 return {v: (Fraction(full[v]) if v in prob.numeric else full[v])
@@ -139,13 +137,13 @@ def nlp_seed(prob, frozen_sets, deadline, multistart: int = 4, start: dict | Non
 
 def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> None:
     """IPOPT solutions with the `frozen` variables held at their values, into `found`."""
-    spec = prob.ctx.spec
+    spec = prob.spec
     pinned_disc = {v: prob.state[v] for v in prob.pinned if not spec.variables[v].type.numeric}
     domains = [(prob.state[v],) if v in frozen else spec.variables[v].domain for v in prob.discrete]
     combos = list(itertools.product(*domains)) if prob.discrete else [()]
     if len(combos) > MAX_COMBOS:
         combos = [tuple(prob.state[v] for v in prob.discrete)]
-    cache = prob.ctx.nlp_cache
+    cache = _CACHE.setdefault(prob.env, {})
     x0 = [float(prob.state[v]) for v in prob.numeric]
     held = [i for i, v in enumerate(prob.numeric) if v in frozen]
     for combo in combos:
@@ -168,14 +166,14 @@ def _seed_into(prob, frozen: set, deadline, multistart, start, found: list) -> N
             if deadline.expired():
                 break
             try:
-                sol = nlp.solve(s0, pvals, held)
+                sol = nlp.solve(s0, pvals, held, deadline.left())
             except Exception:            # IPOPT failure: try the next start
                 sol = None
             if sol is None:
                 continue
             vals = dict(zip(prob.numeric, sol))
             vals.update(zip(prob.discrete, combo))
-            found.append((prob.cost(vals), len(found), vals))
+            found.append((prob.cost_of(vals), len(found), vals))
 
 
 def _slack(c: Fraction) -> Fraction:
@@ -188,7 +186,7 @@ def _starts(prob, x0: list[float], start: dict | None, limit: int):
     yield [v + 1e-7 for v in x0]          # off the state itself: sqrt is not smooth at 0
     if start is not None:
         yield [float(start[v]) for v in prob.numeric]
-    spec = prob.ctx.spec
+    spec = prob.spec
     count = 0
     for i, v in enumerate(prob.numeric):
         lo, hi = spec.variables[v].range

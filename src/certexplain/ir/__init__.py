@@ -1,12 +1,14 @@
-"""The envelope language's IR: types, nodes, parser, rewrites and the walker.
-
-Imports nothing from `backends/`."""
-from .nodes import Node, const, show, TRUE, FALSE
+"""The envelope language's IR: types, hash-consed nodes, parser, rewrites, the walker and
+the lowering passes (ir/passes). Imports nothing from `backends/`."""
+from .nodes import Node, const, var, aux, show, TRUE, FALSE, conj, disj, cmp, ite, implies, neg_bool, interned
 from .types import Type, REAL, INT, BOOL, STR, enum
-from .parse import parse, Scope, ExprError
-from .walk import fold, Walker, UnsupportedOperatorError, iter_nodes, variables, parameters
-from .rewrite import nnf, margin, defined, defined_lazy
+from .parse import parse, Scope, ExprError, LIMITS, Limits
+from .walk import (fold, Walker, UnsupportedOperatorError, iter_nodes, post_order, variables,
+                   parameters, substitute, depth)
+from .rewrite import nnf, margin, atoms
 
-__all__ = ["Node", "const", "show", "TRUE", "FALSE", "Type", "REAL", "INT", "BOOL", "STR",
-           "enum", "parse", "Scope", "ExprError", "fold", "Walker", "UnsupportedOperatorError",
-           "iter_nodes", "variables", "parameters", "nnf", "margin", "defined", "defined_lazy"]
+__all__ = ["Node", "const", "var", "aux", "show", "TRUE", "FALSE", "conj", "disj", "cmp", "ite",
+           "implies", "neg_bool", "interned",
+           "Type", "REAL", "INT", "BOOL", "STR", "enum", "parse", "Scope", "ExprError", "LIMITS",
+           "Limits", "fold", "Walker", "UnsupportedOperatorError", "iter_nodes", "post_order",
+           "variables", "parameters", "substitute", "depth", "nnf", "margin", "atoms"]

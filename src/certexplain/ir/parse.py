@@ -2,6 +2,9 @@
 
 Every node is type-checked as it is built; a problem raises ExprError naming the
 smallest offending subexpression, which the spec loader turns into a SpecError.
+Resources are bounded before any work grows with them: the text length, the nesting
+depth (a chain such as `a + b + c + ...` or `a and b and ...` is flat, however long),
+the number of nodes and the size of exponents (see LIMITS).
 """
 from __future__ import annotations
 
@@ -9,15 +12,29 @@ import ast
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ..errors import CertexplainError
 from .nodes import Node, const
 from .types import BOOL, INT, REAL, STR, Type, join_numeric
 
 FUNCTIONS = ("abs", "min", "max", "sqrt", "implies")
 _BINOP = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
 _CMP = {ast.Lt: "lt", ast.LtE: "le", ast.Gt: "gt", ast.GtE: "ge", ast.Eq: "eq", ast.NotEq: "ne"}
+_CHAIN = {ast.Add: "sum", ast.Sub: "sum", ast.Mult: "product", ast.Div: "product"}
 
 
-class ExprError(Exception):
+@dataclass(frozen=True)
+class Limits:
+    """What one expression may cost (documented in docs/limits.md)."""
+    text: int = 20_000           # characters
+    depth: int = 64              # nesting levels (a flat chain counts once)
+    nodes: int = 20_000          # syntax nodes
+    exponent: int = 32           # |k| in x ** k
+
+
+LIMITS = Limits()
+
+
+class ExprError(CertexplainError):
     def __init__(self, message: str, segment: str | None = None, col: int | None = None):
         super().__init__(message)
         self.message, self.segment, self.col = message, segment, col
@@ -33,20 +50,58 @@ class Scope:
     allow_state: bool = True
 
 
-def parse(text: str, scope: Scope) -> Node:
+def parse(text: str, scope: Scope, limits: Limits = LIMITS) -> Node:
     """Parse one expression of the envelope language into a typed IR node."""
+    tree = syntax(text, limits)
+    return _Builder(text.strip(), scope, limits).build(tree.body)
+
+
+def syntax(text: str, limits: Limits = LIMITS) -> ast.Expression:
+    """The checked syntax tree of an expression (size and depth within limits)."""
     if not isinstance(text, str):
         raise ExprError(f"expected an expression string, got {type(text).__name__}")
+    text = text.strip()
+    if len(text) > limits.text:
+        raise ExprError(f"expression is {len(text)} characters long; the limit is {limits.text}",
+                        text[:60] + "...", 0)
+    if "\x00" in text:
+        raise ExprError("expression contains a NUL character", None, text.index("\x00"))
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = ast.parse(text, mode="eval")
     except SyntaxError as e:
-        raise ExprError(f"syntax error: {e.msg}", text.strip(), (e.offset or 1) - 1) from None
-    return _Builder(text.strip(), scope).build(tree.body)
+        raise ExprError(f"syntax error: {e.msg}", text, (e.offset or 1) - 1) from None
+    except (RecursionError, MemoryError):
+        raise ExprError(f"expression nests too deeply (the limit is {limits.depth} levels)",
+                        text[:60] + ("..." if len(text) > 60 else ""), 0) from None
+    _check_shape(tree.body, text, limits)
+    return tree
+
+
+def _check_shape(root: ast.AST, text: str, limits: Limits) -> None:
+    """Count nodes and nesting depth without recursion; a chain of the same operator
+    (sums, products, and/or, chained comparisons) is one level."""
+    count = 0
+    stack = [(root, 1)]
+    while stack:
+        node, d = stack.pop()
+        count += 1
+        if count > limits.nodes:
+            raise ExprError(f"expression has more than {limits.nodes} parts; split it into "
+                            "definitions", text[:60] + "...", 0)
+        if d > limits.depth:
+            raise ExprError(f"expression nests more than {limits.depth} levels deep",
+                            ast.get_source_segment(text, node) or text[:60],
+                            getattr(node, "col_offset", 0))
+        for child in ast.iter_child_nodes(node):
+            same = (isinstance(node, ast.BinOp) and isinstance(child, ast.BinOp)
+                    and child is node.left and _CHAIN.get(type(node.op)) is not None
+                    and _CHAIN.get(type(node.op)) == _CHAIN.get(type(child.op)))
+            stack.append((child, d if same else d + 1))
 
 
 class _Builder:
-    def __init__(self, text: str, scope: Scope):
-        self.text, self.scope = text, scope
+    def __init__(self, text: str, scope: Scope, limits: Limits):
+        self.text, self.scope, self.limits = text, scope, limits
 
     def fail(self, node: ast.AST, message: str):
         seg = ast.get_source_segment(self.text, node) or self.text
@@ -61,10 +116,7 @@ class _Builder:
             self.fail(node, f"`{type(node).__name__}` is not part of the envelope language "
                             "(allowed: numbers, names, + - * / **, comparisons, and/or/not, "
                             f"`a if c else b`, {', '.join(FUNCTIONS)})")
-        out = method(node)
-        if out.text:            # a defined name: keep the shared node (backends share its work)
-            return out
-        return Node(out.op, out.args, out.value, out.type, self.seg(node))
+        return method(node)
 
     # leaves ---------------------------------------------------------------
     def b_Constant(self, node: ast.Constant) -> Node:
@@ -72,10 +124,13 @@ class _Builder:
         if isinstance(v, bool):
             return const(v, BOOL)
         if isinstance(v, int):
+            if abs(v) > 2 ** 53:
+                self.fail(node, f"integer {self.seg(node)[:40]} is beyond 2**53, where float64 "
+                                "(what the controller computes in) is no longer exact")
             return const(v, INT)
         if isinstance(v, float):
             if v != v or v in (float("inf"), float("-inf")):
-                self.fail(node, f"number {self.seg(node)} is not a finite float64")
+                self.fail(node, f"number {self.seg(node)[:40]} is not a finite float64")
             return const(v, REAL)
         if isinstance(v, str):
             return const(v, STR)
@@ -124,23 +179,37 @@ class _Builder:
 
     def b_BinOp(self, node: ast.BinOp) -> Node:
         if isinstance(node.op, ast.Pow):
-            base = self.numeric(node.left, self.build(node.left))
-            exp = node.right
-            neg = isinstance(exp, ast.UnaryOp) and isinstance(exp.op, ast.USub)
-            inner = exp.operand if neg else exp
-            if not (isinstance(inner, ast.Constant) and type(inner.value) is int):
-                self.fail(node, "exponents must be integer literals (use sqrt(...) for roots)")
-            k = -inner.value if neg else inner.value
-            if k < 0:
-                return Node("div", (const(1.0), Node("pow", (base,), -k, base.type)), None, REAL)
-            return Node("pow", (base,), k, base.type)
-        op = _BINOP.get(type(node.op))
-        if op is None:
-            self.fail(node, f"operator `{type(node.op).__name__}` is not allowed")
-        a = self.numeric(node.left, self.build(node.left))
-        b = self.numeric(node.right, self.build(node.right))
-        t = REAL if op == "div" else join_numeric(a.type, b.type)
-        return Node(op, (a, b), None, t)
+            return self.power(node)
+        # a left-leaning chain of the same kind (a + b - c + ...) is built iteratively
+        spine = [node]
+        kind = _CHAIN.get(type(node.op))
+        while isinstance(spine[-1].left, ast.BinOp) and kind is not None \
+                and _CHAIN.get(type(spine[-1].left.op)) == kind:
+            spine.append(spine[-1].left)
+        acc = self.numeric(spine[-1].left, self.build(spine[-1].left))
+        for step in reversed(spine):
+            op = _BINOP.get(type(step.op))
+            if op is None:
+                self.fail(step, f"operator `{type(step.op).__name__}` is not allowed")
+            b = self.numeric(step.right, self.build(step.right))
+            t = REAL if op == "div" else join_numeric(acc.type, b.type)
+            acc = Node(op, (acc, b), None, t)
+        return acc
+
+    def power(self, node: ast.BinOp) -> Node:
+        base = self.numeric(node.left, self.build(node.left))
+        exp = node.right
+        neg = isinstance(exp, ast.UnaryOp) and isinstance(exp.op, ast.USub)
+        inner = exp.operand if neg else exp
+        if not (isinstance(inner, ast.Constant) and type(inner.value) is int):
+            self.fail(node, "exponents must be integer literals (use sqrt(...) for roots)")
+        k = -inner.value if neg else inner.value
+        if abs(k) > self.limits.exponent:
+            self.fail(node, f"exponent {k} is beyond the limit of {self.limits.exponent} "
+                            "(higher degrees defeat the solvers)")
+        if k < 0:
+            return Node("div", (const(1.0), Node("pow", (base,), -k, base.type)), None, REAL)
+        return Node("pow", (base,), k, base.type)
 
     def b_UnaryOp(self, node: ast.UnaryOp) -> Node:
         a = self.build(node.operand)
@@ -207,11 +276,13 @@ class _Builder:
 
     def b_Call(self, node: ast.Call) -> Node:
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
-            self.fail(node, f"call to `{self.seg(node.func)}` is not allowed "
+            self.fail(node, f"call to `{self.seg(node.func)[:40]}` is not allowed "
                             f"(allowed functions: {', '.join(FUNCTIONS)})")
         if node.keywords:
             self.fail(node, "keyword arguments are not allowed")
         fn, args = node.func.id, node.args
+        if any(isinstance(a, ast.Starred) for a in args):
+            self.fail(node, "*arguments are not allowed")
         built = [self.build(a) for a in args]
         if fn == "implies":
             if len(args) != 2:
@@ -227,3 +298,12 @@ class _Builder:
             self.fail(node, f"{fn}(...) needs at least two arguments")
         t = INT if all(n.type.kind == "int" for n in built) else REAL
         return Node(fn, tuple(built), None, t)
+
+
+def names_used(text: str) -> set[str]:
+    """Bare names an expression mentions (to order definitions before parsing them)."""
+    try:
+        tree = syntax(text)
+    except ExprError:
+        return set()
+    return {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}

@@ -1,166 +1,129 @@
-"""IR-to-IR rewrites shared by every backend: negation normal form, margins, definedness.
+"""IR-to-IR rewrites every backend shares: negation normal form and margins.
 
-Margins (contract §3) are themselves IR numeric expressions, so every numeric backend
-computes them the same way:
+Margins are themselves IR numeric expressions, so every numeric backend computes them the
+same way:
   a >= b, a > b   ->  a - b          a <= b, a < b  ->  b - a
   a == b (numbers) -> -|a - b|       a != b (numbers) -> |a - b|
   strict forms (>, <, !=) map an exact 0 to the smallest negative float (op `strict`),
   so that margin >= 0 holds exactly when the comparison does
   enum/bool atoms  ->  +1 when they hold, -1 when not
   and -> min, or -> max (after pushing `not` down to the atoms)
+Both are iterative and memoised, so shared subterms stay shared and depth costs no stack.
 """
 from __future__ import annotations
 
-from .nodes import FLIP, Node, TRUE, FALSE, const
-from .types import BOOL, REAL
+from .nodes import BOOL, FALSE, FLIP, ONE, TRUE, Node, conj, const, disj
+from .types import join_numeric
+from .walk import Walker
+
+_MINUS_ONE = const(-1.0)
+_BOOLEAN = frozenset({"and", "or", "not", "implies"})
 
 
-def _mk(op, args, type_=BOOL, value=None) -> Node:
-    return Node(op, tuple(args), value, type_)
+def _structural(n: Node) -> bool:
+    return n.op in _BOOLEAN or (n.op == "ite" and n.type.kind == "bool")
 
 
-def conj(items) -> Node:
-    items = [i for i in items if i is not TRUE]
-    if any(i is FALSE for i in items):
-        return FALSE
-    if not items:
-        return TRUE
-    return items[0] if len(items) == 1 else _mk("and", items)
-
-
-def nnf(n: Node, positive: bool = True) -> Node:
+def nnf(root: Node, positive: bool = True) -> Node:
     """Negation normal form over and/or/atoms; implies and boolean ite are expanded."""
+    memo: dict[tuple[Node, bool], Node] = {}
+    stack = [(root, positive, False)]
+    while stack:
+        n, pol, ready = stack.pop()
+        key = (n, pol)
+        if key in memo:
+            continue
+        op = n.op
+        if not _structural(n):
+            if op in FLIP:
+                memo[key] = n if pol else Node(FLIP[op], n.args, None, BOOL)
+            elif op == "const":
+                memo[key] = n if pol else const(not n.value)
+            else:                                        # bool variable, or bool-valued leaf
+                memo[key] = n if pol else Node("not", (n,), None, BOOL)
+            continue
+        kids = _kids(n, pol)
+        if not ready:
+            stack.append((n, pol, True))
+            stack.extend((a, p, False) for a, p in kids if (a, p) not in memo)
+            continue
+        r = [memo[k] for k in kids]
+        if op == "not":
+            memo[key] = r[0]
+        elif op in ("and", "or"):
+            memo[key] = conj(r) if (op == "and") == pol else disj(r)
+        elif op == "implies":                            # not a or b
+            memo[key] = disj(r) if pol else conj(r)
+        else:                                            # ite: (c and a) or (not c and b)
+            cp, cn, a, b = r
+            memo[key] = disj([conj([cp, a]), conj([cn, b])])
+    return memo[(root, positive)]
+
+
+def _kids(n: Node, pol: bool) -> list[tuple[Node, bool]]:
     op = n.op
     if op == "not":
-        return nnf(n.args[0], not positive)
+        return [(n.args[0], not pol)]
     if op in ("and", "or"):
-        kind = op if positive else ("or" if op == "and" else "and")
-        return _mk(kind, [nnf(a, positive) for a in n.args])
+        return [(a, pol) for a in n.args]
     if op == "implies":
-        a, b = n.args
-        return nnf(_mk("or", [_mk("not", [a]), b]), positive)
-    if op == "ite" and n.type.kind == "bool":
-        c, a, b = n.args
-        return nnf(_mk("or", [_mk("and", [c, a]), _mk("and", [_mk("not", [c]), b])]), positive)
-    if op in FLIP:
-        return n if positive else _mk(FLIP[op], n.args)
-    if op == "const":
-        return n if positive else const(not n.value)
-    return n if positive else _mk("not", [n])          # bool variable (or bool-valued ite leaf)
+        return [(n.args[0], not pol), (n.args[1], pol)]
+    c, a, b = n.args
+    return [(c, True), (c, False), (a, pol), (b, pol)]
 
 
-def _num(op, args, type_=REAL, value=None) -> Node:
-    return Node(op, tuple(args), value, type_)
+class _Margin(Walker):
+    """NNF node -> its margin; atoms are leaves of this walk."""
+    name = "margin"
+
+    def children(self, n):
+        return n.args if n.op in ("and", "or") else ()
+
+    def walk_and(self, n, *a):
+        return Node("min", a, None, _join(a))
+
+    def walk_or(self, n, *a):
+        return Node("max", a, None, _join(a))
+
+    def handler(self, op):
+        if op in ("and", "or"):
+            return super().handler(op)
+        return self.atom
+
+    def atom(self, n):
+        op = n.op
+        if op in FLIP and n.args[0].type.numeric:
+            a, b = n.args
+            t = join_numeric(a.type, b.type)
+            if op in ("ge", "gt"):
+                d = Node("sub", (a, b), None, t)
+            elif op in ("le", "lt"):
+                d = Node("sub", (b, a), None, t)
+            elif op == "eq":
+                return Node("neg", (Node("abs", (Node("sub", (a, b), None, t),), None, t),), None, t)
+            else:
+                d = Node("abs", (Node("sub", (a, b), None, t),), None, t)
+            return Node("strict", (d,), None, t) if op in ("gt", "lt", "ne") else d
+        if n is TRUE:
+            return ONE
+        if n is FALSE:
+            return _MINUS_ONE
+        return Node("ite", (n, ONE, _MINUS_ONE), None, ONE.type)     # bool / enum atom
 
 
-_ONE, _MINUS_ONE = const(1.0), const(-1.0)
-
-
-def _flag(cond: Node) -> Node:
-    return _num("ite", [cond, _ONE, _MINUS_ONE])
+def _join(items) -> object:
+    t = items[0].type
+    for x in items[1:]:
+        t = join_numeric(t, x.type)
+    return t
 
 
 def margin(n: Node) -> Node:
     """Signed margin of a boolean node, >= 0 iff it holds (see module doc)."""
-    return _margin(nnf(n))
+    return _Margin().walk(nnf(n))
 
 
-def _margin(n: Node) -> Node:
-    op = n.op
-    if op == "and":
-        return _num("min", [_margin(a) for a in n.args])
-    if op == "or":
-        return _num("max", [_margin(a) for a in n.args])
-    if op in ("ge", "gt", "le", "lt", "eq", "ne"):
-        a, b = n.args
-        if not a.type.numeric:
-            return _flag(n)
-        if op in ("ge", "gt"):
-            d = _num("sub", [a, b])
-        elif op in ("le", "lt"):
-            d = _num("sub", [b, a])
-        elif op == "eq":
-            return _num("neg", [_num("abs", [_num("sub", [a, b])])])
-        else:
-            d = _num("abs", [_num("sub", [a, b])])
-        return _num("strict", [d]) if op in ("gt", "lt", "ne") else d
-    if op == "const":
-        return _ONE if n.value else _MINUS_ONE
-    return _flag(n)                                       # bool var, not var
-
-
-def defined(n: Node) -> Node:
-    """Condition under which evaluating n raises nothing (no /0, no sqrt of a negative).
-
-    Strict in every operand except the branches of a numeric `ite`, which only need to be
-    defined when taken; TRUE when n contains neither `/` nor `sqrt`."""
-    memo: dict[int, Node] = {}
-
-    def go(m: Node) -> Node:
-        key = id(m)
-        if key in memo:
-            return memo[key]
-        if m.op == "ite":
-            c, a, b = m.args
-            da, db = go(a), go(b)
-            parts = [go(c)]
-            if da is not TRUE:
-                parts.append(_mk("implies", [c, da]))
-            if db is not TRUE:
-                parts.append(_mk("implies", [_mk("not", [c]), db]))
-            r = conj(parts)
-        else:
-            parts = [go(a) for a in m.args]
-            if m.op == "div":
-                parts.append(_mk("ne", [m.args[1], const(0)]))
-            elif m.op == "sqrt":
-                parts.append(_mk("ge", [m.args[0], const(0)]))
-            r = conj(parts)
-        memo[key] = r
-        return r
-
-    return go(n)
-
-
-def defined_lazy(n: Node) -> Node:
-    """Definedness under Python's short-circuit evaluation of the condition itself (how the
-    runtime evaluates a property's claim): `a and b` needs b defined only where a holds,
-    `a or b` and `implies(a, b)` only where a fails / holds, `ite` only on the taken branch.
-    Used for `[[properties]]` claims; constraints use the strict `defined(margin(.))`."""
-    memo: dict[int, Node] = {}
-
-    def guard(cond: Node, d: Node) -> Node:
-        return TRUE if d is TRUE else _mk("implies", [cond, d])
-
-    def go(m: Node) -> Node:
-        key = id(m)
-        if key in memo:
-            return memo[key]
-        op = m.op
-        if op in ("and", "or"):
-            parts, prefix = [], []
-            for a in m.args:
-                da = go(a)
-                if prefix and da is not TRUE:
-                    ctx = conj(prefix)
-                    da = guard(ctx, da)
-                parts.append(da)
-                prefix.append(a if op == "and" else _mk("not", [a]))
-            r = conj(parts)
-        elif op == "implies":
-            a, b = m.args
-            r = conj([go(a), guard(a, go(b))])
-        elif op == "ite":
-            c, a, b = m.args
-            r = conj([go(c), guard(c, go(a)), guard(_mk("not", [c]), go(b))])
-        else:
-            parts = [go(a) for a in m.args]
-            if op == "div":
-                parts.append(_mk("ne", [m.args[1], const(0)]))
-            elif op == "sqrt":
-                parts.append(_mk("ge", [m.args[0], const(0)]))
-            r = conj(parts)
-        memo[key] = r
-        return r
-
-    return go(n)
+def atoms(n: Node) -> list[Node]:
+    """The top-level conjuncts of n's NNF (for solvers that take constraint lists)."""
+    m = nnf(n)
+    return list(m.args) if m.op == "and" else [m]

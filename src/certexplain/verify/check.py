@@ -1,7 +1,9 @@
 """`check`: find what is wrong with an envelope before a robot runs it (contract §4).
 
-Every question goes to one incremental z3 solver (`Oracle`); every witness printed is a
-complete state that the runtime evaluator (`Envelope.decide` / `margins`) confirms."""
+Every question goes to one solver session (solve.Session) over the envelope's lowered
+formulas; every witness printed is a complete state that the runtime evaluator
+(`Envelope.decide` / `margins`) confirms, and every "no state exists" answer a finding
+relies on is re-asked in the float model of the runtime (a fresh float-mode session)."""
 from __future__ import annotations
 
 import time
@@ -9,8 +11,8 @@ from dataclasses import dataclass, field
 
 import z3
 
-from ..backends.runtime import compile_expr
-from .oracle import SAT, UNKNOWN, UNSAT, Oracle, condition_nodes
+from ..backends.runtime import EVAL_ERRORS, compile_expr
+from ..solve import SAT, UNKNOWN, UNSAT, Deadline, Session
 from .units import unit_mismatches
 
 ERROR, WARNING, INFO = "error", "warning", "info"
@@ -86,25 +88,80 @@ def _fmt(v) -> str:
     return f"{v:.6g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
 
 
+def condition_nodes(spec, cids) -> list[tuple]:
+    """Every constraint in cids, to be kept off its boundary on whichever side it is."""
+    return [(spec.constraints[c].holds, None) for c in cids]
+
+
+_LIT = {"h": "holds", "n": "fails", "p": "permitted", "q": "blocked"}
+
+
+class _Questions:
+    """check's questions on one solver session (or, `incremental=False`, a fresh one per
+    question: the naive baseline). A question names its literals by keys: ("h", c) c holds,
+    ("n", c) c fails, ("p", b) b permitted, ("q", b) b blocked."""
+
+    def __init__(self, env, mode: str, timeout_ms: int, incremental: bool = True):
+        self.env, self.mode, self.timeout_ms, self.incremental = env, mode, timeout_ms, incremental
+        self.questions = 0
+        self.s = self._session() if incremental else None
+
+    def _session(self) -> Session:
+        return Session(self.env.encoding(self.mode), Deadline(None))
+
+    def session(self) -> Session:
+        s = self.s if self.incremental else self._session()
+        s.deadline = Deadline(self.timeout_ms / 1000)
+        return s
+
+    @staticmethod
+    def lits(s: Session, keys) -> list:
+        return [getattr(s, _LIT[k])(x) for k, x in keys]
+
+    def ask(self, *keys, facts=()) -> str:
+        """sat / unsat / unknown; `facts` is a function of the session giving z3 facts."""
+        self.questions += 1
+        s = self.session()
+        return s.check(*self.lits(s, keys), facts=facts(s) if facts else ())
+
+    def core(self, keys, fixed=()) -> tuple[list, bool]:
+        """A minimal unsat subset of keys (with `fixed` keys assumed), and whether proved."""
+        s = self.session()
+        lits = self.lits(s, keys)
+        core, proved = s.minimal_core(lits, fixed=tuple(self.lits(s, fixed)))
+        self.questions += s.checks
+        ids = {x.get_id() for x in core}
+        return [k for k, x in zip(keys, lits) if x.get_id() in ids], proved
+
+    def witness(self, keys, confirm, *, facts=None, conditions=()):
+        self.questions += 1
+        s = self.session()
+        return s.witness(tuple(self.lits(s, keys)), lambda st, m: confirm(st, m, s),
+                         facts=facts(s) if facts else (), conditions=conditions)
+
+
 class _Checker:
     def __init__(self, env, timeout_ms: int, incremental: bool):
         self.env, self.spec = env, env.spec
-        self.o = Oracle(env, timeout_ms, incremental)
+        self.o = _Questions(env, "exact", timeout_ms, incremental)
+        self.timeout_ms = timeout_ms
         self.findings: list[Finding] = []
         self.vacuous: set[str] = set()
-        self._fo: Oracle | None = None
 
-    @property
-    def fo(self) -> Oracle:
-        """The float-model oracle (rounding as bounded auxiliaries), built on first need."""
-        if self._fo is None:
-            self._fo = Oracle(self.env, self.o.timeout_ms, incremental=False, float_model=True)
-        return self._fo
+    def float_session(self) -> Session:
+        s = Session(self.env.encoding("float"), Deadline(self.timeout_ms / 1000))
+        self.o.questions += 1
+        return s
 
-    def sure_unsat(self, *lits) -> bool:
+    def sure_unsat(self, *keys, facts=None) -> bool:
         """An exact-real `unsat` holds for the float64 controller too only if the float model
-        of the runtime is unsat as well."""
-        return self.fo.ask_fresh(*lits) == UNSAT
+        of the runtime is unsat as well: asked in a fresh float-mode session, with the
+        literals asserted (so z3 may pick its nonlinear engine)."""
+        s = self.float_session()
+        s.add(*_Questions.lits(s, keys))
+        if facts:
+            s.add(*facts(s))
+        return s.check() == UNSAT
 
     def rounding(self, subject: str, about: str, claim: str):
         """Exact reals exclude it, float64 rounding may not: claim nothing, as severe as `about`."""
@@ -121,7 +178,7 @@ class _Checker:
         the finding it might have been, because an open question is never a clean bill."""
         f = Finding("inconclusive", SEVERITY[about], subject,
                     why or f"the solver could not decide {question} within "
-                    f"{self.o.timeout_ms / 1000:g} s; nothing is claimed about it", None,
+                    f"{self.timeout_ms / 1000:g} s; nothing is claimed about it", None,
                     {"about": about})
         self.findings.append(f)
 
@@ -162,14 +219,43 @@ class _Checker:
 
     def assumptions(self):
         for a in self.spec.assumptions:
-            r = self.o.ask(extra=[z3.Not(self.o.formula(a.holds))])
+            negated = lambda s, a=a: [z3.Not(s.condition(a.holds))]
+            r = self.o.ask(facts=negated)
+            if r == UNSAT and not self.sure_unsat(facts=negated):
+                r = SAT if self._float_fails(a) else UNKNOWN
             pnames = sorted({n.value for n in _params(a.holds)})
             values = ", ".join(f"P.{n} = {self.spec.parameters[n].value}" for n in pnames)
+            note = self._binary64_note(a)
             if r == SAT:
                 self.add("assumption_violated", a.id, f"the parameters break the declared assumption "
-                         f"`{a.text}` ({values})", assumption=a.text)
+                         f"`{a.text}` ({values}){note}", assumption=a.text)
             elif r == UNKNOWN:
                 self.inconclusive(a.id, f"whether assumption `{a.text}` holds", "assumption_violated")
+
+    def _float_fails(self, a) -> bool:
+        """Does the assumption fail as the controller computes it (float64)?"""
+        try:
+            return not bool(compile_expr(a.holds, self.spec)({}))
+        except Exception:
+            return True
+
+    def _binary64_note(self, a) -> str:
+        """Where float64 and exact decimal arithmetic of the written numbers part, say so."""
+        from fractions import Fraction
+        from ..backends.exact import holds_exactly
+        from ..ir import const, substitute
+        try:
+            fl = bool(compile_expr(a.holds, self.spec)({}))
+        except Exception:
+            return ""
+        dec = {n: const(float(Fraction(repr(self.spec.parameters[n.value].value))))
+               for n in _params(a.holds)}
+        exact = holds_exactly(self.env.lowering("exact").condition(substitute(a.holds, dec)), {})
+        if exact is None or exact == fl:
+            return ""
+        return (f"; in float64, as the controller computes it, the relation "
+                f"{'holds' if fl else 'fails'}, although in exact decimal arithmetic of the "
+                f"written numbers it {'holds' if exact else 'fails'}")
 
     def units(self):
         for subject, message in unit_mismatches(self.spec):
@@ -178,9 +264,8 @@ class _Checker:
     def constraints(self):
         used = {c for b in self.spec.behaviours.values() for c in b.requires}
         for cid, c in self.spec.constraints.items():
-            h = self.o.h[cid]
-            r = self.o.ask(h)
-            if r == UNSAT and not self.sure_unsat(h):
+            r = self.o.ask(("h", cid))
+            if r == UNSAT and not self.sure_unsat(("h", cid)):
                 self.rounding(cid, "unsatisfiable_constraint", f"no state satisfies {cid}")
                 continue
             if r == UNSAT:
@@ -190,8 +275,8 @@ class _Checker:
                 continue
             if r == UNKNOWN:
                 self.inconclusive(cid, f"whether {cid} can hold", "unsatisfiable_constraint")
-            r = self.o.ask(self.o.n[cid])
-            if r == UNSAT and not self.sure_unsat(self.o.n[cid]):
+            r = self.o.ask(("n", cid))
+            if r == UNSAT and not self.sure_unsat(("n", cid)):
                 self.rounding(cid, "vacuous_constraint", f"{cid} holds in every state")
             elif r == UNSAT:
                 self.vacuous.add(cid)
@@ -207,11 +292,11 @@ class _Checker:
         t = self.spec.terminal
         if not self.spec.behaviours[t].requires:
             return
-        conf = lambda s, m: not self.env.permitted(t, s)
-        w, _ = self.o.witness((self.o.q[t],), conf,
+        conf = lambda st, m, s: not self.env.permitted(t, st)
+        w, _ = self.o.witness([("q", t)], conf,
                               conditions=condition_nodes(self.spec, self.spec.behaviours[t].requires))
-        r = SAT if w is not None else self.o.ask(self.o.q[t])
-        if r == UNSAT and not self.sure_unsat(self.o.q[t]):
+        r = SAT if w is not None else self.o.ask(("q", t))
+        if r == UNSAT and not self.sure_unsat(("q", t)):
             self.rounding(t, "terminal_not_always_permitted", f"{t} is permitted everywhere")
             return
         if r == SAT:
@@ -228,14 +313,14 @@ class _Checker:
         for b, beh in spec.behaviours.items():
             if beh.terminal:
                 continue
-            lits = [o.h[c] for c in beh.requires]
-            r = o.ask(*lits)
-            if r == UNSAT and not self.sure_unsat(*lits):
+            keys = [("h", c) for c in beh.requires]
+            r = o.ask(*keys)
+            if r == UNSAT and not self.sure_unsat(*keys):
                 self.rounding(b, "unreachable_behaviour", f"{b} can never be permitted")
                 continue
             if r == UNSAT:
-                core, minimal = o.minimal_core(lits)
-                names = [str(x)[2:] for x in core]
+                core, minimal = o.core(keys)
+                names = [c for _, c in core]
                 via = [c for c in spec.behaviours if b in spec.chain(c)]
                 what = (f"{names[0]} alone can never hold" if len(names) == 1 else
                         f"its requirements {' and '.join(self.cond(c) for c in names)} never "
@@ -258,10 +343,12 @@ class _Checker:
         via = [c for c in spec.behaviours if c != b and b in spec.chain(c)]
         if not via:
             return
-        target = o.enc.behaviour_consts[b]
-        answers = [o.ask(extra=[o.enc.decision_of(c) == target]) for c in via]
-        if SAT in answers:
-            return
+        answers = []
+        for c in via:
+            reach = lambda s, c=c: [s.use(s.enc.decision_of(c)) == s.enc.behaviour(b)]
+            answers.append(o.ask(facts=reach))
+            if answers[-1] == SAT:
+                return
         if UNKNOWN in answers:
             self.inconclusive(b, f"whether {b} is ever reached through a fallback chain",
                               "shadowed_behaviour")
@@ -275,14 +362,14 @@ class _Checker:
         for r in beh.requires:
             if r in self.vacuous or len(beh.requires) < 2:
                 continue
-            others = [o.h[c] for c in beh.requires if c != r]
-            ans = o.ask(*others, o.n[r])
-            if ans == UNSAT and not self.sure_unsat(*others, o.n[r]):
+            others = [("h", c) for c in beh.requires if c != r]
+            ans = o.ask(*others, ("n", r))
+            if ans == UNSAT and not self.sure_unsat(*others, ("n", r)):
                 self.rounding(f"{b}.{r}", "redundant_requirement",
                               f"{b}'s other requirements imply {r}")
             elif ans == UNSAT:
-                core, _ = o.minimal_core(others, fixed=(o.n[r],))
-                names = [str(x)[2:] for x in core]
+                core, _ = o.core(others, fixed=[("n", r)])
+                names = [c for _, c in core]
                 self.add("redundant_requirement", f"{b}.{r}", f"{b}'s requirement {self.cond(r)} "
                          f"is implied by its other requirements {', '.join(names)}"
                          f"{self.params(names + [r])}: it never decides whether {b} is permitted",
@@ -296,13 +383,13 @@ class _Checker:
         if f is None or f not in self.spec.behaviours or f == b:
             return
         o, env = self.o, self.env
-        conf = lambda s, m: env.permitted(b, s) and not env.permitted(f, s)
+        conf = lambda st, m, s: env.permitted(b, st) and not env.permitted(f, st)
         cids = set(beh.requires) | set(self.spec.behaviours[f].requires)
-        w, _ = o.witness((o.p[b], o.q[f]), conf,
+        w, _ = o.witness([("p", b), ("q", f)], conf,
                          conditions=condition_nodes(self.spec, sorted(cids)))
         if w is None:
-            r = o.ask(o.p[b], o.q[f])
-            if r == UNSAT and not self.sure_unsat(o.p[b], o.q[f]):
+            r = o.ask(("p", b), ("q", f))
+            if r == UNSAT and not self.sure_unsat(("p", b), ("q", f)):
                 self.rounding(b, "non_monotone_fallback",
                               f"{f} is permitted wherever {b} is")
                 return
@@ -323,11 +410,11 @@ class _Checker:
                  f"itself is permitted{extra}", w, fallback=f)
 
     def properties(self):
-        env, spec = self.env, self.spec
-        for p in spec.properties:
-            w, cand, r = self._property(self.o, p)
-            if w is None and r == UNSAT and not self._float_holds(p):
-                w, cand, r = self._property(self.fo, p)       # look again in float64 terms
+        env = self.env
+        for p in self.spec.properties:
+            w, cand, r = self._property(p)
+            if w is None and r == UNSAT and not self.sure_unsat(facts=lambda s, p=p: negated(s, p)):
+                w, cand, r = self._property(p, self.float_session())   # look again in float64
                 if w is None:
                     self.rounding(p.id, "property_violated", f"the claim `{p.text}` holds")
                     continue
@@ -343,25 +430,24 @@ class _Checker:
             elif r == UNKNOWN:
                 self.inconclusive(p.id, f"whether the claim `{p.text}` holds", "property_violated")
 
-    def _negated(self, o, p) -> list:
-        enc = o.enc
-        return [enc.extras["decision"] == enc.decision(), z3.Not(o.formula(p.claim, lazy=True))]
-
-    def _property(self, o, p):
+    def _property(self, p, session: Session | None = None):
         """(runtime-confirmed witness or None, its candidate, the solver's answer)."""
-        env, spec, enc = self.env, self.spec, o.enc
-        fn = compile_expr(p.claim, spec)
-        negated = self._negated(o, p)
-        conf = lambda state, model: claim_fails(env, fn, state, o.behaviour_of(model, enc.extras["candidate"]))
-        w, model = o.witness((), conf, extra=negated,
-                             conditions=[(p.claim, False)] + condition_nodes(spec, sorted(spec.constraints)))
+        env, spec = self.env, self.spec
+        fn = compile_expr(p.claim, spec, lazy=True)
+        s = session or self.o.session()
+        self.o.questions += 1
+        conf = lambda st, m: claim_fails(env, fn, st, s.behaviour_of(s.enc.candidate, m))
+        conditions = [(p.claim, False)] + condition_nodes(spec, sorted(spec.constraints))
+        w, model = s.witness((), conf, facts=negated(s, p), conditions=conditions)
         if w is not None:
-            return w, o.behaviour_of(model, enc.extras["candidate"]), SAT
-        return None, None, o.ask(extra=negated)
+            return w, s.behaviour_of(s.enc.candidate, model), SAT
+        return None, None, s.check(facts=negated(s, p))
 
-    def _float_holds(self, p) -> bool:
-        """The claim also holds in the float model of the runtime."""
-        return self.fo.ask_fresh(extra=self._negated(self.fo, p)) == UNSAT
+
+def negated(s: Session, p) -> list:
+    """The facts of a counterexample to property p: decision is the controller's, the claim
+    (short-circuit definedness) fails."""
+    return [s.enc.decided == s.use(s.enc.decision()), z3.Not(s.condition(p.claim, lazy=True))]
 
 
 def claim_fails(env, fn, state: dict, candidate: str) -> bool:
@@ -369,7 +455,7 @@ def claim_fails(env, fn, state: dict, candidate: str) -> bool:
     d = env.decide(state, request=candidate)
     try:
         return not fn({**state, "decision": d.behaviour, "candidate": candidate})
-    except (ZeroDivisionError, ValueError, OverflowError):
+    except EVAL_ERRORS:
         return True          # undefined arithmetic: the claim does not hold
 
 

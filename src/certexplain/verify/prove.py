@@ -9,12 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import z3
-
-from ..backends.runtime import compile_expr
-from ..backends.smtlib import SmtLibWriter, script, sym
-from .check import claim_fails
-from .oracle import Oracle, condition_nodes
+from ..backends.runtime import EVAL_ERRORS, compile_expr
+from ..backends.smtlib import Script, sym
+from ..ir import cmp, conj, iter_nodes
+from ..ir.nodes import neg_bool
+from ..ir.passes import Lowering
+from ..ir.passes.decision import behaviour_type
+from ..solve import Deadline, Session
+from .check import claim_fails, condition_nodes, negated
 from .solvers import SolverResult, cvc5_version, run_z3, run_cvc5, z3_version
 
 PROVED, REFUTED, UNKNOWN = "proved", "refuted", "unknown"
@@ -100,62 +102,69 @@ class ProveReport:
 
 
 # obligations ------------------------------------------------------------------
+def _script(spec, comment: str) -> tuple[Script, Lowering]:
+    """A fresh float-model lowering per obligation: its auxiliaries are numbered from 1, so
+    the text depends on the obligation alone (certificates can be re-derived)."""
+    return Script(spec, comment=comment), Lowering(spec, "float")
+
+
 def obligations(env) -> list[Obligation]:
-    """The built-in obligations, then one per declared assumption and per property."""
+    """The built-in obligations, then one per declared assumption and per property; each is
+    the negation of a claim, over the float model of the runtime (ir/passes/float_model)."""
     spec = env.spec
     out = []
-    w = SmtLibWriter(spec, float_model=True)
     t = spec.terminal
+    sc, low = _script(spec, f"{spec.id}: {TERMINAL}\nsat = a state where {t} is blocked")
+    sc.add(low.lower(conj([low.domain(), neg_bool(low.permitted(t))])))
     out.append(Obligation(TERMINAL, "builtin", f"{t} is permitted in every state of the domain",
-                          script(w, w.domain() + [f"(not {w.permitted(t)})"],
-                                 comment=f"{spec.id}: {TERMINAL}\nsat = a state where {t} is blocked")))
+                          sc.text()))
     out.append(Obligation(CHAINS, "builtin", f"every fallback chain ends at {t}",
                           _chains_script(spec)))
     for a in spec.assumptions:
-        w = SmtLibWriter(spec, float_model=True)
-        out.append(Obligation(f"assumption.{a.id}", "assumption", a.text,
-                              script(w, [f"(not {w.formula(a.holds)})"],
-                                     comment=f"{spec.id}: assumption {a.id}: {a.text}")))
+        sc, low = _script(spec, f"{spec.id}: assumption {a.id}: {a.text}")
+        sc.add(low.lower(neg_bool(low.condition(a.holds))))
+        out.append(Obligation(f"assumption.{a.id}", "assumption", a.text, sc.text()))
     for p in spec.properties:
-        w = SmtLibWriter(spec, float_model=True)
-        extras = w.extras()
-        claim = w.formula(p.claim, lazy=True)
-        asserts = w.domain() + [f"(= {sym('decision')} {w.decision()})", f"(not {claim})"]
-        out.append(Obligation(p.id, "property", p.text,
-                              script(w, asserts, extras=extras,
-                                     comment=f"{spec.id}: property {p.id}: {p.text}\n"
-                                             "decision = the controller's decision for candidate")))
+        sc, low = _script(spec, f"{spec.id}: property {p.id}: {p.text}\n"
+                                "decision = the controller's decision for candidate")
+        body = conj([low.domain(), cmp("eq", low.decided, low.decision()),
+                     neg_bool(low.condition(p.claim, lazy=True))])
+        sc.add(low.lower(body))
+        out.append(Obligation(p.id, "property", p.text, sc.text()))
     return out
 
 
 def _chains_script(spec) -> str:
     """`fallback` as a function on behaviours (a dangling fallback is stuck in place); every
     candidate reaches the terminal within |behaviours| steps iff the negation is unsat."""
-    w = SmtLibWriter(spec, float_model=True)
-    extras = w.extras()
-    sort = w.sort_of(w.behaviour_type)
+    sc = Script(spec, comment=f"{spec.id}: {CHAINS}\nsat = a candidate whose chain never "
+                              f"reaches {spec.terminal}")
+    bt = behaviour_type(spec)
+    sort = sc.sort_of(bt)
     t = spec.terminal
-    body = w.behaviour(t)
+    body = sc.ctor(bt, t)
     for b, beh in reversed(list(spec.behaviours.items())):
         nxt = beh.fallback if beh.fallback in spec.behaviours else b
         if b == t:
             continue
-        body = f"(ite (= b {w.behaviour(b)}) {w.behaviour(nxt)} {body})"
+        body = f"(ite (= b {sc.ctor(bt, b)}) {sc.ctor(bt, nxt)} {body})"
     reach = sym("candidate")
     for _ in range(len(spec.behaviours)):
         reach = f"({sym('fallback')} {reach})"
-    define = f"(define-fun {sym('fallback')} ((b {sort})) {sort} {body})"
-    return script(w, [f"(not (= {reach} {w.behaviour(t)}))"],
-                  extras={"candidate": extras["candidate"]}, definitions=(define,),
-                  comment=f"{spec.id}: {CHAINS}\nsat = a candidate whose chain never reaches {t}")
+    sc.declare("candidate", bt)
+    sc.define(f"(define-fun {sym('fallback')} ((b {sort})) {sort} {body})")
+    sc.define(f"(assert (not (= {reach} {sc.ctor(bt, t)})))")
+    return sc.text()
 
 
 # discharging -------------------------------------------------------------------
 def _state(env, model: dict) -> dict:
+    """A complete state from a solver's model (undeclared variables take their low end)."""
+    sc = Script(env.spec)
     out = {}
     for name, var in env.spec.variables.items():
-        v = model.get(name)
         k = var.type.kind
+        v = sc.decode(model, var.type, name)
         if k == "real":
             out[name] = float(v) if v is not None else float(var.range[0])
         elif k == "int":
@@ -163,13 +172,14 @@ def _state(env, model: dict) -> dict:
         elif k == "bool":
             out[name] = bool(v) if v is not None else False
         else:
-            out[name] = str(v).split(":", 1)[1] if v is not None else var.type.values[0]
+            out[name] = v if v is not None else var.type.values[0]
     return out
 
 
-def _behaviour(model: dict, name: str) -> str | None:
-    v = model.get(name)
-    return str(v).split(":", 1)[1] if v is not None else None
+def _behaviour(env, model: dict, name: str) -> str | None:
+    sc = Script(env.spec)
+    bt = behaviour_type(env.spec)
+    return sc.decode(model, bt, name) if name in model else None
 
 
 class _Confirm:
@@ -181,7 +191,7 @@ class _Confirm:
     def __call__(self, model: dict) -> dict | None:
         env, spec, ob = self.env, self.env.spec, self.ob
         if ob.id == CHAINS:
-            c = _behaviour(model, "candidate")
+            c = _behaviour(env, model, "candidate")
             chain = spec.chain(c) if c else []
             if c and chain[-1] != spec.terminal:
                 return {"candidate": c, "chain": chain}
@@ -193,44 +203,41 @@ class _Confirm:
             a = next(a for a in spec.assumptions if f"assumption.{a.id}" == ob.id)
             try:
                 holds = bool(compile_expr(a.holds, spec)({}))
-            except (ZeroDivisionError, ValueError, OverflowError):
+            except EVAL_ERRORS:
                 holds = False
             return {"parameters": {f"P.{n}": p.value for n, p in spec.parameters.items()
                                    if n in {x.value for x in _params(a.holds)}}} if not holds else None
         p = next(p for p in spec.properties if p.id == ob.id)
-        s, c = _state(env, model), _behaviour(model, "candidate") or spec.nominal
-        if claim_fails(env, compile_expr(p.claim, spec), s, c):
+        s, c = _state(env, model), _behaviour(env, model, "candidate") or spec.nominal
+        if claim_fails(env, compile_expr(p.claim, spec, lazy=True), s, c):
             return {"state": s, "candidate": c, "decision": env.decide(s, request=c).behaviour}
         return None
 
 
 def _params(node):
-    from ..ir import iter_nodes
     return [n for n in iter_nodes(node) if n.op == "param"]
 
 
 def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
-    """A float-robust counterexample found through the z3 API when the solvers' own models
-    round badly (same question, margins kept away from their boundaries)."""
+    """A float-robust counterexample found in exact arithmetic and confirmed by the runtime
+    (margins kept away from their boundaries so that rounding cannot flip them)."""
     spec = env.spec
-    o = Oracle(env, timeout_ms)
+    s = Session(env.encoding("exact"), Deadline(timeout_ms / 1000))
     if ob.id == TERMINAL:
         t = spec.terminal
-        conf = lambda s, m: not env.permitted(t, s)
-        w, _ = o.witness((o.q[t],), conf,
-                         conditions=condition_nodes(spec, spec.behaviours[t].requires))
+        conf = lambda st, m: not env.permitted(t, st)
+        w, _ = s.witness((s.blocked(t),), conf, conditions=condition_nodes(spec, spec.behaviours[t].requires))
         return {"state": w} if w else None
     if ob.kind != "property":
         return None
     p = next(p for p in spec.properties if p.id == ob.id)
-    enc, fn = o.enc, compile_expr(p.claim, spec)
-    extra = [enc.extras["decision"] == enc.decision(), z3.Not(o.formula(p.claim, lazy=True))]
-    conf = lambda s, m: claim_fails(env, fn, s, o.behaviour_of(m, enc.extras["candidate"]))
-    w, model = o.witness((), conf, extra=extra,
+    fn = compile_expr(p.claim, spec, lazy=True)
+    conf = lambda st, m: claim_fails(env, fn, st, s.behaviour_of(s.enc.candidate, m))
+    w, model = s.witness((), conf, facts=negated(s, p),
                          conditions=[(p.claim, False)] + condition_nodes(spec, list(spec.constraints)))
     if w is None:
         return None
-    c = o.behaviour_of(model, enc.extras["candidate"])
+    c = s.behaviour_of(s.enc.candidate, model)
     return {"state": w, "candidate": c, "decision": env.decide(w, request=c).behaviour}
 
 

@@ -87,6 +87,7 @@ class UnitWalker(Walker):
     def __init__(self, spec):
         super().__init__()
         self.spec = spec
+        self.names = {node: name for name, node in spec.defines.items()}
         self.mismatches: list[Mismatch] = []
 
     def _same(self, n: Node, a, b, verb: str):
@@ -101,7 +102,7 @@ class UnitWalker(Walker):
         left, right = f"{_text(x)} [{_show(a)}]", f"{_text(y)} [{_show(b)}]"
         what = {"adds": f"adds {right} to {left}", "subtracts": f"subtracts {right} from {left}",
                 "compares": f"compares {left} with {right}"}.get(verb, f"{verb} {left} and {right}")
-        self.mismatches.append(Mismatch(n, f"`{n.text or _text(x)}` {what}: different units"))
+        self.mismatches.append(Mismatch(n, f"`{self.names.get(n) or _text(x)}` {what}: different units"))
         return None
 
     def walk_const(self, n):
@@ -124,7 +125,7 @@ class UnitWalker(Walker):
     def _nary(self, n, args, verb):
         out = args[0]
         for i, b in enumerate(args[1:], 1):
-            sub = Node(n.op, (n.args[i - 1], n.args[i]), None, n.type, n.text)
+            sub = Node(n.op, (n.args[i - 1], n.args[i]), None, n.type)
             out = self._same(sub, out, b, verb)
         return out
 
@@ -162,7 +163,7 @@ class UnitWalker(Walker):
     def walk_ite(self, n, c, a, b):
         if not n.type.numeric:
             return None
-        sub = Node("ite", (n.args[1], n.args[2]), None, n.type, n.text)
+        sub = Node("ite", (n.args[1], n.args[2]), None, n.type)
         return self._same(sub, a, b, "chooses between")
 
     def _cmp(self, n, a, b):
@@ -185,7 +186,7 @@ class UnitWalker(Walker):
 
 
 def _text(n: Node) -> str:
-    return n.text or str(n)
+    return str(n)
 
 
 def unit_mismatches(spec) -> list[tuple[str, str]]:
