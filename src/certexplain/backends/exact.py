@@ -90,6 +90,16 @@ class Exact(Walker):
             return (f, f)
         return v
 
+    def walk_param(self, n):
+        v = Fraction(self.state[f"P.{n.value}"])
+        return (v, v) if n.type.numeric else self.state[f"P.{n.value}"]
+
+    def walk_pow(self, n, a):
+        out = (Fraction(1), Fraction(1))
+        for _ in range(n.value):
+            out = _mul(out, a)
+        return out
+
     walk_to_real = lambda self, n, a: a
     walk_add = lambda self, n, a, b: (a[0] + b[0], a[1] + b[1])
     walk_sub = lambda self, n, a, b: (a[0] - b[1], a[1] - b[0])

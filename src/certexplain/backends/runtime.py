@@ -103,7 +103,7 @@ class _Codegen:
             first = avail[n.args[0]]
             self.lines.append(f"{ind}{t} = {'not ' if op == 'implies' else ''}{first}")
             for a in n.args[1:]:
-                self.lines.append(f"{ind}if {'not ' if op == 'and' else ''}{t}:")
+                self.lines.append(f"{ind}if {'' if op == 'and' else 'not '}{t}:")
                 self.branch(a, t, dict(avail), ind + "    ")
             return t
         a = [avail[x] for x in n.args]

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import z3
 
 from ..backends.runtime import EVAL_ERRORS, compile_expr
+from ..ir import Node, cmp, conj, neg_bool
 from ..solve import SAT, UNKNOWN, UNSAT, Deadline, Session
 from .units import unit_mismatches
 
@@ -153,14 +154,19 @@ class _Checker:
         self.o.questions += 1
         return s
 
-    def sure_unsat(self, *keys, facts=None) -> bool:
+    def sure_unsat(self, *keys, claim=None) -> bool:
         """An exact-real `unsat` holds for the float64 controller too only if the float model
-        of the runtime is unsat as well: asked in a fresh float-mode session, with the
-        literals asserted (so z3 may pick its nonlinear engine)."""
+        of the runtime is unsat as well: asked in a fresh float-mode session, the whole
+        question lowered as one formula (so the monotone pairs of its roundings are all
+        there) and asserted (so z3 may pick its nonlinear engine). `claim`: a property whose
+        counterexample is the question."""
         s = self.float_session()
-        s.add(*_Questions.lits(s, keys))
-        if facts:
-            s.add(*facts(s))
+        low = s.enc.lowering
+        parts = [{"h": low.holds, "p": low.permitted}[k](x) if k in "hp" else
+                 neg_bool({"n": low.holds, "q": low.permitted}[k](x)) for k, x in keys]
+        if claim is not None:
+            parts.append(negated_ir(low, claim))
+        s.add(s.prepared(conj(parts)))
         return s.check() == UNSAT
 
     def rounding(self, subject: str, about: str, claim: str):
@@ -219,9 +225,8 @@ class _Checker:
 
     def assumptions(self):
         for a in self.spec.assumptions:
-            negated = lambda s, a=a: [z3.Not(s.condition(a.holds))]
-            r = self.o.ask(facts=negated)
-            if r == UNSAT and not self.sure_unsat(facts=negated):
+            r = self.o.ask(facts=lambda s, a=a: negated(s, a))
+            if r == UNSAT and not self.sure_unsat(claim=a):
                 r = SAT if self._float_fails(a) else UNKNOWN
             pnames = sorted({n.value for n in _params(a.holds)})
             values = ", ".join(f"P.{n} = {self.spec.parameters[n].value}" for n in pnames)
@@ -243,19 +248,18 @@ class _Checker:
         """Where float64 and exact decimal arithmetic of the written numbers part, say so."""
         from fractions import Fraction
         from ..backends.exact import holds_exactly
-        from ..ir import const, substitute
         try:
             fl = bool(compile_expr(a.holds, self.spec)({}))
-        except Exception:
+        except EVAL_ERRORS:
             return ""
-        dec = {n: const(float(Fraction(repr(self.spec.parameters[n.value].value))))
+        dec = {f"P.{n.value}": Fraction(repr(self.spec.parameters[n.value].value))
                for n in _params(a.holds)}
-        exact = holds_exactly(self.env.lowering("exact").condition(substitute(a.holds, dec)), {})
+        exact = holds_exactly(a.holds, dec)
         if exact is None or exact == fl:
             return ""
-        return (f"; in float64, as the controller computes it, the relation "
-                f"{'holds' if fl else 'fails'}, although in exact decimal arithmetic of the "
-                f"written numbers it {'holds' if exact else 'fails'}")
+        return (f"; binary64 matters here: in float64, as the controller computes it, the "
+                f"relation {'holds' if fl else 'fails'}, while in exact decimal arithmetic of "
+                f"the written numbers it {'holds' if exact else 'fails'}")
 
     def units(self):
         for subject, message in unit_mismatches(self.spec):
@@ -413,7 +417,7 @@ class _Checker:
         env = self.env
         for p in self.spec.properties:
             w, cand, r = self._property(p)
-            if w is None and r == UNSAT and not self.sure_unsat(facts=lambda s, p=p: negated(s, p)):
+            if w is None and r == UNSAT and not self.sure_unsat(claim=p):
                 w, cand, r = self._property(p, self.float_session())   # look again in float64
                 if w is None:
                     self.rounding(p.id, "property_violated", f"the claim `{p.text}` holds")
@@ -444,10 +448,18 @@ class _Checker:
         return None, None, s.check(facts=negated(s, p))
 
 
+def negated_ir(low, p) -> Node:
+    """A counterexample to a property (decision is the controller's, the claim fails, with
+    short-circuit definedness) or to an assumption (it fails), as one prepared formula."""
+    if hasattr(p, "claim"):
+        return conj([cmp("eq", low.decided, low.decision()),
+                     neg_bool(low.condition(p.claim, lazy=True))])
+    return neg_bool(low.condition(p.holds))
+
+
 def negated(s: Session, p) -> list:
-    """The facts of a counterexample to property p: decision is the controller's, the claim
-    (short-circuit definedness) fails."""
-    return [s.enc.decided == s.use(s.enc.decision()), z3.Not(s.condition(p.claim, lazy=True))]
+    """negated_ir as facts of a session."""
+    return [s.prepared(negated_ir(s.enc.lowering, p))]
 
 
 def claim_fails(env, fn, state: dict, candidate: str) -> bool:

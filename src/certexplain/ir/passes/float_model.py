@@ -7,8 +7,9 @@ for IEEE round-to-nearest, where `r` is the exact result on the operands' own fl
   sign       r >= 0 -> f >= 0,  r <= 0 -> f <= 0
   monotone   r >= x -> f >= x and r <= x -> f <= x for each float operand x (a float is
              its own rounding, and rounding is monotone); the same for a float it is
-             compared with; and for two roundings with the same operator and a shared
-             operand (or compared with each other): r_i <= r_j -> f_i <= f_j
+             compared with; and for two roundings of the same operator (all pairs when
+             there are few, else those sharing an operand) or compared with each other:
+             r_i <= r_j -> f_i <= f_j
   shared     the same operation on the same operands is the same f (float64 is
              deterministic; nodes are hash-consed, so this is free)
 A rounding of constants only is computed (the runtime's value) and kept as a constant,
@@ -32,6 +33,7 @@ ROUNDING = frozenset({"add", "sub", "mul", "div", "sqrt"})
 U = const(float(Fraction(1, 2 ** 53)))
 ETA = const(5e-324)
 _ZERO = const(0.0)
+PAIR_ALL = 24                     # up to this many roundings of one operator: all pairs
 
 
 @dataclass(frozen=True)
@@ -122,11 +124,17 @@ class FloatModel:
         return out
 
     def _pairs(self, found: list[Node], compares: list[Node]) -> list[Node]:
-        groups: dict[tuple, list[Rounding]] = {}
+        by_op: dict[str, list[Rounding]] = {}
         for f in found:
-            r = self.rounding[f]
-            for x in dict.fromkeys(r.operands):
-                groups.setdefault((r.op, x), []).append(r)
+            by_op.setdefault(self.rounding[f].op, []).append(self.rounding[f])
+        groups: dict[tuple, list[Rounding]] = {}
+        for op, items in by_op.items():
+            if len(items) <= PAIR_ALL:                # few: every pair of the same operator
+                groups[(op,)] = items
+                continue
+            for r in items:                           # many: those sharing an operand
+                for x in dict.fromkeys(r.operands):
+                    groups.setdefault((op, x), []).append(r)
         pairs: dict[tuple[Node, Node], None] = {}
         for items in groups.values():
             for i, a in enumerate(items):

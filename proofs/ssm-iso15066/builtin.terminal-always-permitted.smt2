@@ -1,0 +1,5 @@
+; ssm-iso15066: builtin.terminal-always-permitted
+; sat = a state where protective_stop is blocked
+(set-logic ALL)
+(assert false)
+(check-sat)
