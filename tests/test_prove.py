@@ -160,7 +160,7 @@ def test_acceptance_property_is_proved(tmp_path):
     assert status(r)["untracked-means-stop"] == "proved" and r.ok
 
 
-@pytest.mark.parametrize("name", ["construction.toml", "paper_table2.toml"])
+@pytest.mark.parametrize("name", ["construction.toml", "paper_table2.toml", "ssm_iso15066.toml"])
 def test_committed_certificates_verify(name):
     env = certexplain.load(SPECS / name, lenient=True)
     d = ROOT / "proofs" / env.id
