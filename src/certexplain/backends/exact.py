@@ -6,6 +6,7 @@ comparison the intervals cannot decide is `None` (undecided); the caller then as
 solver. Used to certify printed counterfactual states and to compute costs exactly."""
 from __future__ import annotations
 
+import weakref
 from fractions import Fraction
 from math import isqrt
 
@@ -168,9 +169,51 @@ class Exact(Walker):
         return self.walk(n.args[1] if c else n.args[2])
 
 
+_COMPILED: "weakref.WeakKeyDictionary[Node, object]" = weakref.WeakKeyDictionary()
+
+
+def compiled(node: Node):
+    """node as generated Python over Fractions (the runtime's code generator with exact
+    constants), or None when it has a square root (not rational): `f(state) -> value`."""
+    f = _COMPILED.get(node)
+    if f is None:
+        from ..ir import iter_nodes, variables
+        from .runtime import GLOBALS, _Codegen
+        if any(n.op == "sqrt" for n in iter_nodes(node)):
+            f = False
+        else:
+            consts: dict[Node, str] = {}
+            ns = dict(GLOBALS)
+
+            def literal(n: Node) -> str:
+                if not n.type.numeric:
+                    return repr(n.value)
+                if n not in consts:
+                    consts[n] = f"k{len(consts)}"
+                    ns[consts[n]] = Fraction(n.value)
+                return consts[n]
+            names = sorted(variables(node))
+            loc = {v: f"v{i}" for i, v in enumerate(names)}
+            gen = _Codegen(loc, lambda n: False, lazy=False, literal=literal)
+            out = gen.value(node, {}, "    ")
+            src = ["def f(s):"] + [f"    {loc[v]} = _F(s[{v!r}]) if s[{v!r}].__class__ is float "
+                                   f"else s[{v!r}]" for v in names] + gen.lines + [f"    return {out}"]
+            ns["_F"] = Fraction
+            exec(compile("\n".join(src), "<certexplain-exact>", "exec"), ns)
+            f = ns["f"]
+        _COMPILED[node] = f
+    return f or None
+
+
 def holds_exactly(node: Node, state: dict) -> bool | None:
     """Does the prepared condition hold at state in exact arithmetic? None: undecided (a
     square root too close to call), so ask a solver."""
+    f = compiled(node)
+    if f is not None:
+        try:
+            return bool(f(state))
+        except (ZeroDivisionError, ValueError, OverflowError, TypeError):
+            return False
     for bits in (128, 1024):
         try:
             return bool(Exact(state, bits).walk(node))
@@ -183,4 +226,8 @@ def holds_exactly(node: Node, state: dict) -> bool | None:
 
 def value(node: Node, state: dict) -> tuple[Fraction, Fraction]:
     """The exact value of a prepared numeric node at state, as an enclosing interval."""
+    f = compiled(node)
+    if f is not None:
+        v = Fraction(f(state))
+        return (v, v)
     return Exact(state).walk(node)

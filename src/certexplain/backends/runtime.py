@@ -40,6 +40,7 @@ TABLE = {
     "strict": "{0} if {0} != 0 else -5e-324",
     "lt": "{0} < {1}", "le": "{0} <= {1}", "gt": "{0} > {1}", "ge": "{0} >= {1}",
     "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
+    "finite": "-_MAXF <= {0} <= _MAXF",
 }
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max"})
 
@@ -47,8 +48,9 @@ _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max"})
 class _Codegen:
     """Emits statements computing IR nodes into temporaries, block by block."""
 
-    def __init__(self, locals_: dict[str, str], guarded: Callable[[Node], bool], lazy: bool):
-        self.locals, self.guarded, self.lazy = locals_, guarded, lazy
+    def __init__(self, locals_: dict[str, str], guarded: Callable[[Node], bool], lazy: bool,
+                 literal: Callable[[Node], str] = lambda n: repr(n.value)):
+        self.locals, self.guarded, self.lazy, self.literal = locals_, guarded, lazy, literal
         self.lines: list[str] = []
         self.count = 0
 
@@ -66,7 +68,7 @@ class _Codegen:
             if n in avail:
                 continue
             if n.op == "const":
-                avail[n] = repr(n.value)
+                avail[n] = self.literal(n)
                 continue
             if n.op == "var":
                 avail[n] = self.locals[n.value]
@@ -152,7 +154,7 @@ def _valid_code(var, local: str, enum_set: str) -> str:
     return f"{local}.__class__ is str and {local} in {enum_set}"
 
 
-GLOBALS = {"_sqrt": math.sqrt, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
+GLOBALS = {"_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
            "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
            "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str}}
 

@@ -212,12 +212,25 @@ def _min_count(prob: Problem, search: Search, best: dict):
     return best, count, True
 
 
+SHORT = 4                      # digits tried by rounding before a grid search (linear)
+GRID = (1, 2, 3, 4, 5, 6)
+
+
 def _print(prob, search, best, best_cost, limit, count, deadline):
-    """A printed state within `limit` that re-checks: rounding the best assignment, else an
-    exact model under the limit, else a model kept off every boundary."""
+    """A printed state within `limit` that re-checks: the best assignment rounded to a few
+    decimals; for linear questions else a state on a decimal grid found by the solver
+    (a vertex optimum needs its numbers moved together); else rounded to more decimals;
+    else an exact model under the limit, else a model kept off every boundary."""
     slack = limit if limit != math.inf else math.inf
-    got = printable(prob, _undust(prob, best, limit - best_cost if limit != math.inf else 0),
-                    slack, count=count)
+    vals = _undust(prob, best, limit - best_cost if limit != math.inf else 0)
+    got = printable(prob, vals, slack, count=count, max_digits=SHORT)
+    if got is not None or deadline.expired():
+        return got
+    if prob.linear and limit != math.inf:
+        got = _grid(prob, search, prob.changed(vals), limit, count, deadline)
+        if got is not None or deadline.expired():
+            return got
+    got = printable(prob, vals, slack, count=count)
     if got is not None or deadline.expired():
         return got
     target = limit if limit != math.inf else best_cost
@@ -233,6 +246,32 @@ def _print(prob, search, best, best_cost, limit, count, deadline):
         search.checks += inner.checks
         if r == SAT:
             got = printable(prob, inner.model_vals, slack, count=count)
+            if got is not None:
+                return got
+    return None
+
+
+def _grid(prob, search, moved, limit, count, deadline):
+    """A state whose moved numbers are decimals of a few digits, strictly inside every
+    requirement, within the cost limit: asked of the solver with integer grid steps."""
+    from ..ir import INT, REAL, Node, aux, cmp, const
+    moved = [v for v in moved if prob.spec.variables[v].type.kind == "real"]
+    if not moved:
+        return None
+    held = [v for v in prob.free if v not in moved]
+    inside = _interior(prob, Fraction(1, 10 ** 9))
+    for d in GRID:
+        if deadline.expired():
+            return None
+        scale = const(float(10 ** d))
+        grid = [cmp("eq", Node("mul", (prob.low.var(v), scale), None, REAL),
+                    Node("to_real", (aux(f"cf.grid.{v}", INT),), None, REAL)) for v in moved]
+        s = Search(prob, deadline, held=held, extra=inside + grid)
+        r = s.check(objective_at_most=limit, count_at_most=count)
+        search.checks += s.checks
+        if r == SAT:
+            got = printable(prob, {v: s.model_vals[v] for v in prob.free}, limit, count=count,
+                            max_digits=d)
             if got is not None:
                 return got
     return None

@@ -94,83 +94,100 @@ def _differs(a, b) -> bool:
 
 
 class Search:
-    """z3 checks of one question: `check(*bounds)` decides requirements (with `held`
-    variables at their values and the `extra` IR conditions) and the bounds on the cost.
+    """z3 checks of one question: `check(...)` decides requirements (with `held` variables
+    at their values and the `extra` IR conditions) and the bounds on the cost.
 
-    Linear questions use one incremental session. Nonlinear ones are split into one case
-    per assignment of the free bool/enum variables (substituted and folded, most cases
-    vanish at once), each checked by a real-arithmetic solver: z3's nlsat decides those in
-    milliseconds where the mixed problem takes seconds."""
+    Linear questions use one session over the envelope's cached terms, the readings
+    pinned by equalities, bounds asked under fresh assumption literals. Nonlinear ones are
+    split into one case per assignment of the free bool/enum variables (substituted and
+    folded, most cases vanish at once), each checked by a real-arithmetic solver: z3's
+    nlsat decides those in milliseconds where the mixed problem takes seconds."""
 
     MAX_CASES = 64
 
     def __init__(self, prob: Problem, deadline: Deadline, *, held=(), extra: list[Node] = ()):
         self.prob, self.deadline = prob, deadline
         self.held = tuple(held)
-        enc = prob.env.encoding("exact")
-        self.enc = enc
-        pins = {v: prob.state[v] for v in self.held}
-        body = prob.fix(conj([prob.formula, *extra]), pins)
-        self.body = body
+        self.extra = list(extra)
+        self.enc = prob.env.encoding("exact")
+        self.pins = {v: prob.state[v] for v in (*prob.pinned, *self.held)}
         self.model_vals: dict | None = None
         self.checks = 0
         cost = prob.cost
         objective = cost.linear() if prob.linear else None
         self._objective_node = objective.body if objective is not None else cost.objective
         self._objective_side = objective.side if objective is not None else ()
-        free = [v for v in prob.free if v not in self.held]
+        self.free = [v for v in prob.free if v not in self.held]
+        self._body = None
+        self._bounds = 0
         if prob.linear or not prob.discrete:
-            self.cases = [({}, self._session(body, free))]
+            self.cases = [({}, None)]
         else:
             disc = [v for v in prob.discrete if v not in self.held]
             combos = list(itertools.islice(itertools.product(
                 *(prob.spec.variables[v].domain for v in disc)), self.MAX_CASES + 1))
             if len(combos) > self.MAX_CASES:
-                combos = [()]
-                disc = []
+                combos, disc = [()], []
             self.cases = []
             for combo in combos:
                 vals = dict(zip(disc, combo))
-                b = prob.fix(body, vals)
-                if b.op == "const" and not b.value:
-                    continue
-                self.cases.append((vals, None))
-        self.free = free
+                b = prob.fix(self.body, vals)
+                if not (b.op == "const" and not b.value):
+                    self.cases.append((vals, None))
 
-    def _session(self, body: Node, free):
-        s = Session(self.enc, self.deadline, names=free)
-        s.add(s.prepared(body))
+    @property
+    def body(self) -> Node:
+        """The requirements with the pinned and held readings substituted and folded."""
+        if self._body is None:
+            self._body = self.prob.fix(conj([self.prob.formula, *self.extra]), self.pins)
+        return self._body
+
+    def _session(self, vals: dict) -> Session:
+        import z3
+        prob = self.prob
+        free = [v for v in self.free if v not in vals]
+        if prob.linear:
+            reals = all(prob.spec.variables[v].type.kind == "real" for v in free + list(self.pins))
+            s = Session(self.enc, self.deadline, names=free,
+                        solver=z3.SolverFor("QF_LRA") if reals else z3.SimpleSolver())
+            s.add(*self.enc.pin(self.pins, list(self.pins)))
+            for c in prob.requirements:
+                s.add(s.use(self.enc.holds(c)))
+            for x in self.extra:
+                s.add(s.prepared(x))
+        else:
+            s = Session(self.enc, self.deadline, names=free)
+            s.add(s.prepared(prob.fix(self.body, vals)))
         for side in self._objective_side:
-            s.add(s.prepared(side))
+            s.add(s.prepared(prob.fix(side, {v: prob.state[v] for v in self.held})))
         return s
 
-    def objective(self, s: Session, vals: dict):
-        node = self.prob.fix(self._objective_node, {**vals, **{v: self.prob.state[v] for v in self.held}})
-        return s.prepared(node)
+    def _term(self, s: Session, node: Node, vals: dict):
+        return s.prepared(self.prob.fix(node, {**vals, **{v: self.prob.state[v] for v in self.held}}))
 
-    def count(self, s: Session, vals: dict):
-        node = self.prob.fix(self.prob.cost.count, {**vals, **{v: self.prob.state[v] for v in self.held}})
-        return s.prepared(node)
-
-    def check(self, objective_below=None, objective_at_most=None, count_at_most=None) -> str:
-        """Is there a state meeting the requirements with the given bounds on the cost?"""
+    def check(self, objective_below=None, objective_at_most=None, count_at_most=None,
+              facts: list[Node] = ()) -> str:
+        """Is there a state meeting the requirements with the given bounds on the cost (and
+        the extra IR facts)?"""
         unknown = False
         for i, (vals, s) in enumerate(self.cases):
             if self.deadline.expired():
                 return UNKNOWN
             if s is None:
-                free = [v for v in self.free if v not in vals]
-                s = self._session(self.prob.fix(self.body, vals), free)
+                s = self._session(vals)
                 self.cases[i] = (vals, s)
             bounds = []
             if objective_below is not None:
-                bounds.append(self.objective(s, vals) < _rv(objective_below))
+                bounds.append(self._term(s, self._objective_node, vals) < _rv(objective_below))
             if objective_at_most is not None:
-                bounds.append(self.objective(s, vals) <= _rv(objective_at_most))
+                bounds.append(self._term(s, self._objective_node, vals) <= _rv(objective_at_most))
             if count_at_most is not None:
-                bounds.append(self.count(s, vals) <= count_at_most)
+                bounds.append(self._term(s, self.prob.cost.count, vals) <= count_at_most)
+            bounds += [self._term(s, f, vals) for f in facts]
             self.checks += 1
-            r = s.check(facts=bounds)
+            self._bounds += 1
+            lits = [s.literal(("bound", self._bounds, k), b) for k, b in enumerate(bounds)]
+            r = s.check(*lits)
             if r == SAT:
                 got = s.values(self.free)
                 got.update(vals)

@@ -22,48 +22,56 @@ MAX_DIRECTIONS = 4                        # per-variable directions tried for up
 
 
 def round_to(x: Fraction, x0: Fraction, digits: int, lo: float, hi: float, mode: int) -> float:
-    """x rounded to `digits` decimals: mode 1 away from x0, -1 towards it, 0 nearest;
-    kept inside [lo, hi]."""
-    q = Fraction(1, 10 ** digits)
+    """x rounded to `digits` decimals: mode 1 away from x0, 2 one step further still,
+    -1 towards it, 0 nearest; kept inside [lo, hi]. Integer arithmetic throughout."""
+    x, x0 = Fraction(x), Fraction(x0)
     if x == x0:
         return float(x0)
-    up = x > x0
+    scale = 10 ** digits
+    n, m = x.numerator * scale, x.denominator
+    down, up_ = n // m, -(-n // m)                 # floor and ceil of x * 10^digits
+    moving_up = x > x0
     if mode == 0:
-        r = round(x / q) * q
-    elif (mode == 1) == up:
-        r = math.ceil(x / q) * q
-    else:
-        r = math.floor(x / q) * q
-    r = min(max(Fraction(r), Fraction(lo)), Fraction(hi))
-    return float(r)
+        k = (2 * n + m) // (2 * m)
+    elif mode > 0:                                 # away from x0 (one step more for 2)
+        k = (up_ + (mode == 2)) if moving_up else (down - (mode == 2))
+    else:                                          # towards x0
+        k = down if moving_up else up_
+    return min(max(k / scale, lo), hi)
 
 
-def candidates(exact: dict, original: dict, spec, numeric: list[str]):
+def candidates(exact: dict, original: dict, spec, numeric: list[str], max_digits: int = 16):
     """Printable versions of an exact assignment, shortest decimals first."""
     moved = [v for v in numeric if Fraction(exact[v]) != Fraction(original[v])]
     if len(moved) <= MAX_DIRECTIONS:
-        directions = list(itertools.product((1, -1), repeat=len(moved))) + [(0,) * len(moved)]
+        directions = list(itertools.product((1, -1), repeat=len(moved)))
     else:
-        directions = [(1,) * len(moved), (0,) * len(moved), (-1,) * len(moved)]
+        directions = [(1,) * len(moved), (-1,) * len(moved)]
+    directions += [(0,) * len(moved), (2,) * len(moved)]
+    fixed = dict(exact)
+    for v in numeric:
+        if v not in moved:
+            fixed[v] = original[v]
+    info = [(v, Fraction(exact[v]), Fraction(original[v]), spec.variables[v]) for v in moved]
     seen = set()
-    for digits in DIGITS:
+    for digits in (d for d in DIGITS if d <= max_digits):
+        cache: dict[tuple[str, int], float] = {}
         for dirs in directions:
-            out = dict(exact)
-            for v, mode in zip(moved, dirs):
-                var = spec.variables[v]
-                lo, hi = var.range
-                r = round_to(Fraction(exact[v]), Fraction(original[v]), digits if var.type.kind
-                             == "real" else 0, lo, hi, mode)
-                out[v] = int(r) if var.type.kind == "int" else r
-            for v in numeric:
-                if v not in moved:
-                    out[v] = original[v]
-            key = tuple(sorted((k, repr(x)) for k, x in out.items()))
+            out = dict(fixed)
+            for (v, x, x0, var), mode in zip(info, dirs):
+                key = (v, mode)
+                if key not in cache:
+                    lo, hi = var.range
+                    r = round_to(x, x0, digits if var.type.kind == "real" else 0, lo, hi, mode)
+                    cache[key] = int(r) if var.type.kind == "int" else r
+                out[v] = cache[key]
+            key = tuple(out[v] for v in moved)
             if key not in seen:
                 seen.add(key)
                 yield out
-    yield {v: (float(x) if spec.variables[v].type.kind == "real" else
-               int(x) if spec.variables[v].type.kind == "int" else x) for v, x in exact.items()}
+    if max_digits >= 16:
+        yield {v: (float(x) if spec.variables[v].type.kind == "real" else
+                   int(x) if spec.variables[v].type.kind == "int" else x) for v, x in exact.items()}
 
 
 def verified(env, state: dict, requirements) -> bool:
@@ -90,10 +98,11 @@ def _z3_holds(env, state: dict, cid: str) -> bool:
     return s.check(z3.Not(s.use(enc.holds(cid)))) == "unsat"
 
 
-def printable(prob, values: dict, limit, *, count: int | None = None) -> tuple[dict, Fraction] | None:
+def printable(prob, values: dict, limit, *, count: int | None = None,
+              max_digits: int = 16) -> tuple[dict, Fraction] | None:
     """The shortest rounded full state whose cost stays <= limit (and, for l0, changes at
     most `count` variables) and which re-checks."""
-    for vals in candidates(values, prob.state, prob.spec, prob.numeric):
+    for vals in candidates(values, prob.state, prob.spec, prob.numeric, max_digits):
         c = prob.cost_of(vals)
         if c > limit:
             continue

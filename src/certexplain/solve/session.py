@@ -21,6 +21,7 @@ import z3
 
 from ..ir import Node
 from .deadline import Deadline
+from .watchdog import limit
 from .encoding import Encoding, Term
 
 SAT, UNSAT, UNKNOWN = "sat", "unsat", "unknown"
@@ -143,8 +144,8 @@ class Session:
         if self.deadline.expired():
             self.model, self.core_ids = None, set()
             return UNKNOWN
-        self.solver.set("timeout", self.deadline.ms())
-        r = answer(self.solver.check(*assumptions))
+        with limit(self.deadline.end):
+            r = answer(self.solver.check(*assumptions))
         self.model = self.solver.model() if r == SAT else None
         self.core_ids = {c.get_id() for c in self.solver.unsat_core()} if r == UNSAT else set()
         return r
