@@ -40,15 +40,56 @@ class Decision:
                 "input_errors": self.input_errors}
 
 
+class _Permitted(dict):
+    """behaviour -> mask of the rows where it is permitted, computed when first asked."""
+
+    def __init__(self, holds: dict, requires: dict, n: int):
+        super().__init__()
+        self._holds, self._requires, self._n = holds, requires, n
+
+    def __missing__(self, b: str) -> np.ndarray:
+        if b not in self._requires:
+            raise KeyError(b)
+        p = np.ones(self._n, dtype=bool)
+        for c in self._requires[b]:
+            p &= self._holds[c]
+        self[b] = p
+        return p
+
+    def __iter__(self):
+        return iter(self._requires)
+
+    def __len__(self) -> int:
+        return len(self._requires)
+
+    def keys(self):
+        return self._requires.keys()
+
+    def items(self):
+        return [(b, self[b]) for b in self._requires]
+
+    def values(self):
+        return [self[b] for b in self._requires]
+
+    def __contains__(self, b) -> bool:
+        return b in self._requires
+
+
 @dataclass
 class BatchDecision:
-    """Decisions for n states at once; arrays are aligned with the input columns."""
+    """Decisions for n states at once; arrays are aligned with the input columns.
+    `permitted[b]` is the mask of rows where behaviour b is permitted (built on first use)."""
     behaviour: np.ndarray                 # behaviour names (numpy str array)
     candidate: str
     holds: dict[str, np.ndarray]
     margins: dict[str, np.ndarray]
-    permitted: dict[str, np.ndarray]
+    requires: dict[str, tuple]
+    n: int
     bad_inputs: dict[str, np.ndarray]     # variable -> mask of rows where the reading is bad
+    permitted: dict = field(init=False)
+
+    def __post_init__(self):
+        self.permitted = _Permitted(self.holds, self.requires, self.n)
 
     def __len__(self) -> int:
-        return len(self.behaviour)
+        return self.n

@@ -1,4 +1,5 @@
-"""The Envelope: a loaded, certified spec and its safety controller (contract §3, §5)."""
+"""The Envelope: a loaded, certified spec and its safety controller (decide, decide_batch),
+and the entry points of the engines that explain and verify it."""
 from __future__ import annotations
 
 from functools import cached_property
@@ -13,6 +14,9 @@ from .ir.passes import Lowering
 from .loader import load_spec
 from .spec import Spec
 from .state import input_errors, normalize, reading_problem
+
+
+_NINF = float("-inf")
 
 
 class Envelope:
@@ -69,37 +73,39 @@ class Envelope:
         if state.__class__ is not dict or not self._varset.issuperset(state):
             state = normalize(self.spec, state)
         candidate = self.spec.nominal if request is None else request
-        chain = self._chains.get(candidate) or self._chain(candidate)
+        choose = self._chains.get(candidate) or self._chain(candidate)
         m, bad = self._evaluate(state)
-        active: set[int] = set()
-        binding: list[int] = []
-        behaviour = None
-        for bid, req in chain:
-            viol = [i for i in req if not m[i] >= 0]
-            if not viol:
-                behaviour = bid
-                break
-            active.update(viol)
-            binding = viol
-        if behaviour is None:                 # nothing in the chain is permitted: fail safe
-            behaviour = self.spec.terminal
-        ids = self.constraint_ids
-        errors = []
-        if bad is not None or float("-inf") in m:
-            errors = self._errors(state, bad, m)
-        return Decision(behaviour, candidate, request,
-                        tuple(ids[i] for i in sorted(active)) if active else (),
-                        tuple(ids[i] for i in binding) if behaviour != candidate else (),
-                        ids, m, state, errors)
+        behaviour, active, binding = choose(m)
+        errors = self._errors(state, bad, m) if bad is not None or _NINF in m else []
+        return Decision(behaviour, candidate, request, active, binding, self.constraint_ids, m,
+                        state, errors)
 
-    def _chain(self, candidate: str) -> tuple:
-        """The candidate's fallback chain with each behaviour's requirement indices."""
+    def _chain(self, candidate: str):
+        """The candidate's fallback chain as generated code: `choose(margins) -> (behaviour,
+        active, binding)`, one test per behaviour along the chain (and the terminal
+        behaviour when none is permitted: fail safe)."""
         self.check_behaviour(candidate, "request")
-        index = self._index
-        chain = tuple((x, tuple(sorted(index[c] for c in self.spec.behaviours[x].requires)))
-                      for x in self.spec.chain(candidate))
-        self._chains[candidate] = chain
-        return chain
+        index, ids, spec = self._index, self.constraint_ids, self.spec
+        lines = ["def choose(m):"]
+        skipped: set[int] = set()
+        before: tuple[int, ...] = ()
+        for k, b in enumerate(spec.chain(candidate) + [None]):
+            act = tuple(sorted(skipped))
+            result = (f"({b if b is not None else spec.terminal!r}, "
+                      f"_pick(m, {act!r}) if {bool(act)} else (), _pick(m, {before!r}))")
+            if b is None:
+                lines.append(f"    return {result}")
+                break
+            req = tuple(sorted(index[c] for c in spec.behaviours[b].requires))
+            test = " and ".join(f"m[{i}] >= 0" for i in req) or "True"
+            lines.append(f"    if {test}:")
+            lines.append(f"        return {result if k else f'({b!r}, (), ())'}")
+            skipped |= set(req)
+            before = req
+        ns = {"_pick": lambda m, idx: tuple(ids[i] for i in idx if not m[i] >= 0)}
+        exec(compile("\n".join(lines), f"<certexplain-chain:{candidate}>", "exec"), ns)
+        self._chains[candidate] = ns["choose"]
+        return ns["choose"]
 
     def _errors(self, state, bad, m) -> list[dict]:
         out = input_errors(self.spec, state, bad or [])
@@ -128,19 +134,16 @@ class Envelope:
                              f"(variables: {', '.join(self.spec.variables)})")
         candidate = self.spec.nominal if request is None else self.check_behaviour(request, "request")
         holds, margins, oks, n = self._batch(columns)
-        permitted = {}
-        for b, beh in self.spec.behaviours.items():
-            p = np.ones(n, dtype=bool)
-            for c in beh.requires:
-                p &= holds[c]
-            permitted[b] = p
+        requires = {b: beh.requires for b, beh in self.spec.behaviours.items()}
+        out = BatchDecision(None, candidate, holds, margins, requires, n,
+                            {v: ~ok for v, ok in oks.items() if not ok.all()})
         chain = self.spec.chain(candidate)
         names = np.array(chain + [self.spec.terminal])
         idx = np.full(n, len(chain), dtype=np.intp)
         for i in range(len(chain) - 1, -1, -1):
-            idx[permitted[chain[i]]] = i
-        return BatchDecision(names[idx], candidate, holds, margins, permitted,
-                             {v: ~ok for v, ok in oks.items() if not ok.all()})
+            idx[out.permitted[chain[i]]] = i
+        out.behaviour = names[idx]
+        return out
 
     @cached_property
     def _batch(self):

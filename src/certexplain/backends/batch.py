@@ -2,8 +2,9 @@
 
 Column layout: one 1-d array per variable, aligned by row. Real/int columns are converted
 to float64; bool columns must be numpy bool; enum columns may hold the value strings
-(any numpy str dtype or a list of str) or integer codes (index into the declared values),
-and become int8 codes. A row whose reading is missing, of the wrong type or out of range
+(any numpy str dtype or a list of str) or integer codes (index into the declared values);
+each becomes one equality mask per value, which the comparisons read directly (no object
+arrays, no conversion of strings to codes unless an expression needs codes). A row whose reading is missing, of the wrong type or out of range
 is not usable: every constraint reading that column is violated there (-inf), as in the
 runtime. Only the columns some constraint reads are converted and validated.
 
@@ -52,12 +53,33 @@ class _Batch:
                 return repr(n.type.values.index(n.value))
             return repr(n.value)
         if n.op == "var":
-            return f"x{self.index[n.value]}"
+            i = self.index[n.value]
+            if n.type.kind == "enum":                # codes, only when something needs them
+                if i not in self.codes:
+                    self.codes.add(i)
+                    self.lines.append(f"    x{i} = _codes(e{i})")
+            return f"x{i}"
         raise NotImplementedError(f"numpy backend has no translation for {n.op!r}")
+
+    def enum_test(self, n: Node) -> str | None:
+        """`var == 'v'` / `var != 'v'` on an enum: the column's own equality mask."""
+        if n.op not in ("eq", "ne"):
+            return None
+        a, b = n.args
+        if a.op == "const":
+            a, b = b, a
+        if a.op == "var" and a.type.kind == "enum" and b.op == "const":
+            mask = f"e{self.index[a.value]}[{a.type.values.index(b.value)}]"
+            return mask if n.op == "eq" else f"~{mask}"
+        return None
 
     def value(self, root: Node) -> str:
         for n in post_order([root]):
             if n in self.names:
+                continue
+            test = self.enum_test(n)
+            if test is not None:
+                self.names[n] = test
                 continue
             if not n.args:
                 self.names[n] = self.leaf(n)
@@ -78,13 +100,26 @@ class _Batch:
             self.names[n] = t
         return self.names[root]
 
+    def conjunction(self, names: list[str]) -> str:
+        """`a & b & ...` computed once per distinct set of masks."""
+        if len(names) <= 1:
+            return names[0] if names else ""
+        key = tuple(names)
+        if key not in self.masks:
+            self.masks[key] = f"k{len(self.masks)}"
+            self.lines.append(f"    {self.masks[key]} = {' & '.join(names)}")
+        return self.masks[key]
+
     def compile(self):
         spec, low = self.spec, self.lowering
         needed = [v for v in spec.variables if any(v in c.variables for c in spec.constraints.values())]
         self.index = {v: i for i, v in enumerate(needed)}
+        self.codes: set[int] = set()
+        self.masks: dict[tuple, str] = {}
         self.lines = ["def evaluate(cols, n):"]
         for v, i in self.index.items():
-            self.lines.append(f"    x{i}, ok{i} = _col{i}(cols.get({v!r}), n)")
+            name = "e" if spec.variables[v].type.kind == "enum" else "x"
+            self.lines.append(f"    {name}{i}, ok{i} = _col{i}(cols.get({v!r}), n)")
         self.lines.append("    with _errstate(all='ignore'):")
         body_start = len(self.lines)
         iv = low.intervals.walk
@@ -92,13 +127,13 @@ class _Batch:
         for k, (cid, c) in enumerate(spec.constraints.items()):
             m = low.margin(c.holds)
             mname = self.value(m)
-            reads = [f"ok{self.index[v]}" for v in sorted(c.variables)]
+            reads = [f"ok{self.index[v]}" for v in sorted(c.variables, key=self.index.__getitem__)]
             d = low.defined(m)
             if d.op != "const":
                 reads.append(self.value(d))
             elif d.value is False:
                 reads.append("_false(n)")
-            ok = " & ".join(reads)
+            ok = self.conjunction(reads)
             finite = may_overflow(iv(m)) or _may_be_nan(m, iv)
             if finite:
                 ok = f"{ok} & _isfinite({mname})" if ok else f"_isfinite({mname})"
@@ -112,7 +147,7 @@ class _Batch:
                           f"{{{', '.join(f'{v!r}: ok{i}' for v, i in self.index.items())}}}")
         ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
               "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
-              "_isfinite": np.isfinite, "_NINF": -np.inf,
+              "_isfinite": np.isfinite, "_NINF": -np.inf, "_codes": _codes,
               "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
               "_false": lambda n: np.zeros(n, dtype=bool)}
         for v, i in self.index.items():
@@ -171,20 +206,35 @@ def _converter(var) -> Callable:
             return col, np.ones(n, dtype=bool)
         return boolean
     values = var.type.values
+    k = len(values)
 
-    def codes(col, n):
+    def masks(col, n):
+        """(one equality mask per value, ok): string columns compared directly, integer
+        columns as codes; anything else (or no column) is not usable."""
         if col is None:
-            return np.full(n, -1, dtype=np.int8), np.zeros(n, dtype=bool)
+            z = np.zeros(n, dtype=bool)
+            return [z] * k, z
         col = np.asarray(col).reshape(-1)
         if col.dtype.kind in "iu":
-            ok = (col >= 0) & (col < len(values))
-            return np.where(ok, col, -1).astype(np.int8), ok
-        x = np.full(n, -1, dtype=np.int8)
+            eqs = [col == i for i in range(k)]
+            return eqs, (col >= 0) & (col < k)
         if col.dtype.kind in "UO":
-            for i, v in enumerate(values):
-                x[col == v] = i
-        return x, x >= 0
-    return codes
+            eqs = [col == v for v in values]
+            ok = eqs[0].copy()
+            for e in eqs[1:]:
+                ok |= e
+            return eqs, ok
+        z = np.zeros(n, dtype=bool)
+        return [z] * k, z
+    return masks
+
+
+def _codes(eqs) -> np.ndarray:
+    """int8 codes (-1: no value) from the equality masks of an enum column."""
+    out = np.full(len(eqs[0]), -1, dtype=np.int8)
+    for i, e in enumerate(eqs):
+        out[e] = i
+    return out
 
 
 def compile_expr(node: Node, spec, lowering: Lowering | None = None) -> Callable:
@@ -194,22 +244,28 @@ def compile_expr(node: Node, spec, lowering: Lowering | None = None) -> Callable
     b = _Batch(spec, low)
     names = sorted(variables(node))
     b.index = {v: i for i, v in enumerate(names)}
-    b.lines = []
+    b.lines, b.codes, b.masks = [], set(b.index.values()), {}
     out = b.value(low.prepare(node))
     src = ["def f(cols):"] + [f"    x{i} = cols[{v!r}]" for v, i in b.index.items()]
+    src += [f"    e{i} = [x{i} == j for j in range({len(spec.variables[v].type.values)})]"
+            for v, i in b.index.items() if spec.variables[v].type.kind == "enum"]
     src += ["    with _errstate(all='ignore'):"] + ["    " + line for line in b.lines]
     src.append(f"        return {out}")
     ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
           "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
-          "_isfinite": np.isfinite}
+          "_isfinite": np.isfinite, "_codes": _codes}
     exec(compile("\n".join(src), "<certexplain-batch:expr>", "exec"), ns)
     return ns["f"]
 
 
 def convert(spec, columns: dict) -> dict:
-    """Columns converted as decide_batch converts them (see the module doc)."""
+    """Columns converted as decide_batch converts them (enums as int8 codes)."""
     n = len(np.asarray(next(iter(columns.values()))).reshape(-1)) if columns else 0
-    return {v: _converter(spec.variables[v])(c, n)[0] for v, c in columns.items()}
+    out = {}
+    for v, c in columns.items():
+        x, _ = _converter(spec.variables[v])(c, n)
+        out[v] = _codes(x) if spec.variables[v].type.kind == "enum" else x
+    return out
 
 
 class BatchEvaluator:
