@@ -179,8 +179,8 @@ def compiled(node: Node):
     if f is None:
         from ..ir import iter_nodes, variables
         from .runtime import GLOBALS, _Codegen
-        if any(n.op == "sqrt" for n in iter_nodes(node)):
-            f = False
+        if any(n.op in ("sqrt", "param", "pow") for n in iter_nodes(node)):
+            f = False                        # irrational, or not prepared: the interval walk
         else:
             consts: dict[Node, str] = {}
             ns = dict(GLOBALS)
