@@ -1,7 +1,6 @@
-"""Shared fixtures: paths of the shipped and public envelopes."""
+"""Shared fixtures: the shipped envelopes and the tests' own small cobot cell."""
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -10,9 +9,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
 CONSTRUCTION = SPECS / "construction.toml"
-ACCEPTANCE = ROOT.parent / "shared" / "acceptance" / "cobot-cell.toml"
-if not ACCEPTANCE.exists():                      # CI lays shared/ beside the clone
-    ACCEPTANCE = Path(os.environ.get("CERTEXPLAIN_SHARED", ROOT / "shared")) / "acceptance" / "cobot-cell.toml"
+ENVELOPES = Path(__file__).resolve().parent / "envelopes"
+COBOT = ENVELOPES / "palletiser.toml"          # a palletising cell: see the file's header
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -26,9 +24,7 @@ def construction():
 @pytest.fixture(scope="session")
 def cobot():
     import certexplain
-    if not ACCEPTANCE.exists():
-        pytest.skip("the public acceptance envelope (shared/acceptance) is not beside this checkout")
-    return certexplain.load(ACCEPTANCE)
+    return certexplain.load(COBOT)
 
 
 CONSTRUCTION_BASE = {
@@ -37,4 +33,5 @@ CONSTRUCTION_BASE = {
     "env.visibility": 0.9, "env.occluder": "none", "env.occluder_zone": "none",
     "env.occluder_near": "none",
 }
-COBOT_BASE = {"human.dist": 2.0, "human.zone": "bench", "robot.payload": 5.0, "env.camera_conf": 0.9}
+COBOT_BASE = {"human.gap": 3.0, "human.area": "station", "robot.load": 8.0, "robot.layer": 2,
+              "env.tracking": 0.9}

@@ -70,8 +70,8 @@ def boundary_cobot(env):
     @st.composite
     def build(draw):
         s = draw(in_domain(env))
-        s["human.dist"] = draw(near(draw(st.sampled_from([P["sep_reduced"], P["sep_stop"]])), 0, 10))
-        s["env.camera_conf"] = draw(near(P["conf_min"], 0, 1))
+        s["human.gap"] = draw(near(draw(st.sampled_from([P["gap_full"], P["gap_halt"]])), 0, 12))
+        s["env.tracking"] = draw(near(P["track_min"], 0, 1))
         return s
     return build()
 
@@ -116,9 +116,9 @@ def test_cobot_random_and_boundary_states(cobot, data):
 
 def test_exact_boundary_is_inclusive_everywhere(cobot, construction):
     """At equality a non-strict constraint holds, in every backend."""
-    s = {**COBOT_BASE, "human.dist": 1.2}
+    s = {**COBOT_BASE, "human.gap": 1.6}
     assert_agree(cobot, s)
-    assert cobot.decide(s).margins["far"] == 0.0
+    assert cobot.decide(s).margins["wide"] == 0.0
     s = {**CONSTRUCTION_BASE, "env.visibility": 0.6}
     assert construction.decide(s).behaviour == "continue"
     assert_agree(construction, s)

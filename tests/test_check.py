@@ -10,7 +10,7 @@ from certexplain.cli import main
 from certexplain.envelope import Envelope
 from certexplain.loader import load_text
 from certexplain.verify.check import check
-from conftest import ACCEPTANCE, CONSTRUCTION, SPECS
+from conftest import COBOT, CONSTRUCTION, SPECS
 
 HEAD = """
 [envelope]
@@ -217,10 +217,9 @@ def test_construction_checks_clean():
             assert set(f.witness) == set(env.spec.variables)
 
 
-def test_acceptance_envelope_checks_clean():
-    if not ACCEPTANCE.exists():
-        pytest.skip("shared/acceptance not beside this checkout")
-    assert check(certexplain.load(ACCEPTANCE, lenient=True)).consistent
+def test_cobot_envelope_checks_clean():
+    r = check(certexplain.load(COBOT, lenient=True))
+    assert r.consistent, r.text()
 
 
 def test_cli_exit_codes(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""`certexplain decide`: table by default, contract JSON with --json, exit codes of §4."""
+"""`certexplain decide`: table by default, the documented JSON with --json, and the exit codes."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""The controller (contract §3) on the paper's construction scenario, and its fail-safe."""
+"""The controller (docs/spec.md, Semantics) on the paper's construction scenario, and its fail-safe."""
 from __future__ import annotations
 
 import math
@@ -85,8 +85,11 @@ def test_bad_position_reading_stops(construction):
 
 
 def test_int_variable_rejects_a_float(cobot):
-    s = {"human.dist": 2.0, "human.zone": "bench", "robot.payload": 5.0, "env.camera_conf": 0.9}
-    assert cobot.decide(s).input_errors == []
+    s = {"human.gap": 2.0, "human.area": "station", "robot.load": 5.0, "robot.layer": 3.0,
+         "env.tracking": 0.9}
+    assert cobot.decide(s).input_errors == []          # an integral float is an integer
+    d = cobot.decide(dict(s, **{"robot.layer": 2.5}))
+    assert [e["variable"] for e in d.input_errors] == ["robot.layer"]
 
 
 def test_nested_state_accepted_and_unknown_key_refused(construction):

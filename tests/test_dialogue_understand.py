@@ -78,9 +78,9 @@ def test_arguments(lex):
 def test_generic_lexicon(cobot):
     """An envelope with no [lexicon] still understands its behaviour ids and variables."""
     lex = lexicon_of(cobot)
-    assert understand("why did you stop?", lex).behaviour() == "protective_stop"
-    assert understand("why not full speed?", lex).intent == "why_not"
-    q = understand("what if dist = 2", lex)
-    assert q.intent == "what_if" and q.steps[0].var == "human.dist"
-    q = understand("was it because of the aisle?", lex)
-    assert q.intent == "clarify" and q.entities == ["human.zone=aisle"]
+    assert understand("why did you stop?", lex).behaviour() == "safe_stop"
+    assert understand("why not fast?", lex).intent == "why_not"
+    q = understand("what if gap = 2", lex)
+    assert q.intent == "what_if" and q.steps[0].var == "human.gap"
+    q = understand("was it because of the walkway?", lex)
+    assert q.intent == "clarify" and q.entities == ["human.area=walkway"]

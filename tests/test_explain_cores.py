@@ -35,26 +35,26 @@ def brute_force_cores(env, state, behaviour):
     return sorted(sorted(u) for u in unsat if not any(o < u for o in unsat))
 
 
-def test_acceptance_why_not(cobot):
-    a = cobot.why_not(dict(COBOT_BASE, **{"human.dist": 1.0, "env.camera_conf": 0.3}), "full_speed")
-    assert sorted(v.id for v in a.violated) == ["far", "seen"]
-    assert a.blocking_cores == [("seen",)] and a.fixable is False
-    b = cobot.why_not(dict(COBOT_BASE, **{"human.dist": 1.0}), "full_speed")
+def test_cobot_why_not(cobot):
+    a = cobot.why_not(dict(COBOT_BASE, **{"human.gap": 1.0, "env.tracking": 0.3}), "fast")
+    assert sorted(v.id for v in a.violated) == ["tracked", "wide"]
+    assert a.blocking_cores == [("tracked",)] and a.fixable is False
+    b = cobot.why_not(dict(COBOT_BASE, **{"human.gap": 1.0}), "fast")
     assert b.blocking_cores == [] and b.fixable is True
-    assert b.counterfactual["target"] == "full_speed"
+    assert b.counterfactual["target"] == "fast"
     j = b.to_json()
     for key in ("behaviour", "permitted", "violated", "blocking_cores", "fixable", "text"):
         assert key in j
-    assert j["violated"][0]["constraint"] == "far" and j["violated"][0]["margin"] == pytest.approx(-0.2)
+    assert j["violated"][0]["constraint"] == "wide" and j["violated"][0]["margin"] == pytest.approx(-0.6)
 
 
 def test_why_not_permitted(cobot):
-    a = cobot.why_not(COBOT_BASE, "full_speed")
+    a = cobot.why_not(COBOT_BASE, "fast")
     assert a.permitted and a.violated == [] and a.blocking_cores == []
 
 
 def test_why_not_unknown_behaviour(cobot):
-    with pytest.raises(QueryError, match="full_speed, reduced, protective_stop"):
+    with pytest.raises(QueryError, match="fast, creep, safe_stop"):
         cobot.why_not(COBOT_BASE, "dance")
 
 
@@ -70,10 +70,10 @@ def test_paper_why_not_continue_names_the_parameter(construction):
 
 
 def test_bad_reading_is_a_fail_safe_core(cobot):
-    s = dict(COBOT_BASE, **{"human.dist": 1.0})
-    s["env.camera_conf"] = float("nan")
-    a = cobot.why_not(s, "full_speed")
-    assert ("seen",) in a.blocking_cores and a.fixable is False
+    s = dict(COBOT_BASE, **{"human.gap": 1.0})
+    s["env.tracking"] = float("nan")
+    a = cobot.why_not(s, "fast")
+    assert ("tracked",) in a.blocking_cores and a.fixable is False
 
 
 KNOT = """

@@ -64,24 +64,24 @@ def l1(env, base, s):
     return total
 
 
-# -- the public acceptance envelope -------------------------------------------------------
-@pytest.mark.parametrize("overrides,cost", [({"human.dist": 1.0}, 0.2),
-                                            ({"human.dist": 1.0, "human.zone": "cell"}, 2.2)])
-def test_acceptance_numbers(cobot, overrides, cost):
+# -- the tests' cobot cell (tests/envelopes/palletiser.toml) -------------------------------
+@pytest.mark.parametrize("overrides,cost", [({"human.gap": 1.0}, 0.6),
+                                            ({"human.gap": 1.0, "human.area": "inside"}, 3.6)])
+def test_cobot_numbers(cobot, overrides, cost):
     base = dict(COBOT_BASE, **overrides)
-    ans = cobot.counterfactual(base, "full_speed")
+    ans = cobot.counterfactual(base, "fast")
     assert ans.status == "optimal"
     assert ans.cost == pytest.approx(cost, abs=1e-6)
-    assert ans.state["human.dist"] == 1.2               # short decimals, exactly the boundary
-    assert_certified(cobot, base, ans, "full_speed")
+    assert ans.state["human.gap"] == 1.6                # short decimals, exactly the boundary
+    assert_certified(cobot, base, ans, "fast")
     assert l1(cobot, base, ans.state) == pytest.approx(ans.cost, abs=1e-9)
 
 
 def test_untracked_is_infeasible_with_cores(cobot):
-    base = dict(COBOT_BASE, **{"env.camera_conf": 0.3})
-    ans = cobot.counterfactual(base, "full_speed")
+    base = dict(COBOT_BASE, **{"env.tracking": 0.3})
+    ans = cobot.counterfactual(base, "fast")
     assert ans.status == "infeasible"
-    assert ans.blocking_cores == [("seen",)]
+    assert ans.blocking_cores == [("tracked",)]
     assert ans.state is None and ans.cost is None
     j = ans.to_json()
     for key in ("status", "cost", "changes", "state", "lower_bound", "blocking_cores", "alternatives"):
@@ -89,27 +89,27 @@ def test_untracked_is_infeasible_with_cores(cobot):
 
 
 def test_already_permitted_costs_nothing(cobot):
-    ans = cobot.counterfactual(COBOT_BASE, "full_speed")
+    ans = cobot.counterfactual(COBOT_BASE, "fast")
     assert ans.status == "optimal" and ans.cost == 0 and ans.changes == {}
 
 
-def test_metrics_on_acceptance(cobot):
-    base = dict(COBOT_BASE, **{"human.dist": 1.0, "human.zone": "cell"})
-    l0 = cobot.counterfactual(base, "full_speed", metric="l0")
+def test_metrics_on_cobot(cobot):
+    base = dict(COBOT_BASE, **{"human.gap": 1.0, "human.area": "inside"})
+    l0 = cobot.counterfactual(base, "fast", metric="l0")
     assert l0.status == "optimal" and l0.cost == 2 and l0.lower_bound == 2
-    linf = cobot.counterfactual(base, "full_speed", metric="linf")
-    assert linf.status == "optimal" and linf.cost == pytest.approx(2.0)
+    linf = cobot.counterfactual(base, "fast", metric="linf")
+    assert linf.status == "optimal" and linf.cost == pytest.approx(3.0)
     for a in (l0, linf):
-        assert_certified(cobot, base, a, "full_speed")
+        assert_certified(cobot, base, a, "fast")
 
 
 def test_bad_readings_are_never_guessed(cobot):
-    base = dict(COBOT_BASE, **{"human.dist": 1.0})
-    del base["env.camera_conf"]
-    ans = cobot.counterfactual(base, "full_speed")
+    base = dict(COBOT_BASE, **{"human.gap": 1.0})
+    del base["env.tracking"]
+    ans = cobot.counterfactual(base, "fast")
     assert ans.status == "unknown" and ans.state is None
-    assert "env.camera_conf" in ans.reason
-    assert ans.input_errors[0]["variable"] == "env.camera_conf"
+    assert "env.tracking" in ans.reason
+    assert ans.input_errors[0]["variable"] == "env.tracking"
 
 
 def test_timeout_is_unknown(construction):
@@ -119,34 +119,37 @@ def test_timeout_is_unknown(construction):
 
 
 def test_bad_questions(cobot):
-    with pytest.raises(QueryError, match="full_speed"):
+    with pytest.raises(QueryError, match="fast"):
         cobot.counterfactual(COBOT_BASE, "sprint")
     with pytest.raises(QueryError, match="l1"):
-        cobot.counterfactual(COBOT_BASE, "full_speed", metric="l3")
+        cobot.counterfactual(COBOT_BASE, "fast", metric="l3")
+
+
+AREAS = ["walkway", "station", "inside"]
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
-@given(st.integers(0, 1000).map(lambda v: v / 100), st.sampled_from(["bench", "aisle", "cell"]),
-       st.sampled_from([0.3, 0.69, 0.7, 0.9]), st.sampled_from(["full_speed", "reduced"]),
+@given(st.integers(0, 1200).map(lambda v: v / 100), st.sampled_from(AREAS),
+       st.sampled_from([0.3, 0.74, 0.75, 0.9]), st.sampled_from(["fast", "creep"]),
        st.sampled_from(["l1", "l0", "linf", "l2"]))
-def test_acceptance_counterfactuals_match_grid(cobot, dist, zone, conf, target, metric):
-    base = dict(COBOT_BASE, **{"human.dist": dist, "human.zone": zone, "env.camera_conf": conf})
+def test_cobot_counterfactuals_match_grid(cobot, gap, area, conf, target, metric):
+    base = dict(COBOT_BASE, **{"human.gap": gap, "human.area": area, "env.tracking": conf})
     ans = cobot.counterfactual(base, target, metric=metric)
-    grid = {"human.dist": [i / 100 for i in range(1001)], "human.zone": ["bench", "aisle", "cell"]}
+    grid = {"human.gap": [i / 100 for i in range(1201)], "human.area": AREAS}
     feasible = []
-    for d_, z_ in itertools.product(grid["human.dist"], grid["human.zone"]):
-        s = dict(base, **{"human.dist": d_, "human.zone": z_})
+    for g_, a_ in itertools.product(grid["human.gap"], grid["human.area"]):
+        s = dict(base, **{"human.gap": g_, "human.area": a_})
         if cobot.permitted(target, s):
             feasible.append(s)
     if not feasible:
-        assert ans.status == "infeasible" and ans.blocking_cores == [("seen",)]
+        assert ans.status == "infeasible" and ans.blocking_cores == [("tracked",)]
         return
     assert ans.status == "optimal", ans.reason
     assert_certified(cobot, base, ans, target)
 
     def cost(s):
-        dd = abs(s["human.dist"] - dist)
-        zc = 2.0 if s["human.zone"] != zone else 0.0
+        dd = abs(s["human.gap"] - gap)
+        zc = 3.0 if s["human.area"] != area else 0.0
         return {"l1": dd + zc, "linf": max(dd, zc), "l2": dd + zc,
                 "l0": (dd > 0) + (zc > 0)}[metric]
     best = min(cost(s) for s in feasible)

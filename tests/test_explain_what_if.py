@@ -8,7 +8,7 @@ import pytest
 
 from certexplain.cli import main
 from certexplain.errors import QueryError
-from conftest import ACCEPTANCE, CONSTRUCTION, COBOT_BASE, CONSTRUCTION_BASE
+from conftest import COBOT, CONSTRUCTION, COBOT_BASE, CONSTRUCTION_BASE
 
 
 def test_paper_step_back_re_evaluates_under_same_p(construction):
@@ -77,49 +77,43 @@ def run(capsys, *argv):
 
 
 def test_cli_json(capsys, cobot_state):
-    if not ACCEPTANCE.exists():
-        pytest.skip("no acceptance envelope")
-    spec, s = str(ACCEPTANCE), cobot_state(human__dist=1.0)
+    spec, s = str(COBOT), cobot_state(human__gap=1.0)
     rc, out, _ = run(capsys, "why", spec, "--state", s, "--json")
     j = json.loads(out)
-    assert rc == 0 and j["behaviour"] == "reduced" and j["binding"] == ["far"]
-    assert j["constraints"]["far"]["thresholds"] == {"P.sep_reduced": 1.2}
-    assert j["sufficient_reason"] == {"human.dist": 1.0, "env.camera_conf": 0.9}
-    rc, out, _ = run(capsys, "why-not", spec, "--state", s, "--behaviour", "full_speed", "--json")
+    assert rc == 0 and j["behaviour"] == "creep" and j["binding"] == ["wide"]
+    assert j["constraints"]["wide"]["thresholds"] == {"P.gap_full": 1.6}
+    assert j["sufficient_reason"] == {"human.gap": 1.0, "env.tracking": 0.9}
+    rc, out, _ = run(capsys, "why-not", spec, "--state", s, "--behaviour", "fast", "--json")
     j = json.loads(out)
     assert rc == 0 and j["fixable"] is True and j["blocking_cores"] == []
-    rc, out, _ = run(capsys, "counterfactual", spec, "--state", s, "--target", "full_speed", "--json", "--k", "2")
+    rc, out, _ = run(capsys, "counterfactual", spec, "--state", s, "--target", "fast", "--json", "--k", "2")
     j = json.loads(out)
-    assert rc == 0 and j["status"] == "optimal" and j["changes"] == {"human.dist": {"from": 1.0, "to": 1.2}}
-    rc, out, _ = run(capsys, "what-if", spec, "--state", s, "--set", "human.dist+=0.1", "--target",
-                     "full_speed", "--json")
+    assert rc == 0 and j["status"] == "optimal" and j["changes"] == {"human.gap": {"from": 1.0, "to": 1.6}}
+    rc, out, _ = run(capsys, "what-if", spec, "--state", s, "--set", "human.gap+=0.1", "--target",
+                     "fast", "--json")
     j = json.loads(out)
     assert rc == 0 and j["target_permitted"] is False
-    assert j["counterfactual"]["cost"] == pytest.approx(0.1, abs=1e-6)
+    assert j["counterfactual"]["cost"] == pytest.approx(0.5, abs=1e-6)
 
 
 def test_cli_text(capsys, cobot_state):
-    if not ACCEPTANCE.exists():
-        pytest.skip("no acceptance envelope")
-    spec, s = str(ACCEPTANCE), cobot_state(human__dist=1.0)
-    rc, out, _ = run(capsys, "counterfactual", spec, "--state", s, "--target", "full_speed")
-    assert rc == 0 and "human.dist: 1.0 -> 1.2" in out and "optimal" in out
+    spec, s = str(COBOT), cobot_state(human__gap=1.0)
+    rc, out, _ = run(capsys, "counterfactual", spec, "--state", s, "--target", "fast")
+    assert rc == 0 and "human.gap: 1.0 -> 1.6" in out and "optimal" in out
     rc, out, _ = run(capsys, "why", spec, "--state", s)
-    assert rc == 0 and "far" in out and "1.2" in out
+    assert rc == 0 and "wide" in out and "1.6" in out
 
 
 @pytest.mark.parametrize("argv,needle", [
-    (["what-if", "SPEC", "--state", "S", "--set", "P.conf_min=0.5"], "certified"),
-    (["what-if", "SPEC", "--state", "S", "--set", "human.speed=1"], "human.dist, human.zone"),
-    (["why-not", "SPEC", "--state", "S", "--behaviour", "sprint"], "full_speed, reduced"),
-    (["counterfactual", "SPEC", "--state", "S", "--target", "sprint"], "full_speed, reduced"),
-    (["why", "SPEC", "--state", "S", "--request", "sprint"], "full_speed, reduced"),
-    (["counterfactual", "SPEC", "--state", "S", "--target", "full_speed", "--k", "0"], "--k"),
+    (["what-if", "SPEC", "--state", "S", "--set", "P.track_min=0.5"], "certified"),
+    (["what-if", "SPEC", "--state", "S", "--set", "human.speed=1"], "human.gap, human.area"),
+    (["why-not", "SPEC", "--state", "S", "--behaviour", "sprint"], "fast, creep"),
+    (["counterfactual", "SPEC", "--state", "S", "--target", "sprint"], "fast, creep"),
+    (["why", "SPEC", "--state", "S", "--request", "sprint"], "fast, creep"),
+    (["counterfactual", "SPEC", "--state", "S", "--target", "fast", "--k", "0"], "--k"),
 ])
 def test_cli_bad_questions_exit_2(capsys, cobot_state, argv, needle):
-    if not ACCEPTANCE.exists():
-        pytest.skip("no acceptance envelope")
-    argv = [str(ACCEPTANCE) if a == "SPEC" else cobot_state() if a == "S" else a for a in argv]
+    argv = [str(COBOT) if a == "SPEC" else cobot_state() if a == "S" else a for a in argv]
     rc, out, err = run(capsys, *argv)
     assert rc == 2 and needle in err and "Traceback" not in err
 

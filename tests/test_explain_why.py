@@ -70,21 +70,21 @@ def test_paper_why_slow_names_visibility(construction):
 
 def test_why_candidate_kept(cobot):
     a = cobot.why(COBOT_BASE)
-    assert a.behaviour == "full_speed" and a.binding == [] and a.active == []
-    assert "full_speed" in a.text
+    assert a.behaviour == "fast" and a.binding == [] and a.active == []
+    assert "fast" in a.text
 
 
 def test_why_unknown_request(cobot):
-    with pytest.raises(QueryError, match="full_speed"):
+    with pytest.raises(QueryError, match="fast, creep, safe_stop"):
         cobot.why(COBOT_BASE, request="run")
 
 
 def test_bad_reading_has_no_sufficient_reason(cobot):
     s = dict(COBOT_BASE)
-    s["env.camera_conf"] = None
+    s["env.tracking"] = None
     a = cobot.why(s)
-    assert a.behaviour == "protective_stop" and a.sufficient_reason is None
-    assert "env.camera_conf" in a.note and a.input_errors
+    assert a.behaviour == "safe_stop" and a.sufficient_reason is None
+    assert "env.tracking" in a.note and a.input_errors
 
 
 def construction_states():
@@ -105,10 +105,10 @@ def test_construction_sufficient_reasons(construction, state, request):
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck))
-@given(st.floats(0, 10).map(lambda v: round(v, 1)), st.sampled_from(["bench", "aisle", "cell"]),
+@given(st.floats(0, 12).map(lambda v: round(v, 1)), st.sampled_from(["walkway", "station", "inside"]),
        st.floats(0, 1).map(lambda v: round(v, 2)))
-def test_acceptance_sufficient_reasons(cobot, dist, zone, conf):
-    state = dict(COBOT_BASE, **{"human.dist": dist, "human.zone": zone, "env.camera_conf": conf})
+def test_cobot_sufficient_reasons(cobot, gap, area, conf):
+    state = dict(COBOT_BASE, **{"human.gap": gap, "human.area": area, "env.tracking": conf})
     assert_sufficient_and_minimal(cobot, state)
 
 

@@ -14,7 +14,7 @@ from certexplain.verify.check import claim_fails
 from certexplain.backends.runtime import compile_expr
 from certexplain.verify.prove import (CHAINS, TERMINAL, combine, obligations, prove)
 from certexplain.verify.solvers import SolverResult, run_cvc5, run_z3
-from conftest import ACCEPTANCE, ROOT, SPECS
+from conftest import COBOT, ROOT, SPECS
 
 SPEC = """
 [envelope]
@@ -153,11 +153,9 @@ def test_cli_prove_writes_certificates_and_exit_codes(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_acceptance_property_is_proved(tmp_path):
-    if not ACCEPTANCE.exists():
-        pytest.skip("shared/acceptance not beside this checkout")
-    r = prove(certexplain.load(ACCEPTANCE))
-    assert status(r)["untracked-means-stop"] == "proved" and r.ok
+def test_cobot_property_is_proved(tmp_path):
+    r = prove(certexplain.load(COBOT))
+    assert status(r)["untracked-stops"] == "proved" and r.ok
 
 
 @pytest.mark.parametrize("name", ["construction.toml", "paper_table2.toml"])

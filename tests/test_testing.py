@@ -49,9 +49,9 @@ def test_boundary_states_hit_both_sides_within_width(construction):
 
 def test_boundary_states_respect_fixed_values(cobot):
     @FAST
-    @given(boundary_states(cobot, width=0.05, fixed={"env.camera_conf": 0.8}))
+    @given(boundary_states(cobot, width=0.05, fixed={"env.tracking": 0.8}))
     def run(s):
-        assert s["env.camera_conf"] == 0.8
+        assert s["env.tracking"] == 0.8
         m = cobot.margins(s)
         assert any(abs(v) <= 0.05 for c, v in m.items())
 
@@ -59,11 +59,11 @@ def test_boundary_states_respect_fixed_values(cobot):
 
 
 def test_boundary_states_find_cases_random_sampling_misses(cobot):
-    """A 1e-6 band around sep_stop is essentially never hit by uniform sampling."""
+    """A 1e-6 band around gap_halt is essentially never hit by uniform sampling."""
     @FAST
-    @given(boundary_states(cobot, "not_touching", width=1e-6))
+    @given(boundary_states(cobot, "apart", width=1e-6))
     def run(s):
-        assert abs(s["human.dist"] - 0.5) <= 1e-6
+        assert abs(s["human.gap"] - 0.4) <= 1e-6
 
     run()
 
