@@ -1,4 +1,4 @@
-"""`certexplain COMMAND ...`: exit 0 success, 1 negative verdict, 2 bad input (contract §4)."""
+"""`certexplain COMMAND ...`: exit 0 success, 1 negative verdict, 2 bad input (docs/spec.md)."""
 from __future__ import annotations
 
 import argparse

@@ -1,4 +1,4 @@
-"""The controller's decision u_t with its active constraints C_t (contract §3)."""
+"""The controller's decision u_t with its active constraints C_t (docs/spec.md, Semantics)."""
 from __future__ import annotations
 
 import math

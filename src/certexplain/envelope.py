@@ -1,4 +1,4 @@
-"""The Envelope: a loaded, certified spec and its safety controller (contract §3, §5)."""
+"""The Envelope: a loaded, certified spec and its safety controller (docs/spec.md)."""
 from __future__ import annotations
 
 from functools import cached_property

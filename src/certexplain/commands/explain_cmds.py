@@ -1,4 +1,4 @@
-"""`certexplain why / why-not / what-if / counterfactual` (contract §4)."""
+"""`certexplain why / why-not / what-if / counterfactual` (docs/explain.md)."""
 from __future__ import annotations
 
 from ..cli import emit

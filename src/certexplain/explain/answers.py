@@ -123,7 +123,7 @@ class Alternative:
 
 @dataclass
 class CounterfactualAnswer:
-    """The closest state permitting `target` (contract §3), with its certificate status."""
+    """The closest state permitting `target` (docs/spec.md), with its certificate status."""
     target: str
     metric: str
     status: str                         # optimal / feasible / infeasible / unknown

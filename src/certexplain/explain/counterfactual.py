@@ -1,4 +1,4 @@
-"""Counterfactuals (contract §3): the cheapest state permitting a target behaviour, changing
+"""Counterfactuals (docs/spec.md, Semantics): the cheapest state permitting a target behaviour, changing
 only actionable variables within their ranges, with P fixed - and a proof of how cheap.
 
 A candidate comes from z3's Optimize (linear requirements), IPOPT (smooth nonlinear ones,

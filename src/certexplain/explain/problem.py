@@ -16,7 +16,7 @@ DEFAULT_TIMEOUT = 5.0
 
 
 def tolerance(cost) -> Fraction:
-    """How far above the proved lower bound an `optimal` cost may be (contract §3)."""
+    """How far above the proved lower bound an `optimal` cost may be (docs/spec.md)."""
     return TOL_ABS + TOL_REL * abs(Fraction(cost))
 
 

@@ -1,6 +1,6 @@
 """IR-to-IR rewrites shared by every backend: negation normal form, margins, definedness.
 
-Margins (contract §3) are themselves IR numeric expressions, so every numeric backend
+Margins (docs/spec.md, Margins) are themselves IR numeric expressions, so every numeric backend
 computes them the same way:
   a >= b, a > b   ->  a - b          a <= b, a < b  ->  b - a
   a == b (numbers) -> -|a - b|       a != b (numbers) -> |a - b|

@@ -1,4 +1,4 @@
-"""`check`: find what is wrong with an envelope before a robot runs it (contract §4).
+"""`check`: find what is wrong with an envelope before a robot runs it (docs/verify.md).
 
 Every question goes to one incremental z3 solver (`Oracle`); every witness printed is a
 complete state that the runtime evaluator (`Envelope.decide` / `margins`) confirms."""
