@@ -37,7 +37,8 @@ def register(sub) -> None:
     p = sub.add_parser("demo", help="the paper's construction conversation, end to end")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--role", default="worker", help="worker or engineer")
-    p.add_argument("--trace", metavar="OUT", help="keep the simulated trace here")
+    p.add_argument("--trace", "--keep-trace", metavar="OUT",
+                   help="keep the simulated trace here (default: a temporary file, removed)")
     p.set_defaults(run=run_demo)
 
     p = sub.add_parser("plot", help="margins over time, behaviour bands; or a top-down map")
@@ -159,13 +160,9 @@ def run_simulate(args) -> int:
 
 
 def shipped(name: str) -> Path:
-    """A file the package ships: the repository's copy if present, else package data."""
-    here = Path(__file__).resolve()
-    sub = "specs" if name.endswith("construction.toml") else "scenarios"
-    repo = here.parents[3] / sub / name
-    if repo.exists():
-        return repo
-    return here.parents[1] / "data" / name
+    """A file the package ships (package data; see certexplain.resources)."""
+    from ..resources import scenario_path, spec_path
+    return spec_path(name) if name.endswith("construction.toml") else scenario_path(name)
 
 
 def run_demo(args) -> int:
@@ -177,7 +174,8 @@ def run_demo(args) -> int:
     sc = load_scenario(shipped("forklift_occlusion.toml"))
     spec = Path(sc.file).parent / sc.spec if sc.spec else None
     env = load(spec if spec is not None and spec.exists() else shipped("construction.toml"))
-    out = args.trace or str(Path(tempfile.mkdtemp(prefix="certexplain-demo-")) / "forklift.trace.jsonl")
+    scratch = None if args.trace else tempfile.TemporaryDirectory(prefix="certexplain-demo-")
+    out = args.trace or str(Path(scratch.name) / "forklift.trace.jsonl")
     printed = []
 
     def show(turn):
@@ -192,12 +190,18 @@ def run_demo(args) -> int:
     if not args.json:
         print(f"certexplain demo: {sc.description}\n(envelope {env.id} {env.version}, "
               f"digest {env.digest[:12]}; scenario {sc.id}, {sc.ticks} ticks at {sc.rate:g} Hz)")
-    r = simulate(env, sc, out, role=args.role, on_turn=show)
+    try:
+        r = simulate(env, sc, out, role=args.role, on_turn=show)
+    finally:
+        if scratch is not None:
+            scratch.cleanup()               # the trace is kept only when asked (--trace OUT)
     if args.json:
-        print(json.dumps({**r.to_json(), "trace": out}, default=str))
+        print(json.dumps({**r.to_json(), "trace": args.trace}, default=str))
     else:
         print("\nDecisions over the run: " + " -> ".join(f"{c['behaviour']}@{c['t']:g}s" for c in r.changes))
-        print(f"Trace: {out}\nAsk more:  certexplain chat {shipped('construction.toml')} --trace {out}")
+        print(f"Trace: {out}\nAsk more:  certexplain chat {shipped('construction.toml')} --trace {out}"
+              if args.trace else "Keep the trace with `certexplain demo --trace FILE` and ask "
+              "more with `certexplain chat SPEC --trace FILE`.")
     return 0
 
 

@@ -1,0 +1,6 @@
+"""`python -m certexplain COMMAND ...`: the same command line as `certexplain COMMAND ...`."""
+import sys
+
+from .cli import main
+
+sys.exit(main())
