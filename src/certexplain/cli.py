@@ -6,7 +6,7 @@ import importlib
 import json
 import sys
 
-from .errors import CertexplainError
+from .errors import CertexplainError, UsageError
 
 # command name -> module under certexplain.commands (each has `register(sub)` and `run(args)`)
 COMMANDS = {
@@ -17,6 +17,7 @@ COMMANDS = {
     "counterfactual": "explain_cmds",
     "check": "verify_cmds",
     "prove": "verify_cmds",
+    "schema": "schema_cmd",
     "simulate": "dialogue_cmds",
     "ask": "dialogue_cmds",
     "chat": "dialogue_cmds",
@@ -26,10 +27,8 @@ COMMANDS = {
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):            # argparse's own exit code is 2 already; keep it terse
-        self.print_usage(sys.stderr)
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
+    def error(self, message):            # main() prints it (as JSON under --json); exit 2
+        raise UsageError(message, self.format_usage())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,20 +59,37 @@ def emit(args, payload: dict, text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    as_json = "--json" in argv
+    command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "run", None):
-        parser.print_help()
-        return 2
     try:
+        args = parser.parse_args(argv)
+        as_json, command = getattr(args, "json", as_json), args.command
+        if not getattr(args, "run", None):
+            parser.print_help()
+            return 2
         return int(args.run(args) or 0)
     except CertexplainError as e:
-        print(f"certexplain {args.command}: {e}", file=sys.stderr)
+        report(e, command, as_json)
         return 2
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:
         return 0
+
+
+def report(e: CertexplainError, command: str | None, as_json: bool) -> None:
+    """An error users caused: `{"error": {kind, message, location}}` on stdout under --json,
+    else one line on stderr (with the usage line for a command line that does not parse)."""
+    from .commands.errors import error_object
+    if as_json:
+        print(json.dumps({"error": error_object(e)}, default=str))
+        return
+    if isinstance(e, UsageError):
+        print(e.usage.rstrip(), file=sys.stderr)
+    print(f"certexplain{' ' + command if command else ''}: {'error: ' if isinstance(e, UsageError) else ''}{e}",
+          file=sys.stderr)
 
 
 if __name__ == "__main__":

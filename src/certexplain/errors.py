@@ -3,7 +3,11 @@ from __future__ import annotations
 
 
 class CertexplainError(Exception):
-    """Base of the errors certexplain raises on bad input (CLI exit 2)."""
+    """Base of the errors certexplain raises on bad input (CLI exit 2).
+
+    `location` ("FILE", "FILE:LINE" or "FILE:LINE:COL") is set where the raiser knows it;
+    otherwise the command line reads it from a leading "FILE:LINE: " of the message."""
+    location: str | None = None
 
 
 class SpecError(CertexplainError):
@@ -15,12 +19,17 @@ class SpecError(CertexplainError):
         self.line, self.col, self.expr = line, col, expr
         super().__init__(self.render())
 
+    @property
+    def location(self) -> str | None:
+        return None if self.file is None else self._at(self.file)
+
+    def _at(self, file: str) -> str:
+        if self.line is None:
+            return file
+        return f"{file}:{self.line}" + (f":{self.col}" if self.col is not None else "")
+
     def render(self) -> str:
-        loc = self.file or "<spec>"
-        if self.line is not None:
-            loc += f":{self.line}"
-            if self.col is not None:
-                loc += f":{self.col}"
+        loc = self._at(self.file or "<spec>")
         parts = [loc]
         if self.where:
             parts.append(self.where)
@@ -36,3 +45,11 @@ class StateError(CertexplainError):
 
 class QueryError(CertexplainError):
     """A question about a behaviour, variable or parameter the envelope does not have."""
+
+
+class UsageError(CertexplainError):
+    """A command line that does not parse (unknown option, missing argument)."""
+
+    def __init__(self, message: str, usage: str = ""):
+        super().__init__(message)
+        self.usage = usage

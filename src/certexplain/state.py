@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -61,10 +62,18 @@ def normalize(spec, state, source: str = "state") -> dict:
 
 
 def read_state_file(path: str, spec) -> dict:
+    """A state from a JSON file; `-` reads standard input (named `<stdin>` in errors)."""
+    if path == "-":
+        path, text = "<stdin>", sys.stdin.read()
+        return _parse_state(text, path, spec)
     try:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as e:
         raise StateError(f"{path}: cannot read state: {e.strerror}") from None
+    return _parse_state(text, path, spec)
+
+
+def _parse_state(text: str, path: str, spec) -> dict:
     try:
         data = json.loads(text, object_pairs_hook=_no_duplicates)
     except json.JSONDecodeError as e:

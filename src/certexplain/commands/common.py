@@ -13,7 +13,8 @@ def add_spec(p: argparse.ArgumentParser) -> None:
 
 
 def add_state(p: argparse.ArgumentParser, required: bool = True) -> None:
-    p.add_argument("--state", metavar="FILE", required=required, help="state (JSON object)")
+    p.add_argument("--state", metavar="FILE", required=required,
+                   help="state (JSON object); - reads it from standard input")
 
 
 def envelope(args) -> Envelope:
