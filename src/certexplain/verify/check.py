@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import z3
 
 from ..backends.runtime import compile_expr
+from .locate import locate_findings
 from .oracle import SAT, UNKNOWN, UNSAT, Oracle, condition_nodes
 from .units import unit_mismatches
 
@@ -33,10 +34,12 @@ class Finding:
     message: str
     witness: dict | None = None
     details: dict = field(default_factory=dict)
+    location: str | None = None          # "FILE:LINE:COL" of the subject (verify/locate.py)
 
     def to_json(self) -> dict:
         return {"check": self.check, "severity": self.severity, "subject": self.subject,
-                "message": self.message, "witness": self.witness, **self.details}
+                "message": self.message, "witness": self.witness, "location": self.location,
+                **self.details}
 
 
 @dataclass
@@ -71,7 +74,7 @@ class CheckReport:
                 f"{self.seconds:.2f} s)")
         lines = [head]
         for f in self.findings:
-            lines.append(f"\n{f.severity}: {f.check}: {f.subject}")
+            lines.append(f"\n{f.location + ': ' if f.location else ''}{f.severity}: {f.check}: {f.subject}")
             lines.append(f"    {f.message}")
             if f.details.get("core"):
                 lines.append(f"    conflicting requirements: {', '.join(f.details['core'])}")
@@ -384,5 +387,6 @@ def check(env, *, timeout_ms: int = 10000, incremental: bool = True) -> CheckRep
     c = _Checker(env, timeout_ms, incremental)
     c.run()
     findings = sorted(c.findings, key=lambda f: _ORDER[f.severity])
+    locate_findings(env.spec, findings)
     return CheckReport(env.id, env.version, env.digest, findings, c.o.questions,
                        time.perf_counter() - t0)
