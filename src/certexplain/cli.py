@@ -60,12 +60,14 @@ def emit(args, payload: dict, text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    as_json = "--json" in argv
+    as_json = "--json" in argv or any(f"{a}={b}" in ("--format=json", "--format=sarif")
+                                      for a, b in zip(argv, argv[1:]))
     command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        as_json, command = getattr(args, "json", as_json), args.command
+        as_json = getattr(args, "json", False) or getattr(args, "format", None) in ("json", "sarif")
+        command = args.command
         if not getattr(args, "run", None):
             parser.print_help()
             return 2

@@ -1,9 +1,11 @@
 """`certexplain check SPEC` and `certexplain prove SPEC [--out DIR]` / `prove --verify DIR`."""
 from __future__ import annotations
 
+import json
+
 from ..cli import emit
 from ..envelope import load
-from ..errors import CertexplainError
+from ..errors import CertexplainError, UsageError
 from .common import add_spec
 
 
@@ -15,6 +17,8 @@ def _timeout(p) -> None:
 def register(sub) -> None:
     p = sub.add_parser("check", help="find inconsistencies in an envelope (exit 1 on errors)")
     add_spec(p)
+    p.add_argument("--format", choices=["text", "json", "sarif"], default=None,
+                   help="text (default), json (as --json) or sarif (SARIF 2.1.0, for editors and CI)")
     _timeout(p)
     p.set_defaults(run=run_check)
 
@@ -40,9 +44,17 @@ def _ms(args) -> int:
 
 def run_check(args) -> int:
     from ..verify.check import check
+    fmt = args.format or ("json" if args.json else "text")
+    if args.json and fmt != "json":
+        raise UsageError(f"--json and --format {fmt} disagree; give one")
     env = load(args.spec, lenient=True)
     report = check(env, timeout_ms=_ms(args))
-    emit(args, report.to_json(), report.text())
+    if fmt == "sarif":
+        from ..verify.sarif import to_sarif
+        print(json.dumps(to_sarif(report, args.spec), default=str))
+    else:
+        args.json = fmt == "json"
+        emit(args, report.to_json(), report.text())
     return 0 if report.consistent else 1
 
 
