@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import CertexplainError
 from .prove import PROVED, ProveReport, combine, obligations
-from .solvers import cvc5_version, run_cvc5, run_z3, z3_version
+from .solvers import cvc5_version, run as run_solvers, z3_version
 
 FORMAT = "certexplain-certificate/1"
 INDEX = "certificate.json"
@@ -197,7 +197,7 @@ def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 
             checks.append(Check(oid, False, "stale", "the current encoding of the spec no longer "
                                 "produces this obligation text; re-run prove"))
             continue
-        results = {"z3": run_z3(text, timeout_ms), "cvc5": run_cvc5(text, timeout_ms)}
+        results = run_solvers(("z3", "cvc5"), text, timeout_ms)
         out = combine(env, current[oid], results, timeout_ms)
         answers = {k: r.result for k, r in results.items()}
         ok = out.status == e.get("status") == PROVED and not out.error

@@ -15,7 +15,7 @@ from ..backends.runtime import compile_expr
 from ..backends.smtlib import SmtLibWriter, script, sym
 from .check import claim_fails
 from .oracle import Oracle, condition_nodes
-from .solvers import SolverResult, cvc5_version, run_z3, run_cvc5, z3_version
+from .solvers import SolverResult, cvc5_version, run as run_solvers, z3_version
 
 PROVED, REFUTED, UNKNOWN = "proved", "refuted", "unknown"
 TERMINAL = "builtin.terminal-always-permitted"
@@ -48,6 +48,8 @@ class Outcome:
                 "claim": self.obligation.claim, "status": self.status,
                 "solver": {k: r.result for k, r in self.results.items()},
                 "seconds": {k: round(r.seconds, 4) for k, r in self.results.items()},
+                **({"reasons": {k: r.reason for k, r in self.results.items() if r.reason}}
+                   if any(r.reason for r in self.results.values()) else {}),
                 "certificate": self.certificate, "counterexample": self.counterexample,
                 **({"confirmed": self.confirmed} if self.counterexample is not None else {}),
                 **({"error": self.error} if self.error else {}),
@@ -84,6 +86,8 @@ class ProveReport:
                 lines.append(f"           {o.obligation.claim}")
             if o.error:
                 lines.append(f"           ERROR: {o.error}")
+            if o.status == UNKNOWN:
+                lines += [f"           {k}: {r.reason}" for k, r in o.results.items() if r.reason]
             if o.note:
                 lines.append(f"           note: {o.note}")
             if o.counterexample is not None:
@@ -236,7 +240,7 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
 
 def discharge(env, ob: Obligation, timeout_ms: int = 10000) -> Outcome:
     """Run the obligation's text through z3 and cvc5 and combine the answers."""
-    results = {"z3": run_z3(ob.smt2, timeout_ms), "cvc5": run_cvc5(ob.smt2, timeout_ms)}
+    results = run_solvers(("z3", "cvc5"), ob.smt2, timeout_ms)       # side by side
     return combine(env, ob, results, timeout_ms)
 
 

@@ -1,14 +1,31 @@
 """Discharge one SMT-LIB2 script with z3 and, independently, with cvc5.
 
-Both solvers read the same text; neither sees the other's terms. A timeout or an
-incomplete answer is `unknown`, never a verdict."""
+Both solvers read the same text; neither sees the other's terms. Each runs in a worker
+process of its own (`solver_worker.py`), kept for the next script, with a memory budget
+(its address space is capped) and a wall-clock deadline: the solver is given the timeout,
+and a worker still busy at 1.05 times the timeout is killed (and replaced), so `--timeout`
+holds for both solvers whatever they do inside. z3 and cvc5 run side by side. A timeout,
+a memory-out or an incomplete answer is `unknown` with its reason, never a verdict."""
 from __future__ import annotations
 
+import atexit
+import json
+import os
+import select
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
+from pathlib import Path
 
 RESULTS = ("sat", "unsat", "unknown")
+MEMORY_MB = 4096              # per solver process
+GRACE = 1.05                  # a worker still busy at GRACE * timeout is killed
+STARTUP_S = 60.0              # a worker must be ready within this (imports only)
+Z3_MEMOUT = 101               # z3's exit code when it cannot allocate
+WORKER = Path(__file__).with_name("solver_worker.py")
 
 
 @dataclass
@@ -29,107 +46,166 @@ class SolverResult:
         return out
 
 
-def _name(text: str) -> str:
-    return text[1:-1] if text.startswith("|") and text.endswith("|") else text
+def _untag(v: dict):
+    (k, x), = v.items()
+    return {"b": lambda: x, "i": lambda: int(x), "q": lambda: Fraction(x), "s": lambda: x}[k]()
+
+
+class SolverDied(Exception):
+    """The worker ended without answering (killed, crashed, or out of memory)."""
+
+
+class _Worker:
+    """One solver in a child process: ready after its imports, one request at a time."""
+
+    def __init__(self, solver: str, memory_mb: int):
+        self.solver, self.memory_mb = solver, memory_mb
+        self.pid = os.getpid()
+        self.stderr = tempfile.TemporaryFile()
+        self.proc = subprocess.Popen([sys.executable, "-P", str(WORKER), solver, str(memory_mb)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self.stderr, bufsize=0)
+        self.buffer = b""
+        self.version: str | None = None
+
+    def _line(self, deadline: float) -> dict:
+        """The next JSON line from the worker, or SolverDied / TimeoutError."""
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self.buffer:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError
+            ready, _, _ = select.select([fd], [], [], left)
+            if ready:
+                chunk = os.read(fd, 1 << 16)
+                if not chunk:
+                    raise SolverDied(self._why_dead())
+                self.buffer += chunk
+        line, _, self.buffer = self.buffer.partition(b"\n")
+        return json.loads(line)
+
+    def ready(self) -> str:
+        if self.version is None:
+            self.version = self._line(time.monotonic() + STARTUP_S)["ready"]
+        return self.version
+
+    def send(self, text: str, timeout_ms: int) -> float:
+        self.ready()
+        self.proc.stdin.write((json.dumps({"text": text, "timeout_ms": int(timeout_ms)}) + "\n").encode())
+        self.proc.stdin.flush()
+        return time.monotonic()
+
+    def receive(self, started: float, timeout_ms: int) -> dict:
+        return self._line(started + GRACE * timeout_ms / 1000)
+
+    def out_of_memory(self) -> str:
+        return f"out of memory (budget {self.memory_mb} MiB)"
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+
+    def _why_dead(self) -> str:
+        code = self.proc.wait()
+        self.stderr.seek(0)
+        tail = self.stderr.read()[-2000:].decode(errors="replace")
+        if (code == Z3_MEMOUT and self.solver == "z3") or "bad_alloc" in tail \
+                or "MemoryError" in tail or "out of memory" in tail.lower():
+            return self.out_of_memory()
+        return f"the {self.solver} process ended (exit code {code})" + \
+            (f": {tail.strip().splitlines()[-1]}" if tail.strip() else "")
+
+
+_WORKERS: dict[tuple[str, int], _Worker] = {}
+
+
+def _worker(solver: str, memory_mb: int) -> _Worker:
+    w = _WORKERS.get((solver, memory_mb))
+    if w is None or w.pid != os.getpid() or w.proc.poll() is not None:
+        w = _WORKERS[(solver, memory_mb)] = _Worker(solver, memory_mb)
+    return w
+
+
+def _retire(solver: str, memory_mb: int) -> None:
+    """Kill a worker that overran or died, and start its replacement right away (its
+    imports then overlap with whatever the caller does next)."""
+    w = _WORKERS.pop((solver, memory_mb), None)
+    if w is not None:
+        w.kill()
+    _WORKERS[(solver, memory_mb)] = _Worker(solver, memory_mb)
+
+
+@atexit.register
+def _shutdown() -> None:
+    for w in _WORKERS.values():
+        if w.pid == os.getpid():
+            w.kill()
+    _WORKERS.clear()
+
+
+def version(solver: str, memory_mb: int = MEMORY_MB) -> str:
+    try:
+        return _worker(solver, memory_mb).ready()
+    except (SolverDied, TimeoutError, OSError, KeyError, ValueError) as e:
+        _retire(solver, memory_mb)
+        return f"unavailable ({e})"
 
 
 def z3_version() -> str:
-    import z3
-    return z3.get_version_string()
+    return version("z3")
 
 
 def cvc5_version() -> str:
-    import cvc5
-    v = cvc5.Solver(cvc5.TermManager()).getVersion()
-    return v.decode() if isinstance(v, bytes) else str(v)
+    return version("cvc5")
+
+
+def run(solvers: tuple[str, ...], text: str, timeout_ms: int = 10000,
+        memory_mb: int = MEMORY_MB) -> dict[str, SolverResult]:
+    """Give the script to each solver at once; collect each answer by its own deadline."""
+    sent: dict[str, tuple[_Worker, float]] = {}
+    out: dict[str, SolverResult] = {}
+    for s in solvers:
+        w = _worker(s, memory_mb)
+        try:
+            sent[s] = w, w.send(text, timeout_ms)
+        except (SolverDied, TimeoutError, OSError, ValueError) as e:
+            _retire(s, memory_mb)
+            out[s] = SolverResult(s, "?", "unknown", 0.0, reason=f"{s} could not start: {e}")
+    for s, (w, t0) in sent.items():
+        try:
+            a = w.receive(t0, timeout_ms)
+        except TimeoutError:
+            _retire(s, memory_mb)
+            out[s] = SolverResult(s, w.version or "?", "unknown", time.monotonic() - t0,
+                                  reason=f"timeout: no answer within {timeout_ms / 1000:g} s "
+                                         "(the solver was stopped)")
+            continue
+        except SolverDied as e:
+            _retire(s, memory_mb)
+            out[s] = SolverResult(s, w.version or "?", "unknown", time.monotonic() - t0,
+                                  reason=str(e))
+            continue
+        model = {k: _untag(v) for k, v in a["model"].items()} if "model" in a else None
+        reason = a.get("reason", "")
+        if a["result"] == "unknown" and "memory" in reason:        # z3's own memory limit
+            reason = w.out_of_memory()
+            _retire(s, memory_mb)
+        out[s] = SolverResult(s, w.version, a["result"], time.monotonic() - t0, model, reason)
+    return {s: out[s] for s in solvers}
 
 
 def run_z3(text: str, timeout_ms: int = 10000) -> SolverResult:
     """Parse the script with z3 and check it; read the model on sat."""
-    import z3
-    t0 = time.perf_counter()
-    s = z3.Solver()
-    s.set("timeout", int(timeout_ms))
-    try:
-        s.from_string(text)
-    except z3.Z3Exception as e:
-        return SolverResult("z3", z3_version(), "unknown", time.perf_counter() - t0,
-                            reason=f"z3 could not parse the script: {e}")
-    r = s.check()
-    dt = time.perf_counter() - t0
-    if r == z3.unsat:
-        return SolverResult("z3", z3_version(), "unsat", dt)
-    if r == z3.unknown:
-        return SolverResult("z3", z3_version(), "unknown", dt, reason=s.reason_unknown())
-    m = s.model()
-    model = {}
-    for d in m.decls():
-        if d.arity() == 0:
-            model[d.name()] = _z3_value(m[d])
-    return SolverResult("z3", z3_version(), "sat", dt, model)
-
-
-def _z3_value(v):
-    import z3
-    if z3.is_true(v):
-        return True
-    if z3.is_false(v):
-        return False
-    if z3.is_int_value(v):
-        return v.as_long()
-    if z3.is_rational_value(v):
-        return Fraction(v.numerator_as_long(), v.denominator_as_long())
-    if z3.is_algebraic_value(v):
-        return Fraction(v.approx(20).as_fraction())
-    return _name(str(v))
+    return run(("z3",), text, timeout_ms)["z3"]
 
 
 def run_cvc5(text: str, timeout_ms: int = 10000) -> SolverResult:
     """Parse the script with cvc5's own SMT-LIB parser and run its commands."""
-    import cvc5
-    t0 = time.perf_counter()
-    tm = cvc5.TermManager()
-    s = cvc5.Solver(tm)
-    version = cvc5_version()
-    s.setOption("produce-models", "true")
-    s.setOption("tlimit-per", str(int(timeout_ms)))
-    s.setOption("nl-cov", "true")          # complete for nonlinear real arithmetic (sqrt axioms)
-    sm = cvc5.SymbolManager(tm)
-    parser = cvc5.InputParser(s, sm)
-    answer = ""
-    try:
-        parser.setStringInput(cvc5.InputLanguage.SMT_LIB_2_6, text, "obligation")
-        while True:
-            cmd = parser.nextCommand()
-            if cmd.isNull():
-                break
-            out = cmd.invoke(s, sm)
-            if out.strip() in RESULTS:
-                answer = out.strip()
-    except RuntimeError as e:
-        return SolverResult("cvc5", version, "unknown", time.perf_counter() - t0,
-                            reason=f"cvc5 could not run the script: {e}")
-    dt = time.perf_counter() - t0
-    if answer != "sat":
-        return SolverResult("cvc5", version, answer or "unknown", dt,
-                            reason="" if answer == "unsat" else "resource or time limit, or incomplete")
-    model = {}
-    for t in sm.getDeclaredTerms():
-        if t.getSort().isFunction():
-            continue
-        model[_name(str(t))] = _cvc5_value(s.getValue(t))
-    return SolverResult("cvc5", version, "sat", dt, model)
-
-
-def _cvc5_value(v):
-    if v.isBooleanValue():
-        return v.getBooleanValue()
-    if v.isIntegerValue() and v.getSort().isInteger():
-        return int(v.getIntegerValue())
-    if v.isRealValue():
-        return Fraction(v.getRealValue())
-    return _name(str(v))
+    return run(("cvc5",), text, timeout_ms)["cvc5"]
 
 
 def run_both(text: str, timeout_ms: int = 10000) -> tuple[SolverResult, SolverResult]:
-    return run_z3(text, timeout_ms), run_cvc5(text, timeout_ms)
+    """z3 and cvc5 on the same script, side by side."""
+    r = run(("z3", "cvc5"), text, timeout_ms)
+    return r["z3"], r["cvc5"]
