@@ -7,6 +7,7 @@ from ..cli import emit
 from ..envelope import load
 from ..errors import CertexplainError, UsageError
 from .common import add_spec
+from .progress import live, wanted
 
 
 def _timeout(p) -> None:
@@ -48,12 +49,14 @@ def run_check(args) -> int:
     if args.json and fmt != "json":
         raise UsageError(f"--json and --format {fmt} disagree; give one")
     env = load(args.spec, lenient=True)
-    report = check(env, timeout_ms=_ms(args))
+    ms = _ms(args)
+    args.json = fmt == "json"
+    with live(f"check {env.id}", enabled=wanted(args)) as progress:
+        report = check(env, timeout_ms=ms, progress=progress)
     if fmt == "sarif":
         from ..verify.sarif import to_sarif
         print(json.dumps(to_sarif(report, args.spec), default=str))
     else:
-        args.json = fmt == "json"
         emit(args, report.to_json(), report.text())
     return 0 if report.consistent else 1
 
@@ -83,7 +86,8 @@ def run_prove(args) -> int:
     if args.spec_option:
         raise CertexplainError("--spec is for --verify; give the spec as SPEC")
     env = load(args.spec, lenient=True)
-    report = prove(env, timeout_ms=ms)
+    with live(f"prove {env.id}", enabled=wanted(args)) as progress:
+        report = prove(env, timeout_ms=ms, progress=progress)
     if not args.no_certificates:
         try:
             certificate.write(report, args.spec, args.out)

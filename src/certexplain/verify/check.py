@@ -147,14 +147,15 @@ class _Checker:
         return f" given {', '.join(parts)}" if parts else ""
 
     # checks ------------------------------------------------------------------
-    def run(self) -> None:
-        self.structural()
-        self.assumptions()
-        self.units()
-        self.constraints()
-        self.terminal()
-        self.behaviours()
-        self.properties()
+    def run(self, progress=None) -> None:
+        steps = [("structure", self.structural), ("assumptions", self.assumptions),
+                 ("units", self.units), ("constraints", self.constraints),
+                 ("terminal", self.terminal), ("behaviours", self.behaviours),
+                 ("properties", self.properties)]
+        for i, (name, step) in enumerate(steps):
+            if progress is not None:
+                progress(name, i, len(steps))
+            step()
 
     def structural(self):
         seen = set()
@@ -381,11 +382,13 @@ def _params(node):
     return [n for n in iter_nodes(node) if n.op == "param"]
 
 
-def check(env, *, timeout_ms: int = 10000, incremental: bool = True) -> CheckReport:
-    """Run every consistency check on an envelope; see docs/verify.md for each finding."""
+def check(env, *, timeout_ms: int = 10000, incremental: bool = True,
+          progress=None) -> CheckReport:
+    """Run every consistency check on an envelope; see docs/verify.md for each finding.
+    `progress(step, done, total)`, if given, is called as each group of checks starts."""
     t0 = time.perf_counter()
     c = _Checker(env, timeout_ms, incremental)
-    c.run()
+    c.run(progress)
     findings = sorted(c.findings, key=lambda f: _ORDER[f.severity])
     locate_findings(env.spec, findings)
     return CheckReport(env.id, env.version, env.digest, findings, c.o.questions,

@@ -273,9 +273,15 @@ def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: i
     return Outcome(ob, UNKNOWN, results)
 
 
-def prove(env, *, timeout_ms: int = 10000) -> ProveReport:
-    """Discharge every obligation of the envelope (no files are written; see certificate)."""
-    outs = [discharge(env, ob, timeout_ms) for ob in obligations(env)]
+def prove(env, *, timeout_ms: int = 10000, progress=None) -> ProveReport:
+    """Discharge every obligation of the envelope (no files are written; see certificate).
+    `progress(obligation_id, done, total)`, if given, is called as each one starts."""
+    obs = obligations(env)
+    outs = []
+    for i, ob in enumerate(obs):
+        if progress is not None:
+            progress(ob.id, i, len(obs))
+        outs.append(discharge(env, ob, timeout_ms))
     return ProveReport(env.id, env.version, env.digest, outs,
                        {"z3": z3_version(), "cvc5": cvc5_version()})
 
