@@ -23,6 +23,7 @@ class Decision:
     values: tuple[float, ...]
     state: dict
     input_errors: list = field(default_factory=list)
+    units: tuple[str | None, ...] = ()    # each margin's unit, aligned with ids (None: no unit)
 
     @property
     def margins(self) -> dict[str, float]:
@@ -32,11 +33,16 @@ class Decision:
     def holds(self) -> dict[str, bool]:
         return {c: m >= 0 for c, m in zip(self.ids, self.values)}
 
+    def unit(self, constraint: str) -> str | None:
+        """The unit of a constraint's margin (verify/units.py), None if it has none."""
+        return self.units[self.ids.index(constraint)] if self.units else None
+
     def to_json(self) -> dict:
         return {"behaviour": self.behaviour, "candidate": self.candidate, "request": self.request,
                 "active": list(self.active), "binding": list(self.binding),
-                "constraints": {c: {"holds": m >= 0, "margin": margin_json(m)}
-                                for c, m in zip(self.ids, self.values)},
+                "constraints": {c: {"holds": m >= 0, "margin": margin_json(m),
+                                    "unit": self.units[i] if self.units else None}
+                                for i, (c, m) in enumerate(zip(self.ids, self.values))},
                 "input_errors": self.input_errors}
 
 

@@ -12,6 +12,7 @@ from .errors import QueryError, StateError
 from .loader import load_spec
 from .spec import Spec
 from .state import input_errors, normalize
+from .verify.units import margin_units
 
 
 class Envelope:
@@ -25,6 +26,8 @@ class Envelope:
         self._chains = {b: tuple((x, tuple(index[c] for c in sorted(
             spec.behaviours[x].requires, key=index.__getitem__))) for x in spec.chain(b))
             for b in spec.behaviours}
+        units = margin_units(spec)
+        self.margin_units = tuple(units[c] for c in self.constraint_ids)
 
     # identity ----------------------------------------------------------------
     @property
@@ -91,7 +94,7 @@ class Envelope:
         return Decision(behaviour, candidate, request,
                         tuple(ids[i] for i in sorted(active)) if active else (),
                         tuple(ids[i] for i in binding) if behaviour != candidate else (),
-                        ids, m, state, errors)
+                        ids, m, state, errors, self.margin_units)
 
     def _errors(self, state, bad, m) -> list[dict]:
         out = input_errors(self.spec, state, bad or [])

@@ -22,8 +22,9 @@ def render(env, d) -> str:
     rows = []
     for cid, m in d.margins.items():
         c = env.spec.constraints[cid]
-        rows.append([cid, "holds" if m >= 0 else "VIOLATED", fmt(m) if m != float("-inf") else "-",
-                     c.text])
+        unit = d.unit(cid)
+        shown = fmt(m) + (f" {unit}" if unit else "") if m != float("-inf") else "-"
+        rows.append([cid, "holds" if m >= 0 else "VIOLATED", shown, c.text])
     lines += ["", table(rows, ["constraint", "status", "margin", "condition"])]
     for e in d.input_errors:
         what = e.get("variable") or e.get("constraint")

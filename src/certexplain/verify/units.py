@@ -1,15 +1,17 @@
-"""Unit inference over the IR: find sums and comparisons of quantities in different units.
+"""Unit inference over the IR: find sums and comparisons of quantities in different units,
+and give each constraint's margin its unit.
 
 Units multiply through `*`, `/` and `**` (and halve through `sqrt`); a bare numeric
 literal takes whatever unit its context needs (it is a scale factor in `*` and `/`).
-A variable or parameter without a declared unit is unknown, and never reported."""
+`1`, `""` and `%` are dimensionless. A variable or parameter without a declared unit is
+unknown, and never reported."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
 import re
 
-from ..ir import Node, Walker
+from ..ir import Node, Walker, iter_nodes
 
 _TOKEN = re.compile(r"\s*([*/])?\s*([A-Za-z_%°][A-Za-z0-9_%°]*|1)\s*(?:(?:\^|\*\*)\s*(-?\d+))?\s*")
 
@@ -49,11 +51,11 @@ LITERAL = "literal"          # a bare number: adopts the unit its context needs
 
 
 def parse_unit(text: str | None) -> Unit | None:
-    """'m', 'm/s', 'm/s^2', 'kg*m/s**2', '1' -> Unit; None (undeclared) stays None."""
+    """'m', 'm/s', 'm/s^2', 'kg*m/s**2', '1', '%' -> Unit; None (undeclared) stays None."""
     if text is None:
         return None
     text = text.strip()
-    if text in ("", "1", "-"):
+    if text in ("", "1", "-", "%"):
         return DIMENSIONLESS
     pos, out, first = 0, {}, True
     while pos < len(text):
@@ -202,3 +204,49 @@ def unit_mismatches(spec) -> list[tuple[str, str]]:
         w.walk(node)
         out += [(subject, m.message) for m in w.mismatches[before:]]
     return out
+
+
+_ATOM = "atom"               # an enum or bool condition: its margin is +-1, without a unit
+
+
+def margin_units(spec) -> dict[str, str | None]:
+    """The unit of each constraint's margin: the unit of the quantities its comparisons
+    compare (an `and`/`or` only if all its parts agree); None where it is unknown, mixed,
+    or the condition is about enums or bools. Written as the condition's variables and
+    parameters declare it when all of those that have this unit spell it the same way
+    ("m/s", "%"), else in canonical form ("m^2", "1")."""
+    w = UnitWalker(spec)
+    return {cid: _display(spec, c.holds, _condition_unit(c.holds, w))
+            for cid, c in spec.constraints.items()}
+
+
+def _condition_unit(n: Node, w: UnitWalker):
+    if n.op in ("and", "or", "implies"):
+        units = {_condition_unit(a, w) for a in n.args}
+        return units.pop() if len(units) == 1 else None
+    if n.op == "not":
+        return _condition_unit(n.args[0], w)
+    if n.op in ("lt", "le", "gt", "ge", "eq", "ne") and n.args[0].type.numeric:
+        a, b = w.walk(n.args[0]), w.walk(n.args[1])
+        if a is None or b is None:
+            u = a if b is None else b
+        elif a is LITERAL or b is LITERAL or a == b:
+            u = b if a is LITERAL else a
+        else:
+            u = None                                  # a unit mismatch: check reports it
+        return None if u is LITERAL else u
+    return _ATOM
+
+
+def _display(spec, node: Node, unit) -> str | None:
+    if unit is None or unit is _ATOM:
+        return None
+    texts = []
+    for n in iter_nodes(node):
+        x = (spec.variables.get(n.value) if n.op == "var" else
+             spec.parameters.get(n.value) if n.op == "param" else None)
+        if x is not None and x.unit is not None and parse_unit(x.unit) == unit:
+            texts.append(x.unit.strip())
+    if len(set(texts)) == 1:
+        return texts[0]
+    return "1" if unit == DIMENSIONLESS else str(unit)
