@@ -43,6 +43,11 @@ class Envelope:
         return self.spec.digest
 
     @property
+    def vocabulary_digest(self) -> str:
+        """The digest of the dialogue vocabulary (lexicon, docs, says); not in `digest`."""
+        return self.spec.vocabulary_digest
+
+    @property
     def behaviours(self) -> list[str]:
         return list(self.spec.behaviours)
 

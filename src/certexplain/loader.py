@@ -1,13 +1,12 @@
 """TOML envelope spec -> typed `Spec`. Every problem is a SpecError naming file, place, text."""
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import re
 import tomllib
 from pathlib import Path
 
+from .digest import digests
 from .errors import SpecError
 from .ir import BOOL, INT, REAL, ExprError, Node, Scope, enum, parameters, parse, variables
 from .spec import (Assumption, Behaviour, Constraint, Parameter, Problem, Property, Spec,
@@ -25,9 +24,9 @@ NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 def canonical_digest(data: dict) -> str:
-    """sha256 of the spec's content in canonical JSON (formatting and comments don't count)."""
-    blob = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=False, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    """sha256 of the spec's safety content in canonical JSON (formatting, comments and the
+    dialogue vocabulary don't count; see certexplain.digest)."""
+    return digests(data)[0]
 
 
 class _Locator:
@@ -129,7 +128,8 @@ class _Loader:
         if not isinstance(lexicon, dict):
             raise self.error("[lexicon] must be a table", "[lexicon]", "lexicon")
         return Spec(id=env["id"], version=env["version"], description=env.get("description", ""),
-                    file=self.file, digest=canonical_digest(data), parameters=params,
+                    file=self.file, digest=canonical_digest(data),
+                    vocabulary_digest=digests(data)[1], parameters=params,
                     variables=variables_, defines=defines, define_text=define_text,
                     constraints=constraints, behaviours=behaviours, nominal=nominal,
                     properties=properties, assumptions=assumptions, lexicon=lexicon,

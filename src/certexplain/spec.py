@@ -102,6 +102,7 @@ class Spec:
     problems: list[Problem] = field(default_factory=list)
     raw: dict = field(default_factory=dict)
     source: str = ""
+    vocabulary_digest: str = ""          # [lexicon], docs, says/about (certexplain.digest)
 
     @property
     def terminal(self) -> str | None:
