@@ -91,6 +91,8 @@ class _Worker:
 
     def send(self, text: str, timeout_ms: int) -> float:
         self.ready()
+        self.stderr.seek(0)                  # keep what this script makes it say, only
+        self.stderr.truncate()
         self.proc.stdin.write((json.dumps({"text": text, "timeout_ms": int(timeout_ms)}) + "\n").encode())
         self.proc.stdin.flush()
         return time.monotonic()
