@@ -60,8 +60,8 @@ def emit(args, payload: dict, text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    as_json = "--json" in argv or any(f"{a}={b}" in ("--format=json", "--format=sarif")
-                                      for a, b in zip(argv, argv[1:]))
+    words = argv + [f"{a}={b}" for a, b in zip(argv, argv[1:])]
+    as_json = any(w in ("--json", "--format=json", "--format=sarif") for w in words)
     command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser()
     try:
