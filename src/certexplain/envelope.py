@@ -14,6 +14,7 @@ from .ir.passes import Lowering
 from .loader import load_spec
 from .spec import Spec
 from .state import input_errors, normalize, reading_problem
+from .verify.units import margin_units
 
 
 _NINF = float("-inf")
@@ -30,6 +31,8 @@ class Envelope:
         self._index = {c: i for i, c in enumerate(self.constraint_ids)}
         self._varset = frozenset(spec.variables)
         self._chains: dict[str, tuple] = {}
+        units = margin_units(spec)
+        self.margin_units = tuple(units[c] for c in self.constraint_ids)
 
     # identity ----------------------------------------------------------------
     @property
@@ -43,6 +46,11 @@ class Envelope:
     @property
     def digest(self) -> str:
         return self.spec.digest
+
+    @property
+    def vocabulary_digest(self) -> str:
+        """The digest of the dialogue vocabulary (lexicon, docs, says); not in `digest`."""
+        return self.spec.vocabulary_digest
 
     @property
     def behaviours(self) -> list[str]:
@@ -78,7 +86,7 @@ class Envelope:
         behaviour, active, binding = choose(m)
         errors = self._errors(state, bad, m) if bad is not None or _NINF in m else []
         return Decision(behaviour, candidate, request, active, binding, self.constraint_ids, m,
-                        state, errors)
+                        state, errors, self.margin_units)
 
     def _chain(self, candidate: str):
         """The candidate's fallback chain as generated code: `choose(margins) -> (behaviour,

@@ -3,8 +3,9 @@
 z3's own `timeout` parameter starts a timer thread for every check (about 1 ms each,
 measured: a 0.05 ms check becomes 1.5 ms). One daemon thread here polls (every 5 ms, and
 only while checks are being made) for a check that has run past its deadline, and
-interrupts z3's context then. `Z3_interrupt` only acts on a call in progress, so a late
-interrupt cannot touch the next check; arming a check is one assignment, no lock."""
+interrupts z3's context then. The interrupt is sent, and the check disarmed, under one
+lock, so it can only reach the check it was meant for (`Z3_interrupt` acts on whatever
+call is in progress: a late one would break the next model read)."""
 from __future__ import annotations
 
 import threading
@@ -19,6 +20,7 @@ _token = 0
 _wake = threading.Event()
 _thread: threading.Thread | None = None
 _start = threading.Lock()
+_fire = threading.Lock()
 
 
 def _run() -> None:
@@ -37,8 +39,10 @@ def _run() -> None:
                 continue
         else:
             last = now
-            if now >= a[1] and _armed is a:
-                ctx.interrupt()
+            if now >= a[1]:
+                with _fire:
+                    if _armed is a:
+                        ctx.interrupt()
         time.sleep(POLL)
 
 
@@ -61,4 +65,5 @@ def limit(end: float | None):
     try:
         yield
     finally:
-        _armed = None
+        with _fire:
+            _armed = None

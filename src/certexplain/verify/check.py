@@ -1,4 +1,4 @@
-"""`check`: find what is wrong with an envelope before a robot runs it (contract §4).
+"""`check`: find what is wrong with an envelope before a robot runs it (docs/verify.md).
 
 Every question goes to one solver session (solve.Session) over the envelope's lowered
 formulas; every witness printed is a complete state that the runtime evaluator
@@ -14,6 +14,7 @@ import z3
 from ..backends.runtime import EVAL_ERRORS, compile_expr
 from ..ir import Node, cmp, conj, neg_bool
 from ..solve import SAT, UNKNOWN, UNSAT, Deadline, Session
+from .locate import locate_findings
 from .units import unit_mismatches
 
 ERROR, WARNING, INFO = "error", "warning", "info"
@@ -36,10 +37,12 @@ class Finding:
     message: str
     witness: dict | None = None
     details: dict = field(default_factory=dict)
+    location: str | None = None          # "FILE:LINE:COL" of the subject (verify/locate.py)
 
     def to_json(self) -> dict:
         return {"check": self.check, "severity": self.severity, "subject": self.subject,
-                "message": self.message, "witness": self.witness, **self.details}
+                "message": self.message, "witness": self.witness, "location": self.location,
+                **self.details}
 
 
 @dataclass
@@ -74,7 +77,7 @@ class CheckReport:
                 f"{self.seconds:.2f} s)")
         lines = [head]
         for f in self.findings:
-            lines.append(f"\n{f.severity}: {f.check}: {f.subject}")
+            lines.append(f"\n{f.location + ': ' if f.location else ''}{f.severity}: {f.check}: {f.subject}")
             lines.append(f"    {f.message}")
             if f.details.get("core"):
                 lines.append(f"    conflicting requirements: {', '.join(f.details['core'])}")
@@ -207,14 +210,15 @@ class _Checker:
         return f" given {', '.join(parts)}" if parts else ""
 
     # checks ------------------------------------------------------------------
-    def run(self) -> None:
-        self.structural()
-        self.assumptions()
-        self.units()
-        self.constraints()
-        self.terminal()
-        self.behaviours()
-        self.properties()
+    def run(self, progress=None) -> None:
+        steps = [("structure", self.structural), ("assumptions", self.assumptions),
+                 ("units", self.units), ("constraints", self.constraints),
+                 ("terminal", self.terminal), ("behaviours", self.behaviours),
+                 ("properties", self.properties)]
+        for i, (name, step) in enumerate(steps):
+            if progress is not None:
+                progress(name, i, len(steps))
+            step()
 
     def structural(self):
         seen = set()
@@ -476,11 +480,14 @@ def _params(node):
     return [n for n in iter_nodes(node) if n.op == "param"]
 
 
-def check(env, *, timeout_ms: int = 10000, incremental: bool = True) -> CheckReport:
-    """Run every consistency check on an envelope; see docs/verify.md for each finding."""
+def check(env, *, timeout_ms: int = 10000, incremental: bool = True,
+          progress=None) -> CheckReport:
+    """Run every consistency check on an envelope; see docs/verify.md for each finding.
+    `progress(step, done, total)`, if given, is called as each group of checks starts."""
     t0 = time.perf_counter()
     c = _Checker(env, timeout_ms, incremental)
-    c.run()
+    c.run(progress)
     findings = sorted(c.findings, key=lambda f: _ORDER[f.severity])
+    locate_findings(env.spec, findings)
     return CheckReport(env.id, env.version, env.digest, findings, c.o.questions,
                        time.perf_counter() - t0)

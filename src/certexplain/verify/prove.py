@@ -17,7 +17,7 @@ from ..ir.passes import Lowering
 from ..ir.passes.decision import behaviour_type
 from ..solve import Deadline, Session
 from .check import claim_fails, condition_nodes, negated
-from .solvers import SolverResult, cvc5_version, run_z3, run_cvc5, z3_version
+from .solvers import SolverResult, cvc5_version, run as run_solvers, z3_version
 
 PROVED, REFUTED, UNKNOWN = "proved", "refuted", "unknown"
 TERMINAL = "builtin.terminal-always-permitted"
@@ -50,6 +50,8 @@ class Outcome:
                 "claim": self.obligation.claim, "status": self.status,
                 "solver": {k: r.result for k, r in self.results.items()},
                 "seconds": {k: round(r.seconds, 4) for k, r in self.results.items()},
+                **({"reasons": {k: r.reason for k, r in self.results.items() if r.reason}}
+                   if any(r.reason for r in self.results.values()) else {}),
                 "certificate": self.certificate, "counterexample": self.counterexample,
                 **({"confirmed": self.confirmed} if self.counterexample is not None else {}),
                 **({"error": self.error} if self.error else {}),
@@ -86,6 +88,8 @@ class ProveReport:
                 lines.append(f"           {o.obligation.claim}")
             if o.error:
                 lines.append(f"           ERROR: {o.error}")
+            if o.status == UNKNOWN:
+                lines += [f"           {k}: {r.reason}" for k, r in o.results.items() if r.reason]
             if o.note:
                 lines.append(f"           note: {o.note}")
             if o.counterexample is not None:
@@ -243,7 +247,7 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
 
 def discharge(env, ob: Obligation, timeout_ms: int = 10000) -> Outcome:
     """Run the obligation's text through z3 and cvc5 and combine the answers."""
-    results = {"z3": run_z3(ob.smt2, timeout_ms), "cvc5": run_cvc5(ob.smt2, timeout_ms)}
+    results = run_solvers(("z3", "cvc5"), ob.smt2, timeout_ms)       # side by side
     return combine(env, ob, results, timeout_ms)
 
 
@@ -276,9 +280,15 @@ def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: i
     return Outcome(ob, UNKNOWN, results)
 
 
-def prove(env, *, timeout_ms: int = 10000) -> ProveReport:
-    """Discharge every obligation of the envelope (no files are written; see certificate)."""
-    outs = [discharge(env, ob, timeout_ms) for ob in obligations(env)]
+def prove(env, *, timeout_ms: int = 10000, progress=None) -> ProveReport:
+    """Discharge every obligation of the envelope (no files are written; see certificate).
+    `progress(obligation_id, done, total)`, if given, is called as each one starts."""
+    obs = obligations(env)
+    outs = []
+    for i, ob in enumerate(obs):
+        if progress is not None:
+            progress(ob.id, i, len(obs))
+        outs.append(discharge(env, ob, timeout_ms))
     return ProveReport(env.id, env.version, env.digest, outs,
                        {"z3": z3_version(), "cvc5": cvc5_version()})
 
