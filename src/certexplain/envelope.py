@@ -134,13 +134,13 @@ class Envelope:
                              {v: ~ok for v, ok in oks.items() if not ok.all()})
 
     # explanations and verification (the engines live in explain/ and verify/) --
-    def why(self, state: dict, request: str | None = None):
+    def why(self, state: dict, request: str | None = None, **options):
         from .explain.why import why
-        return why(self, state, request)
+        return why(self, state, request, **options)
 
-    def why_not(self, state: dict, behaviour: str):
+    def why_not(self, state: dict, behaviour: str, **options):
         from .explain.why_not import why_not
-        return why_not(self, state, behaviour)
+        return why_not(self, state, behaviour, **options)
 
     def what_if(self, state: dict, changes: dict, target: str | None = None, **options):
         from .explain.what_if import what_if

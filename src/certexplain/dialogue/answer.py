@@ -1,15 +1,17 @@
-"""What each intent answers, computed from the decision trace with the envelope's engines.
+"""What each intent answers, computed from the decision trace with the envelope's engines
+(`env.why`, `env.why_not`, `env.what_if` and the controller's `env.decide`).
 
-The result is structured (`Answer.content`); respond.py puts it into words for a role.
-`grounding` names the constraints and the facts (variable/parameter values) used."""
+The engines' typed answers (WhyAnswer, WhyNotAnswer, WhatIfAnswer, CounterfactualAnswer) are
+kept on `Answer.result` and read directly by respond.py; `Answer.content` carries the plain
+facts of the turn, `constraints` and `facts` its grounding."""
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
 
-from ..state import jsonable
-from . import grounding as engine
+from ..state import jsonable, reading_problem
 from .hypothesis import Ambiguous, Refused, apply_steps, refuse_parameters
+from .lexicon import same_value
 from .memory import Proposal
 from .understand import Query, Step
 
@@ -25,6 +27,7 @@ class Answer:
     text: str = ""
     request: str | None = None            # a command: the behaviour requested
     decision: object = None               # a command: the controller's Decision
+    result: object = None                 # the engine's typed answer the words are built from
 
     def to_json(self) -> dict:
         out = {"intent": self.intent, "answer": self.text,
@@ -38,13 +41,16 @@ class Answer:
         if self.decision is not None:
             out["decision"] = self.decision.to_json()
         for k in ("changes", "target", "target_permitted", "feasible", "level", "accepted",
-                  "conditions", "why_not", "counterfactual", "refused", "options"):
+                  "conditions", "why_not", "counterfactual", "refused", "options", "asked",
+                  "differs", "unanswered"):
             if k in self.content:
                 out[k] = _clean(self.content[k])
         return out
 
 
 def _clean(v):
+    if hasattr(v, "to_json"):
+        return v.to_json()
     if isinstance(v, dict):
         return {k: _clean(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -53,24 +59,14 @@ def _clean(v):
 
 
 # facts -------------------------------------------------------------------------
-def constraint_facts(env, cids, state: dict, values: dict | None = None) -> dict:
-    """The values a set of constraints reads: variables, definitions they mention, P entries,
+def grounding(facts) -> dict:
+    """The values a set of ConstraintFacts reads: readings, definitions, `P.name` thresholds
     and their `about` context (what the explanation may name)."""
-    values = env.values(state) if values is None else values
     out: dict = {}
-    for cid in cids:
-        c = env.spec.constraints[cid]
-        for v in env.spec.variables:
-            if v in c.variables and v in values:
-                out[v] = values[v]
-        for name in env.spec.defines:
-            if name in c.about and name in values:
-                out[name] = values[name]
-        for p in sorted(c.parameters):
-            out[f"P.{p}"] = values[f"P.{p}"]
-        for a in c.about:
-            if a in values:
-                out[a] = values[a]
+    for f in facts:
+        out.update(f.values)
+        out.update(f.thresholds)
+        out.update({k: v for k, v in f.about.items() if v is not None})
     return out
 
 
@@ -78,7 +74,6 @@ def causes(env, cids, state: dict) -> dict:
     """`about` facts of the constraints that the condition does not read: the context
     (the occluder, its zone) that explains why the reading is what it is. A constraint
     failed by an unusable reading has no reading to explain: no cause is offered for it."""
-    from ..state import reading_problem
     out = {}
     for cid in cids:
         c = env.spec.constraints[cid]
@@ -99,6 +94,11 @@ def conditions_of(env, behaviour: str) -> list[str]:
             and any(spec.variables[v].actionable for v in spec.constraints[c].variables)]
 
 
+def _in_spec_order(env, cids) -> list[str]:
+    want = set(cids)
+    return [c for c in env.spec.constraints if c in want]
+
+
 # intents -----------------------------------------------------------------------
 def why(s, q: Query, rec: dict) -> Answer:
     env, mem = s.env, s.memory
@@ -117,28 +117,25 @@ def why(s, q: Query, rec: dict) -> Answer:
         mem.depth = min(mem.depth + 1, 2)
     level = mem.depth
     state = rec["state"]
-    w = engine.why(env, state, rec.get("request"), sufficient=level >= 2)
-    binding, active = w["binding"], w["active"]
+    w = env.why(state, rec.get("request"), sufficient=level >= 2)
+    binding, active = [f.id for f in w.binding], [f.id for f in w.active]
     focus = binding or active
     if not focus:                                   # the candidate itself: what it relies on
         req = list(env.spec.behaviours[rec["behaviour"]].requires)
-        focus = (conditions_of(env, rec["behaviour"]) or req) if level == 0 else req
+        focus = (conditions_of(env, rec["behaviour"]) or req) if level == 0 else _in_spec_order(env, req)
     cids = focus + [c for c in active if c not in focus] if level else focus
-    values = env.values(state)
-    facts = constraint_facts(env, cids, state, values)
+    facts = grounding(w.constraints[c] for c in cids)
     cause = causes(env, focus, state)
     facts.update(cause)
-    if level >= 2 and w.get("sufficient_reason"):
-        facts.update(w["sufficient_reason"])
+    if level >= 2 and w.sufficient_reason:
+        facts.update(w.sufficient_reason)
     mem.constraints = list(focus)
     mem.entities = [e.id for e in s.lex.entities_in(cause)]
     content = {"level": level, "binding": binding, "active": active, "focus": focus,
-               "request": rec.get("request"),
-               "candidate": w.get("candidate") or rec.get("candidate"), "values": values,
-               "margins": {c: env.margins(state)[c] for c in cids}, "causes": cause,
-               "sufficient_reason": w.get("sufficient_reason"), "note": note,
-               "sufficient_minimal": w.get("sufficient_minimal")}
-    return Answer("why", rec["t"], rec["behaviour"], content, cids, facts)
+               "request": rec.get("request"), "candidate": w.candidate, "values": env.values(state),
+               "margins": {c: w.constraints[c].margin for c in cids}, "causes": cause,
+               "sufficient_reason": w.sufficient_reason, "note": note}
+    return Answer("why", rec["t"], rec["behaviour"], content, cids, facts, result=w)
 
 
 def clarify(s, q: Query, rec: dict) -> Answer:
@@ -146,12 +143,12 @@ def clarify(s, q: Query, rec: dict) -> Answer:
     if mem.t is not None and mem.behaviour is not None:
         rec = s.timeline.at(mem.t) or rec
     state = rec["state"]
+    values = env.values(state)
     cids = mem.constraints or list(rec.get("binding") or rec.get("active") or [])
     if not q.entities:                              # "what threshold?": the constraint in full
-        facts = constraint_facts(env, cids, state)
+        params = {f"P.{p}": env.spec.parameters[p].value for c in cids for p in sorted(env.spec.constraints[c].parameters)}
         return Answer("clarify", rec["t"], rec["behaviour"],
-                      {"verdict": None, "parameters": {k: v for k, v in facts.items() if k.startswith("P.")},
-                       "values": env.values(state), "focus": cids}, cids, facts)
+                      {"verdict": None, "parameters": params, "values": values, "focus": cids}, cids, dict(params))
     relevant = set()
     for c in cids:
         relevant.update(env.spec.constraints[c].about)
@@ -162,52 +159,53 @@ def clarify(s, q: Query, rec: dict) -> Answer:
         for var, want in e.facts.items():
             checks.append({"entity": eid, "name": e.name, "variable": var, "expected": want,
                            "actual": state.get(var), "relevant": var in relevant})
-    agree = [c["actual"] == c["expected"] for c in checks]
+    agree = [same_value(c["actual"], c["expected"]) for c in checks]
     rel = [c["relevant"] for c in checks]
     verdict = "yes" if all(agree) and all(rel) else "no" if not any(agree) else "partly"
     if all(agree) and not all(rel):
         verdict = "no"                             # it was there, but not the reason
-    used = sorted({c for c in env.spec.constraints if any(x["variable"] in env.spec.constraints[c].about
-                                                         or x["variable"] in env.spec.constraints[c].variables
-                                                         for x in checks)}
-                  & set(cids or env.spec.constraints), key=list(env.spec.constraints).index)
+    asked = {x["variable"] for x in checks}
+    used = [c for c in env.spec.constraints if c in set(cids or env.spec.constraints)
+            and asked & (set(env.spec.constraints[c].about) | env.spec.constraints[c].variables)]
     facts = {c["variable"]: c["actual"] for c in checks}
     facts.update(causes(env, cids, state))
     mem.entities = list(dict.fromkeys(q.entities))
     mem.discuss(rec["t"], rec["behaviour"])
     return Answer("clarify", rec["t"], rec["behaviour"],
-                  {"verdict": verdict, "checks": checks, "focus": cids, "values": env.values(state)},
+                  {"verdict": verdict, "checks": checks, "focus": cids, "values": values},
                   used or cids, facts)
 
 
 def why_not(s, q: Query, rec: dict) -> Answer:
     env, mem = s.env, s.memory
     current = rec["behaviour"]
-    b = None
     other = _unnamed(s.lex, q) if not q.behaviours else None
     if other:                                       # "why not fly?": no such behaviour
-        names = [s.lex.behaviour_name(x) for x in env.spec.behaviours]
-        a = _ask_back(s, rec, f"I have no behaviour called \"{other}\". I can "
-                      + ", ".join(names[:-1]) + " or " + names[-1] + ": which do you mean?", intent="clarify")
+        verbs = [s.voice.verb(x) for x in env.spec.behaviours]
+        a = _ask_back(s, rec, f"I have no behaviour called \"{other}\"; I can "
+                      + ", ".join(verbs[:-1]) + " or " + verbs[-1] + ": which do you mean?", intent="clarify")
         a.content["options"] = list(env.spec.behaviours)
         return a
+    b = None
     if q.behaviours:
         opts = q.behaviours[0]
         b = next((x for x in opts if x != current), opts[0])
     b = b or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
         or env.spec.nominal
     state = rec["state"]
-    wn = engine.why_not(env, state, b, cores=s.cores)
-    violated = [v["constraint"] for v in wn["violated"]]
-    facts = constraint_facts(env, violated or env.spec.behaviours[b].requires, state)
+    wn = env.why_not(state, b, cores=s.cores)
+    violated = [f.id for f in wn.violated]
+    facts = grounding(wn.violated)
+    if not violated:
+        w = env.why(state, sufficient=False)
+        facts = grounding(w.constraints[c] for c in env.spec.behaviours[b].requires)
     facts.update(causes(env, violated, state))
     mem.discuss(rec["t"], current)
     mem.constraints = violated
     mem.target = b
-    mem.last_intent = "why_not"
     return Answer("why_not", rec["t"], current,
-                  {"why_not": wn, "behaviour_asked": b, "values": env.values(state),
-                   "margins": env.margins(state)}, violated, facts)
+                  {"why_not": wn, "behaviour_asked": b, "values": env.values(state)},
+                  violated, facts, result=wn)
 
 
 _CUE_WORDS = set("""why not no do does did you i we it can could would will should may might must is are
@@ -220,9 +218,8 @@ block blocking blocks hold holding holds ? ! . = either again also too already y
 def _unnamed(lex, q: Query) -> str | None:
     """The words a why-not names that are no behaviour, entity, variable or action of the
     envelope ("fly" in "why not fly?"), or None when nothing is left over ("why not?")."""
-    from .words import normalise, quantities, tokens
     from .understand import _AT, _match
-    from .words import stem
+    from .words import normalise, quantities, stem, tokens
     toks = tokens(_AT.sub(" ", normalise(q.text)))
     spans = [(m.start, m.end) for m in _match(lex, [stem(t) for t in toks])]
     spans += [(x.start, x.end) for x in quantities(toks)]
@@ -235,27 +232,11 @@ def what_if(s, q: Query, rec: dict) -> Answer:
     state = rec["state"]
     if (rec["t"], rec["behaviour"]) != (mem.t, mem.behaviour):
         mem.discuss(rec["t"], rec["behaviour"])
-    steps = list(q.steps)
-    follow = False
-    if q.parameters and not steps:                  # "what if d_min were 1?": P is certified
-        return _refused(s, rec, refuse_parameters(env.spec, tuple(q.parameters)))
-    if q.amount is not None and not steps:
-        last = next((i for i in range(len(mem.steps) - 1, -1, -1)
-                     if mem.steps[i].action and lex.actions[mem.steps[i].action].move is not None
-                     or mem.steps[i].var), None)
-        if last is None:
-            return _ask_back(s, rec, f"{_num(q.amount.value)} {q.amount.unit or ''} of what? "
-                             "Say, for example, \"what if I step back 2 m\".")
-        old = mem.steps[last]
-        new = Step(old.action, q.amount.value, old.var, old.options,
-                   q.amount.value if old.var else old.value, old.clear)
-        steps = mem.steps[:last] + [new] + mem.steps[last + 1:]
-        follow = True
-    elif steps and (q.more or q.text.strip().lower().startswith(("and ", "also ", "plus "))) and mem.steps:
-        steps = mem.steps + steps
-        follow = True
+    steps, follow = _composed(s, q, rec)
+    if isinstance(steps, Answer):
+        return steps
     if not steps and not q.behaviours:
-        return _ask_back(s, rec, "What would change? Say, for example, " + _example_what_if(lex))
+        return _ask_back(s, rec, "What would change? Say, for example, " + _example_what_if(s))
     try:
         changes = apply_steps(lex, state, steps, mem.entities)
     except Ambiguous as e:
@@ -264,57 +245,82 @@ def what_if(s, q: Query, rec: dict) -> Answer:
         return a
     except Refused as e:
         return _refused(s, rec, e)
-    target = None
-    if q.behaviours:
-        opts = q.behaviours[0]
-        target = next((x for x in opts if x != rec["behaviour"]), opts[0])
-    if target is None:
-        target = next((lex.actions[x.action].target for x in steps
-                       if x.action and lex.actions[x.action].target), None)
-    if target is None and follow:
-        target = mem.target
-    w = engine.what_if(env, state, changes, target, request=rec.get("request"))
-    d = w["decision"]
+    target = _target(s, q, rec, steps, follow)
+    w = env.what_if(state, changes, target, request=rec.get("request"))
+    d, cf = w.decision, w.counterfactual
     reach = target or d.behaviour
-    cf = w.get("counterfactual")
-    feasible = bool(w["target_permitted"]) if target else d.behaviour != rec["behaviour"]
-    extra = {}
-    if target and not w["target_permitted"] and cf and cf.get("status") in ("optimal", "feasible"):
+    feasible = bool(w.target_permitted) if target else d.behaviour != rec["behaviour"]
+    extra, final = {}, dict(d.state)
+    if target and not w.target_permitted and cf is not None and cf.status in ("optimal", "feasible"):
         feasible = True
-        extra = {k: v for k, v in cf["changes"].items() if k not in changes or v["to"] != changes[k]}
-    conds = conditions_of(env, reach) if reach else []
-    final = dict(w["decision"].state)
-    if extra and cf.get("state"):
-        final = dict(cf["state"])
-    req = env.spec.behaviours[reach].requires if reach else ()
+        extra = {k: v for k, v in cf.changes.items() if k not in changes or v["to"] != changes[k]}
+        final = dict(cf.state) if cf.state else final
+    conds = conditions_of(env, reach)
+    req = env.spec.behaviours[reach].requires
     used = [c for c in env.spec.constraints if c in req] or list(d.binding)
-    facts = {k: v for k, v in changes.items()}
+    facts = dict(changes)
     facts.update({f"P.{p}": env.spec.parameters[p].value
                   for c in used for p in sorted(env.spec.constraints[c].parameters)})
     mem.steps, mem.target = steps, target
-    mem.proposal = Proposal(reach, conds, rec["t"]) if feasible and reach != rec["behaviour"] else None
+    mem.proposal = Proposal(reach, conds, rec["t"], final, sorted(changes) + sorted(extra)) \
+        if feasible and reach != rec["behaviour"] else None
     content = {"changes": {k: {"from": state.get(k), "to": v} for k, v in changes.items()},
-               "target": target, "target_permitted": w["target_permitted"], "feasible": feasible,
+               "target": target, "target_permitted": w.target_permitted, "feasible": feasible,
                "hypothetical_behaviour": d.behaviour, "hypothetical_binding": list(d.binding),
                "extra_changes": extra, "conditions": conds, "reach": reach,
-               "counterfactual": cf, "final_state": final, "values": env.values(final),
-               "margins": env.margins(final), "before": rec["behaviour"], "own_vars": sorted(changes)}
+               "final_state": final, "values": env.values(final), "margins": env.margins(final),
+               "before": rec["behaviour"], "own_vars": sorted(changes), "start": dict(state)}
+    if cf is not None:
+        content["counterfactual"] = cf.to_json()
+    why_not_there = None
     if target and not feasible:
-        wn = engine.why_not(env, w["decision"].state, target, cores=True)
-        content["why_not"] = wn
-        used = [v["constraint"] for v in wn["violated"]] or used
-    return Answer("what_if", rec["t"], rec["behaviour"], content, used, facts)
+        why_not_there = env.why_not(d.state, target, cores=True)
+        content["why_not"] = why_not_there
+        used = [f.id for f in why_not_there.violated] or used
+    return Answer("what_if", rec["t"], rec["behaviour"], content, used, facts, result=(w, why_not_there))
+
+
+def _composed(s, q: Query, rec: dict):
+    """The steps of this what-if: new ones, the last ones with a new amount ("what about
+    2 m?"), or the last ones plus new ones ("and if ... too?"); (steps, follow-up?)."""
+    mem = s.memory
+    if q.parameters and not q.steps:                # "what if d_min were 1?": P is certified
+        return _refused(s, rec, refuse_parameters(s.env.spec, tuple(q.parameters))), False
+    if q.amount is not None and not q.steps:
+        last = next((i for i in range(len(mem.steps) - 1, -1, -1)
+                     if mem.steps[i].action and s.lex.actions[mem.steps[i].action].move is not None
+                     or mem.steps[i].var), None)
+        if last is None:
+            return _ask_back(s, rec, f"{_num(q.amount.value)} {q.amount.unit or ''} of what? "
+                             "Say, for example, \"what if I step back 2 m\"."), False
+        old = mem.steps[last]
+        new = Step(old.action, q.amount.value, old.var, old.options,
+                   q.amount.value if old.var else old.value, old.clear, old.facts, q.amount.unit)
+        return mem.steps[:last] + [new] + mem.steps[last + 1:], True
+    if q.steps and mem.steps and (q.more or q.text.strip().lower().startswith(("and ", "also ", "plus "))):
+        return mem.steps + q.steps, True
+    return list(q.steps), False
+
+
+def _target(s, q: Query, rec: dict, steps, follow: bool) -> str | None:
+    if q.behaviours:
+        opts = q.behaviours[0]
+        return next((x for x in opts if x != rec["behaviour"]), opts[0])
+    target = next((s.lex.actions[x.action].target for x in steps
+                   if x.action and s.lex.actions[x.action].target), None)
+    return target if target is not None or not follow else s.memory.target
 
 
 def command(s, q: Query, rec: dict) -> Answer:
     env, mem = s.env, s.memory
-    if q.go_ahead and mem.proposal is not None:
-        b = mem.proposal.behaviour
+    proposal = mem.proposal if q.go_ahead else None
+    if proposal is not None:
+        b = proposal.behaviour
     elif q.go_ahead and q.behaviours:
         b = q.behaviour(conservative=True)
     elif q.go_ahead:
         return _ask_back(s, rec, "Do what? Ask me a what-if first (for example "
-                         + _example_what_if(s.lex) + "), or name a mode.", intent="command")
+                         + _example_what_if(s) + "), or name a mode.", intent="command")
     else:
         b = q.behaviour(prefer=None, conservative=True)
     d = s.controller.request(b)                     # the controller decides, as always
@@ -325,42 +331,72 @@ def command(s, q: Query, rec: dict) -> Answer:
                "values": env.values(state), "margins": d.margins}
     if accepted:
         cids = list(env.spec.behaviours[b].requires)
-        facts = constraint_facts(env, conds or cids, state)
+        w = env.why(state, b, sufficient=False)
+        facts = grounding(w.constraints[c] for c in (conds or cids))
+        result = None
         mem.proposal = None
         mem.steps = []
     else:
-        wn = engine.why_not(env, state, b, cores=s.cores)
-        content["why_not"] = wn
-        cids = [v["constraint"] for v in wn["violated"]]
-        facts = constraint_facts(env, cids, state)
+        result = env.why_not(state, b, cores=s.cores)
+        content["why_not"] = result
+        cids = [f.id for f in result.violated]
+        facts = grounding(result.violated)
+        if proposal is not None:                    # the what-if assumed readings that are not so now
+            read = set().union(*(env.spec.constraints[c].variables for c in env.spec.behaviours[b].requires))
+            content["differs"] = {v: {"what_if": proposal.state.get(v), "now": state.get(v)}
+                                  for v in env.spec.variables if v in read
+                                  and not same_value(proposal.state.get(v), state.get(v))}
     mem.constraints = cids
     mem.t, mem.behaviour = d_t(s, rec), d.behaviour
-    a = Answer("command", d_t(s, rec), d.behaviour, content, cids, facts, request=b, decision=d)
-    return a
+    return Answer("command", d_t(s, rec), d.behaviour, content, cids, facts, request=b, decision=d, result=result)
 
 
 def d_t(s, rec) -> float:
     return s.controller.t if s.controller.t is not None else rec["t"]
 
 
+# status questions without a named variable: (cue, which variables it asks about)
+_STATUS_CUES = [
+    (re.compile(r"\bhow (far|close|near)\b|\bdistance\b"), lambda voice, v: voice.unit(v) in ("m", "cm", "mm", "ft")
+     and v.split(".")[-1] not in ("x", "y", "z")),
+    (re.compile(r"\bhow (fast|quick|quickly|slow|slowly)\b|\bspeed\b"), lambda voice, v: voice.unit(v) in ("m/s", "km/h", "mm/s")
+     or "speed" in v.split(".")[-1]),
+    (re.compile(r"\bhow heavy\b|\bweight\b"), lambda voice, v: voice.unit(v) in ("kg", "t", "g")),
+]
+
+
 def status(s, q: Query, rec: dict) -> Answer:
     env = s.env
     state = rec["state"]
     values = env.values(state)
-    asked = [v for v in q.variables if v in values]
-    if not asked and re.search(r"\bhow (far|close|near)\b|\bdistance\b", q.text.lower()):
-        asked = [v for v, words in s.lex.variable_words.items() if "distance" in words and v in values]
-    facts = {v: values[v] for v in asked}
+    asked = [v for v in dict.fromkeys(q.variables) if v in values or v in env.spec.variables]
+    if not asked:
+        text = q.text.lower()
+        for cue, fits in _STATUS_CUES:
+            if cue.search(text):
+                asked = [v for v in list(env.spec.defines) + list(env.spec.variables) if fits(s.voice, v)]
+                break
+        mine = re.search(r"\b(i|my|me)\b", text) and not re.search(r"\b(you|your)\b", text)
+        narrowed = [v for v in asked if s.lex.owner(v) == ("you" if mine else "me")]
+        asked = narrowed or asked
+    facts = {v: values.get(v) for v in asked}
     cids = list(rec.get("binding") or [])
     s.memory.discuss(rec["t"], rec["behaviour"])
     return Answer("status", rec["t"], rec["behaviour"],
                   {"asked": asked, "values": values, "request": rec.get("request"),
-                   "candidate": rec.get("candidate"), "binding": cids, "active": rec.get("active", [])},
+                   "candidate": rec.get("candidate"), "binding": cids, "active": list(rec.get("active") or [])},
                   cids, facts)
 
 
 def unknown(s, q: Query, rec: dict) -> Answer:
-    return Answer("unknown", rec["t"], rec["behaviour"], {"examples": examples(s.lex, rec)})
+    return Answer("unknown", rec["t"], rec["behaviour"], {"examples": examples(s, rec)})
+
+
+def unanswered(s, text: str, reason: str) -> Answer:
+    """A question the dialogue could not answer (recorded, never fatal)."""
+    rec = s.timeline.last() if s.t is None else (s.timeline.at(s.t) or s.timeline.last())
+    t, b = (rec["t"], rec["behaviour"]) if rec else (None, None)
+    return Answer("unknown", t, b, {"unanswered": reason}, text=f"I could not answer that: {reason}")
 
 
 def _refused(s, rec, e: Refused) -> Answer:
@@ -385,25 +421,30 @@ def _ask_back(s, rec, question: str, intent: str = "what_if") -> Answer:
 
 
 def _num(v: float) -> str:
-    return f"{v:g}"
+    from .grammar import num
+    return num(v)
 
 
-def _example_what_if(lex) -> str:
-    a = next((a for a in lex.actions.values()), None)
+def _example_what_if(s) -> str:
+    lex = s.lex
+    a = next(iter(lex.actions.values()), None)
     if a is not None:
         return f"\"what if I {a.words[0]}{' 1 m' if a.move else ''}?\""
     v = next((v for v, var in lex.env.spec.variables.items() if var.actionable and var.type.kind == "real"), None)
-    return f"\"what if {v} = {lex.env.spec.variables[v].range[1]:g}?\"" if v else "\"what if ... = ...?\""
+    if v is None:
+        return "\"what if ... = ...?\""
+    return f"\"what if {lex.variable_name(v)} = {_num(float(lex.env.spec.variables[v].range[1]))}?\""
 
 
-def examples(lex, rec: dict) -> list[str]:
+def examples(s, rec: dict) -> list[str]:
     """What can be asked, in this envelope's own words."""
+    voice, lex = s.voice, s.lex
     b = rec["behaviour"]
     other = next((x for x in lex.env.spec.behaviours if x != b), b)
     ent = next((e for e in lex.entities.values() if e.words), next(iter(lex.entities.values()), None))
-    out = [f"Why did you {lex.behaviour_name(b)}?", f"Why didn't you {lex.behaviour_name(other)}?",
-           f"What if ... ? e.g. {_example_what_if(lex)}"]
+    out = [f"\"Why did you {voice.verb(b)}?\"", f"\"Why didn't you {voice.verb(other)}?\"",
+           f"\"What if ...?\", for example {_example_what_if(s)}"]
     if ent is not None:
-        out.append(f"Was it {ent.name}?")
-    out += ["Do it. (after a what-if that works)", "What are you doing?"]
+        out.append(f"\"Was it {ent.name}?\"")
+    out += ["\"Do it.\" (after a what-if that works)", "\"What are you doing?\""]
     return out

@@ -10,6 +10,7 @@ import math
 
 from ..errors import QueryError
 from ..state import reading_problem
+from .grammar import num
 from .lexicon import Lexicon
 from .understand import Step
 
@@ -25,7 +26,8 @@ class Ambiguous(QueryError):
 class Refused(QueryError):
     """A what-if that is not answered by guessing: a value outside a variable's declared
     range, a fraction for an integer, a certified parameter, or a position computed from an
-    unusable reading. `kind` is range | integer | parameter | reading; `info` the details."""
+    unusable reading. `kind` is range | integer | parameter | reading | entity | value | number;
+    `info` the details."""
 
     def __init__(self, message: str, kind: str, **info):
         self.kind, self.info = kind, info
@@ -41,19 +43,20 @@ def apply_steps(lex: Lexicon, state: dict, steps: list[Step], entities=()) -> di
         if s.params:
             raise refuse_parameters(spec, s.params, s)
         if s.clear is not None:
-            facts = s.clear or {k: v for e in entities for k, v in lex.entities[e].facts.items()
-                                if "none" in getattr(spec.variables[k].type, "values", ())}
+            facts = s.clear or (dict(lex.entities[entities[0]].facts) if entities else {})   # "it": the first
             if not facts:
-                raise QueryError("what should be gone? Name it, e.g. \"what if the "
+                raise QueryError("what should be gone? Name it, for example \"what if the "
                                  + next((e.name.removeprefix("the ") for e in lex.entities.values() if e.words), "...")
                                  + " leaves?\"")
-            for v in facts:
-                cur[v] = "none"
+            for v, value in facts.items():
+                cur[v] = _without(lex, v, value)
+        elif s.facts is not None:
+            cur.update(s.facts)
         elif s.action is not None:
             a = lex.actions[s.action]
             cur.update(a.set)
             if a.move is not None:
-                amount = a.amount if s.amount is None else s.amount
+                amount = a.amount if s.amount is None else _number("the amount", s.amount)
                 _radial(spec, cur, a.move, a.anchor, delta=a.sign * amount)
         elif s.var == "distance":
             mover = next(a for a in lex.actions.values() if a.move is not None)
@@ -67,7 +70,25 @@ def apply_steps(lex: Lexicon, state: dict, steps: list[Step], entities=()) -> di
                 _radial(spec, cur, mover.move, mover.anchor, to=_distance(var, s.value))
             else:
                 cur[var] = _typed(spec.variables[var], s.value, s.unit)
-    return {k: v for k, v in cur.items() if state.get(k) != v or k not in state}
+    return {k: v for k, v in cur.items() if state.get(k) != v or k not in state
+            or isinstance(v, bool) != isinstance(state.get(k), bool)}
+
+
+def _without(lex: Lexicon, v: str, value):
+    """The reading of `v` once the entity with fact v = value is gone: "none" for an enum
+    that has it, the other value of a two-valued enum, the negation of a bool; anything else
+    is refused (nothing is guessed)."""
+    var = lex.env.spec.variables[v]
+    kind = var.type.kind
+    if kind == "bool":
+        return not value
+    if kind == "enum" and "none" in var.type.values:
+        return "none"
+    if kind == "enum" and len(var.type.values) == 2:
+        return next(x for x in var.type.values if x != value)
+    others = ", ".join(x for x in var.type.values if x != value) if kind == "enum" else "a number"
+    raise Refused(f"I can't tell what {v} would be instead of {_g(value)}: say which ({others}).",
+                  "entity", variable=v, value=value)
 
 
 def _choose(lex: Lexicon, s: Step) -> str:
@@ -99,12 +120,17 @@ def refuse_parameters(spec, params: tuple[str, ...], s: Step | None = None) -> R
 
 
 def _g(v) -> str:
-    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v).lower()
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return num(float(v)) if abs(v) < 1e6 else f"{v:g}"
+    return str(v).lower()
 
 
 def _number(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
         raise Refused(f"{name} is a number, not {value!r}", "range", variable=name, value=value)
+    if not math.isfinite(value):
+        raise Refused("I can't answer that what-if: that number is too large to work with (it overflows "
+                      "to infinity), and I don't guess what you meant.", "number", variable=name, value=None)
     return float(value)
 
 
@@ -126,42 +152,48 @@ def _typed(var, value, unit: str | None = None):
             value *= 100.0                               # "70 %" of a 0..100 reading
         lo, hi = var.range
         if not lo <= value <= hi:
-            raise Refused(f"I can't answer that what-if: {var.name} = {value:g} is outside its declared "
+            raise Refused(f"I can't answer that what-if: {var.name} = {_g(value)} is outside its declared "
                           f"range [{lo:g}, {hi:g}]" + (" (for a percentage, write %, e.g. 70 %)" if hi <= 1.0 < value <= 100
                                                         and unit != "%" else "") + ".",
                           "range", variable=var.name, value=value, range=[lo, hi])
         if kind == "int":
             if value != int(value):
-                raise Refused(f"I can't answer that what-if: {var.name} is a whole number, not {value:g}.",
+                raise Refused(f"I can't answer that what-if: {var.name} is a whole number, not {_g(value)}.",
                               "integer", variable=var.name, value=value)
             return int(value)
         return value
     if kind == "bool":
-        return bool(value)
+        if not isinstance(value, bool):
+            raise Refused(f"I can't answer that what-if: {var.name} is yes or no, not {_g(value)}.",
+                          "value", variable=var.name, value=value)
+        return value
     if value not in var.type.values:
-        raise QueryError(f"{var.name} is one of {', '.join(var.type.values)}, not {value!r}")
+        raise Refused(f"I can't answer that what-if: {var.name} is one of {', '.join(var.type.values)}, "
+                      f"not {_g(value)}.", "value", variable=var.name, value=value)
     return value
 
 
 def _radial(spec, cur: dict, point, anchor, delta: float | None = None, to: float | None = None) -> None:
-    """Move `point` along the line from `anchor`: by `delta` metres, or to distance `to`."""
+    """Move `point` along the line from `anchor` (variables or a fixed point): by `delta`
+    metres, or to distance `to`."""
     (px, py), (ax, ay) = point, anchor
-    bad = [{"variable": v, "problem": p} for v in (px, py, ax, ay)
+    bad = [{"variable": v, "problem": p} for v in (px, py, ax, ay) if isinstance(v, str)
            for p in [reading_problem(spec.variables[v], cur.get(v))] if p]
     if bad:                                      # never guess a position from a bad reading
         raise Refused("I can't work out where that would put you: "
                       + "; ".join(f"{b['variable']} is unusable ({b['problem']})" for b in bad)
                       + ". I never guess a position: with an unusable reading I fail safe and treat "
                         "every check that reads it as failed.", "reading", readings=bad)
-    dx, dy = cur[px] - cur[ax], cur[py] - cur[ay]
+    axv, ayv = (cur[a] if isinstance(a, str) else a for a in (ax, ay))
+    dx, dy = cur[px] - axv, cur[py] - ayv
     d = math.hypot(dx, dy)
     ux, uy = (dx / d, dy / d) if d > 1e-9 else (1.0, 0.0)
     new = max(0.0, d + delta) if to is None else max(0.0, to)
-    x, y = cur[ax] + ux * new, cur[ay] + uy * new
+    x, y = axv + ux * new, ayv + uy * new
     for name, v in ((px, x), (py, y)):
         lo, hi = spec.variables[name].range
         if not lo <= v <= hi:
-            raise Refused(f"I can't answer that what-if: it would put {name} at {v:.2f}, outside its "
-                          f"declared range [{lo:g}, {hi:g}].", "range", variable=name, value=round(v, 2),
-                          range=[lo, hi])
+            raise Refused(f"I can't answer that what-if: it would put {name} at {_g(v)}, outside its "
+                          f"declared range [{lo:g}, {hi:g}].", "range", variable=name,
+                          value=round(v, 2) if abs(v) < 1e6 else v, range=[lo, hi], moved=True)
     cur[px], cur[py] = round(x, 6), round(y, 6)

@@ -12,10 +12,13 @@ from .understand import Step
 
 @dataclass
 class Proposal:
-    """A feasible what-if: the behaviour it reaches and the constraints to keep."""
+    """A feasible what-if: the behaviour it reaches, the constraints to keep, and the
+    hypothetical state S' it was judged in (with the variables it assumed changed)."""
     behaviour: str
     conditions: list[str]
     t: float | None
+    state: dict = field(default_factory=dict)
+    assumed: list[str] = field(default_factory=list)
 
 
 @dataclass

@@ -91,66 +91,96 @@ def plot_timeline(trace, out: str, at: float | None = None, env=None) -> dict:
 
 
 def plot_map(env, trace, out: str, at: float | None = None, target: str | None = None) -> dict:
-    """Top-down map of the state at `at`: robot, worker, the d_min circle, the guidance zone,
-    and the counterfactual worker position for `target`, if asked."""
-    spec = env.spec
-    for v in ("human.x", "human.y", "robot.x", "robot.y"):
-        if v not in spec.variables:
-            raise QueryError(f"--map needs positions: {v} is not a variable of {env.id}")
+    """Top-down map of the state at `at` from the lexicon's [lexicon.map] (or every group with
+    .x/.y): the robot with its heading, the other points, the zones around the robot (turned
+    with its heading), and the counterfactual positions for `target`, if asked."""
+    from .lexicon import lexicon_of
+    from .maplayout import default_map
+    lex = lexicon_of(env)
+    anchor = next((a.anchor[0].split(".")[0] for a in lex.actions.values()
+                   if a.move is not None and isinstance(a.anchor[0], str)), None)
+    layout = lex.map or default_map(env.spec, anchor)
+    if layout is None:
+        raise QueryError(f"--map needs positions: {env.id} declares none (add [lexicon.map] with the "
+                         "robot's x, y and heading, see docs/dialogue.md)")
     rec = trace.at(at) if at is not None else trace.last()
     if rec is None:
         raise QueryError("no decision recorded at that time")
-    s = rec["state"]
-    rx, ry, hx, hy = s["robot.x"], s["robot.y"], s["human.x"], s["human.y"]
+    values = env.values(rec["state"])
+    pts = layout.positions(values)
+    missing = [label for label, x, y in pts if x is None or y is None]
+    (rlabel, rx, ry) = pts[0]
+    if rx is None or ry is None:
+        raise QueryError(f"--map: the robot's position is unusable at t = {rec['t']:g} "
+                         f"({layout.robot.x}, {layout.robot.y})")
+    heading = layout.resolve(values, layout.heading)
+    heading = 0.0 if heading is None else heading
     fig, ax = plt.subplots(figsize=(7.5, 7))
-    P = {p: q.value for p, q in spec.parameters.items()}
-    if "d_min" in P:
-        ax.add_patch(Circle((rx, ry), P["d_min"], fill=False, ls="--", lw=1.5, color="#c62828",
-                            label=f"d_min = {P['d_min']:g} m"))
-    if "guide_radius" in P:
-        ax.add_patch(Wedge((rx, ry), P["guide_radius"], 180, 360, color="#42a5f5", alpha=0.25,
-                           label=f"guidance zone ({P['guide_radius']:g} m, right side for heading +x)"))
-        if "guide_min" in P:
-            ax.add_patch(Circle((rx, ry), P["guide_min"], fill=False, ls=":", color="#1565c0",
-                                label=f"guide clearance {P['guide_min']:g} m"))
-    ax.plot([rx], [ry], marker="s", ms=14, color="#37474f", ls="", label="robot")
-    ax.plot([hx], [hy], marker="o", ms=12, color="#ef6c00", ls="", label="worker")
-    sep = math.hypot(hx - rx, hy - ry)
-    ax.plot([rx, hx], [ry, hy], color="#777", lw=1)
-    ax.annotate(f"{sep:.2f} m", ((rx + hx) / 2, (ry + hy) / 2), fontsize=9, color="#444",
-                xytext=(4, 4), textcoords="offset points")
-    pts = [(rx, ry), (hx, hy)]
+    centres = {"robot": (rx, ry)}
+    centres.update({p.name: (layout.resolve(values, p.x), layout.resolve(values, p.y))
+                    for p in layout.points if p.collection is None})
+    for i, z in enumerate(layout.zones):
+        r = layout.resolve(values, z.radius)
+        cx, cy = centres.get(z.around, (None, None))
+        if r is None or cx is None or cy is None:
+            continue
+        colour = PALETTE[(i + 3) % len(PALETTE)]
+        if z.start is None:
+            ax.add_patch(Circle((cx, cy), r, fill=False, ls="--", lw=1.5, color=colour, label=f"{z.label} ({r:g} m)"))
+        else:
+            ax.add_patch(Wedge((cx, cy), r, heading + z.start, heading + z.end, color=colour, alpha=0.25,
+                               label=f"{z.label} ({r:g} m)"))
+    ax.plot([rx], [ry], marker="s", ms=14, color="#37474f", ls="", label=rlabel)
+    a = math.radians(heading)
+    ax.annotate("", (rx + 0.8 * math.cos(a), ry + 0.8 * math.sin(a)), (rx, ry),
+                arrowprops={"arrowstyle": "->", "color": "#37474f", "lw": 2})
     info = {"out": str(out), "kind": "map", "t": rec["t"], "behaviour": rec["behaviour"],
-            "separation": sep}
+            "heading": heading, "points": {}, "missing": missing}
+    shown = [(rx, ry)]
+    for j, (label, x, y) in enumerate(pts[1:]):
+        if x is None or y is None:
+            continue
+        ax.plot([x], [y], marker="o", ms=12, color=PALETTE[(j + 2) % len(PALETTE)], ls="", label=label)
+        d = math.hypot(x - rx, y - ry)
+        ax.plot([rx, x], [ry, y], color="#777", lw=1)
+        ax.annotate(f"{d:.2f} m", ((rx + x) / 2, (ry + y) / 2), fontsize=9, color="#444",
+                    xytext=(4, 4), textcoords="offset points")
+        info["points"][label] = {"x": x, "y": y, "distance": d}
+        shown.append((x, y))
     if target is not None:
-        from . import grounding
         env.check_behaviour(target, "target")
-        cf = grounding.counterfactual(env, s, target)
-        info["counterfactual"] = {"status": cf.get("status"), "changes": cf.get("changes")}
-        st = cf.get("state")
-        if st:
-            tx, ty = st["human.x"], st["human.y"]
-            ax.plot([tx], [ty], marker="o", ms=12, mfc="none", mec="#2e7d32", mew=2.5, ls="",
-                    label=f"worker for {target} ({cf.get('status')})")
-            ax.annotate("", (tx, ty), (hx, hy), arrowprops={"arrowstyle": "->", "color": "#2e7d32", "lw": 1.5})
-            pts.append((tx, ty))
-    occ = [f"{k.split('.')[-1]}: {v}" for k, v in s.items() if k.startswith("env.") and isinstance(v, str) and v != "none"]
-    vis = s.get("env.visibility")
+        cf = env.counterfactual(rec["state"], target)
+        info["counterfactual"] = {"status": cf.status, "changes": cf.changes}
+        if cf.state:
+            after = layout.positions(env.values(cf.state))
+            for (label, x0, y0), (_, x1, y1) in zip(pts, after):
+                if None in (x0, y0, x1, y1) or (x0, y0) == (x1, y1):
+                    continue
+                ax.plot([x1], [y1], marker="o", ms=12, mfc="none", mec="#2e7d32", mew=2.5, ls="",
+                        label=f"{label} for {target} ({cf.status})")
+                ax.annotate("", (x1, y1), (x0, y0), arrowprops={"arrowstyle": "->", "color": "#2e7d32", "lw": 1.5})
+                shown.append((x1, y1))
     caption = f"t = {rec['t']:g} s  decision: {rec['behaviour']}"
-    if vis is not None:
-        caption += f"  visibility {vis:.2f}"
-    if occ:
-        caption += "\n" + ", ".join(occ)
+    shown_vars = [c for c in layout.caption if values.get(c) not in (None, "none")]
+    if shown_vars:
+        caption += "\n" + ", ".join(f"{c.split('.')[-1]}: {_show(values[c])}" for c in shown_vars)
     ax.set_title(caption, fontsize=10, loc="left")
-    r = max(3.0, max(math.hypot(x - rx, y - ry) for x, y in pts) + 1.0)
+    reach = [layout.resolve(values, z.radius) or 0.0 for z in layout.zones]
+    r = max([3.0] + [math.hypot(x - rx, y - ry) + 1.0 for x, y in shown] + [x + 0.5 for x in reach])
     ax.set_xlim(rx - r, rx + r)
     ax.set_ylim(ry - r, ry + r)
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
-    ax.set_xlabel("x (m, east)")
-    ax.set_ylabel("y (m, north)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return info
+
+
+def _show(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v).lower() if isinstance(v, bool) else str(v)

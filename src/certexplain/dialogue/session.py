@@ -45,6 +45,7 @@ class Session:
         self.role = check_role(role)
         self.memory = Memory()
         self.speaker = Speaker(env, self.lex)
+        self.voice = self.speaker.v
         self.controller = controller or Controller(env, self)
         self.cores = cores
         self.t = None
@@ -80,3 +81,13 @@ class Session:
         self.memory.last_intent = a.intent
         self.memory.history.append((text, a.text))
         return a
+
+    def ask_or_note(self, text: str, role: str | None = None) -> Answer:
+        """Like `ask`, but a question that cannot be answered is recorded as unanswered
+        (an Answer with `unanswered` and the reason) instead of raised: a scenario goes on."""
+        try:
+            return self.ask(text, role)
+        except QueryError as e:
+            a = answers.unanswered(self, text, str(e))
+            self.memory.history.append((text, a.text))
+            return a

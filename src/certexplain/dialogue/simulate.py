@@ -95,7 +95,7 @@ def simulate(env, scenario: Scenario, trace: str | Path, *, role: str = "worker"
                     if e.say is None:
                         continue
                     session.t = t
-                    a = session.ask(e.say, role=e.role)
+                    a = session.ask_or_note(e.say, role=e.role)
                     d = env.decide(state, request=ctl.standing)
                     live.records[-1] = record(d, t)
                     turn = Turn(t, e.say, a, e.role or session.role, d.behaviour)

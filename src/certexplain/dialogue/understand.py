@@ -31,7 +31,8 @@ class Step:
     var: str | None = None            # assignment target (a variable, or a definition)
     options: tuple[str, ...] = ()     # when the variable is ambiguous
     value: object = None
-    clear: dict | None = None         # entity facts to clear ("the forklift leaves")
+    clear: dict | None = None         # entity facts gone ("the forklift leaves", "the curtain is clear")
+    facts: dict | None = None         # entity facts there ("someone is at the outfeed")
     unit: str | None = None           # the unit the value was given in ("%", "m")
     params: tuple[str, ...] = ()      # certified parameters named ("the minimum separation"): refused
 
@@ -94,7 +95,9 @@ _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (s
                      r"\bhow are (you|things)\b|\bwhat is (happening|going on|BEH)( \?)?$|\breport\b|\bhow far\b|"
                      r"\bhow fast\b|\bwhat is (your|the|my) VAR\b|\bcurrent\w*\b|\bright now\b|\bsituation\b|"
                      r"\bwhat are you up to\b|\bare you BEH\b|\bwhat (is|was) (your|the) (decision|behaviour|behavior)\b|"
-                     r"\bhow is (it|everything) going\b|\bwhat now\b")
+                     r"\bhow is (it|everything) going\b|\bwhat now\b|\bVAR (am i|are you|are we|is it)\b|"
+                     r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so )?VAR \?$")
+_HOW = re.compile(r"\bhow (far|close|near|fast|quick|quickly|slow|slowly|heavy|high|low|long)\b")
 _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )*(BEH)\b|"
                       r"\b(switch|change|go|get|put yourself|move) (back )?(in)?to BEH\b|\bstart BEH\b|"
                       r"\benter BEH\b|\bBEH (now|please|mode|then)\b|\bi want you to BEH\b|\bplease BEH\b|"
@@ -104,7 +107,8 @@ _MORE = re.compile(r"\b(more|further|another|again|also|extra|additional|too|as 
 _CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
                     r"not there|was not there|were not there|without|mov\w* away|mov\w* off|no)\b")
 _PRONOUNS = {"it", "that", "they", "this"}
-_AT = re.compile(r"\b(?:at|around|about) (?:t ?= ?)?(-?\d+(?:\.\d+)?) ?(?:s|sec|secs|seconds)\b|\b(?:(?:at|around|about) )?t ?= ?(-?\d+(?:\.\d+)?)\b")
+_T = r"(-?(?:\d+(?:\.\d*)?|\.\d+)(?:e[+-]?\d+)?)"
+_AT = re.compile(r"\b(?:at|around|about) (?:t ?= ?)?" + _T + r" ?(?:s|sec|secs|seconds)\b|\b(?:(?:at|around|about) )?t ?= ?" + _T + r"(?![\w.])")
 _ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be",
                  "went", "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls",
                  "back", "up", "down", "only", "just", "set", "reaches", "reached", "had", "has",
@@ -115,9 +119,7 @@ def _match(lex: Lexicon, stems: list[str]) -> list[Mention]:
     """Longest-first, non-overlapping lexicon matches over the stems."""
     out: list[Mention] = []
     i, n = 0, len(stems)
-    by_first: dict[str, list] = {}
-    for p in lex.phrases:
-        by_first.setdefault(p.stems[0], []).append(p)
+    by_first = lex.by_first
     while i < n:
         best = None
         for p in by_first.get(stems[i], ()):
@@ -148,161 +150,215 @@ def _coded(toks: list[str], mentions: list[Mention], qty: list[Quantity]) -> str
     return " ".join(t for t in code if t is not None)
 
 
+@dataclass
+class _Utterance:
+    toks: list[str]
+    plain: str
+    coded: str
+    words: list[str]
+    mentions: list[Mention]
+    qty: list[Quantity]
+
+
+def _about(q: Query, u: _Utterance) -> bool:
+    return bool(re.search(r"\bwhat about\b|\bhow about\b", u.plain))
+
+
+def _what_if(q: Query, u: _Utterance) -> str | None:
+    if not _WHAT_IF.search(u.coded):
+        return None
+    if not q.steps:
+        bare = [x for x in u.qty if not any(m.start <= x.start < m.end for m in u.mentions)]
+        if bare:
+            q.amount = bare[0]
+        elif q.entities and _about(q, u):
+            return "clarify"
+        elif q.behaviours and _about(q, u):
+            return "why_not"
+    return "what_if"
+
+
+def _why(q: Query, u: _Utterance) -> str | None:
+    if not _WHY.search(u.coded):
+        return None
+    q.deeper = len(u.words) <= 3 and not q.behaviours and not q.entities
+    return "why"
+
+
+# Intent rules, first match wins: (intent, test) or a function that returns the intent.
+_RULES = [
+    _what_if,
+    ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
+    ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
+    _why,
+    ("clarify", lambda q, u: _CLARIFY.search(u.coded) and re.search(r"\b(which|what|mean)\b", u.plain)),
+    ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
+    ("command", lambda q, u: q.behaviours and _COMMAND.search(u.coded)),
+    ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
+    ("clarify", lambda q, u: q.entities),
+]
+
+
 def understand(text: str, lex: Lexicon) -> Query:
     """Classify one utterance and extract its arguments."""
-    at = _AT.search(normalise(text))
-    toks = tokens(_AT.sub(" ", normalise(text)) if at else text)
-    st = [stem(t) for t in toks]
+    norm = normalise(text)
+    at = _AT.search(norm)
+    toks = tokens(_AT.sub(" ", norm) if at else text)
     qty = quantities(toks)
-    mentions = [m for m in _match(lex, st)
+    mentions = [m for m in _match(lex, [stem(t) for t in toks])
                 if not any(q.start <= m.start and m.end <= q.end for q in qty)]
-    coded = _coded(toks, mentions, qty)
     plain = " ".join(toks)
+    u = _Utterance(toks, plain, _coded(toks, mentions, qty), [t for t in toks if t not in "!?."], mentions, qty)
     q = Query(text=text, intent="unknown")
     q.behaviours = [m.keys for m in mentions if m.kind == "behaviour"]
     q.entities = [k for m in mentions if m.kind == "entity" for k in m.keys[:1]]
     q.variables = [m.keys[0] for m in mentions if m.kind == "variable"]
     q.more = bool(_MORE.search(plain))
-    q.parameters = _parameters(lex, normalise(text), toks, mentions)
+    q.parameters = _parameters(lex, norm, toks, mentions)
     if at:
         q.at = float(at.group(1) or at.group(2))
-
-    words = [t for t in toks if t not in "!?."]
-    if words and set(words) <= _GO and _GO_KEYS.search(plain):
+    if u.words and set(u.words) <= _GO and _GO_KEYS.search(plain):
         q.intent, q.go_ahead = "command", True
         return q
-
-    steps = _steps(lex, toks, mentions, qty, plain)
-    q.steps = steps
-    if _WHAT_IF.search(coded):
-        q.intent = "what_if"
-        if not steps:
-            bare = [x for x in qty if not any(m.start <= x.start < m.end for m in mentions)]
-            if bare:
-                q.amount = bare[0]
-            elif q.entities and re.search(r"\bwhat about\b|\bhow about\b", plain):
-                q.intent = "clarify"
-            elif q.behaviours and re.search(r"\bwhat about\b|\bhow about\b", plain):
-                q.intent = "why_not"
-        return q
-    if _WHY_NOT.search(coded):
-        q.intent = "why_not"
-        return q
-    if q.entities and _CLARIFY.search(coded):
-        q.intent = "clarify"
-        return q
-    if _WHY.search(coded):
-        q.intent = "why"
-        q.deeper = len(words) <= 3 and not q.behaviours and not q.entities
-        return q
-    if _CLARIFY.search(coded) and re.search(r"\b(which|what|mean)\b", plain):
-        q.intent = "clarify"
-        return q
-    if _STATUS.search(coded):
-        q.intent = "status"
-        return q
-    if q.behaviours and _COMMAND.search(coded):
-        q.intent = "command"
-        return q
-    if steps and ("?" in toks or re.search(r"\bif\b", plain)):
-        q.intent = "what_if"
-        return q
-    if q.entities:
-        q.intent = "clarify"
+    q.steps = _steps(lex, toks, mentions, qty)
+    for rule in _RULES:
+        intent = rule(q, u) if callable(rule) else (rule[0] if rule[1](q, u) else None)
+        if intent:
+            q.intent = intent
+            break
     return q
 
 
-def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity], plain: str) -> list[Step]:
-    """The hypothetical changes named: actions with amounts, assignments, entities cleared."""
-    used: set[int] = set()
-    steps: list[Step] = []
-    spec = lex.env.spec
+# Hypothetical steps --------------------------------------------------------------------
+_TRUE_WORDS = {"true", "yes", "on"}
+_FALSE_WORDS = {"false", "no", "off"}
+_PRESENT = re.compile(r"\b(is|are|was|were|be|there|present|back|here|comes?|came|enters?|entered|"
+                      r"arrives?|arrived|returns?|returned|shows? up|appears?|appeared)\b")
 
-    def number_after(end: int, limit: int = 3):
-        for i, x in enumerate(qty):
-            if i not in used and end <= x.start <= end + limit:
-                return i
-        return None
 
-    def number_before(start: int, limit: int = 3):
-        for i, x in reversed(list(enumerate(qty))):
-            if i not in used and start - limit <= x.end <= start:
-                return i
-        return None
+class _Steps:
+    """The hypothetical changes named in one utterance, read pass by pass (see PASSES)."""
 
-    ordered = sorted(mentions, key=lambda m: m.start)
-    for k, m in enumerate(ordered):
-        if m.kind != "variable":
-            continue
+    def __init__(self, lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Quantity]):
+        self.lex, self.spec, self.toks, self.qty = lex, lex.env.spec, toks, qty
+        self.ordered = sorted(mentions, key=lambda m: m.start)
+        self.used: set[int] = set()               # quantities consumed
+        self.taken: set[int] = set()              # entity mentions consumed (by position)
+        self.steps: list[Step] = []
+
+    def number_at(self, j: int) -> int | None:
+        return next((i for i, x in enumerate(self.qty) if x.start == j and i not in self.used), None)
+
+    def number_near(self, m: Mention, limit: int = 3) -> int | None:
+        after = [i for i, x in enumerate(self.qty) if i not in self.used and m.end <= x.start <= m.end + limit]
+        before = [i for i, x in enumerate(self.qty) if i not in self.used and m.start - limit <= x.end <= m.start]
+        return after[0] if after else (before[-1] if before else None)
+
+    def at(self, j: int, kind: str) -> Mention | None:
+        return next((x for x in self.ordered if x.start == j and x.kind == kind), None)
+
+    def clearable(self, facts: dict) -> bool:
+        return all("none" in self.spec.variables[v].type.values for v in facts
+                   if self.spec.variables[v].type.kind == "enum")
+
+    # passes ------------------------------------------------------------------------
+    def assignment(self, m: Mention) -> None:
+        """ "x = 8", "visibility were 0.7", "the zone is zone c", "guiding is true"."""
         j = m.end
-        while j < len(toks) and toks[j] in _ASSIGN_WORDS:
+        while j < len(self.toks) and self.toks[j] in _ASSIGN_WORDS:
             j += 1
-        nxt = next((x for x in ordered if x.start == j), None)
-        qi = next((i for i, x in enumerate(qty) if x.start == j and i not in used), None)
+        qi, ent = self.number_at(j), self.at(j, "entity")
+        key = m.keys[0]
         if qi is not None:
-            used.add(qi)
-            steps.append(Step(var=m.keys[0], options=_options(lex, m, toks), value=qty[qi].value,
-                              unit=qty[qi].unit, params=_qualified(lex, m, toks)))
-        elif nxt is not None and nxt.kind == "entity":
-            e = lex.entities[nxt.keys[0]]
+            self.used.add(qi)
+            x = self.qty[qi]
+            self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=x.value,
+                                   unit=x.unit, params=_qualified(self.lex, m, self.toks)))
+        elif ent is not None:
+            self.taken.add(ent.start)
+            e = self.lex.entities[ent.keys[0]]
             var = next(iter(e.facts))
-            steps.append(Step(var=var, value=e.facts[var]))
-        elif j < len(toks) and toks[j] in ("true", "false", "yes", "no", "on", "off"):
-            steps.append(Step(var=m.keys[0], options=_options(lex, m, toks),
-                              value=toks[j] in ("true", "yes", "on")))
+            self.steps.append(Step(var=var, value=e.facts[var]))
+        elif j < len(self.toks):
+            value = self.bool_word(key, self.toks[j])
+            if value is not None:
+                self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=value))
 
-    for m in ordered:
-        if m.kind != "action":
-            continue
-        a = lex.actions[m.keys[0]]
-        subject = next((x for x in ordered if x.kind == "entity" and 0 <= m.start - x.end <= 2), None)
-        if subject is not None and a.move is not None:
-            e = lex.entities[subject.keys[0]]
-            if all("none" in spec.variables[v].type.values for v in e.facts
-                   if spec.variables[v].type.kind == "enum"):
-                steps.append(Step(clear=dict(e.facts)))
-                continue
-        if a.move is not None and set(toks[max(0, m.start - 2):m.start]) & _PRONOUNS:
-            steps.append(Step(clear={}))             # "it moves away": the entity under discussion
-            continue
+    def bool_word(self, var: str, word: str) -> bool | None:
+        if word in _TRUE_WORDS or word in _FALSE_WORDS:
+            return word in _TRUE_WORDS
+        w = self.lex.variables.get(var)
+        for value, phrase in ((True, w.true if w else None), (False, w.false if w else None)):
+            if phrase and phrase.split()[-1].lower() == word:
+                return value
+        return None
+
+    def action(self, m: Mention) -> None:
+        """ "step back 2 m", "guide you", "the forklift moves away", "it moves off"."""
+        a = self.lex.actions[m.keys[0]]
+        if a.move is not None:
+            subject = next((x for x in self.ordered if x.kind == "entity" and 0 <= m.start - x.end <= 2), None)
+            if subject is not None and self.clearable(self.lex.entities[subject.keys[0]].facts):
+                self.taken.add(subject.start)
+                self.steps.append(Step(clear=dict(self.lex.entities[subject.keys[0]].facts)))
+                return
+            if set(self.toks[max(0, m.start - 2):m.start]) & _PRONOUNS:
+                self.steps.append(Step(clear={}))   # "it moves away": the entity under discussion
+                return
         amount = None
         if a.move is not None:
-            qi = number_after(m.end)
-            if qi is None:
-                qi = number_before(m.start)
+            qi = self.number_near(m)
             if qi is not None:
-                used.add(qi)
-                amount = qty[qi].value
-        steps.append(Step(action=a.id, amount=amount))
+                self.used.add(qi)
+                amount = self.qty[qi].value
+        self.steps.append(Step(action=a.id, amount=amount))
 
-    # "if I were 3 m away": the distance between the points an action moves
-    for i, x in enumerate(qty):
-        if i in used or x.unit != "m":
-            continue
-        after = toks[x.end:x.end + 2]
-        if after[:1] == ["away"] or after[:2] in (["from", "you"], ["from", "the"]):
-            mover = next((a for a in lex.actions.values() if a.move is not None), None)
-            if mover is not None:
-                used.add(i)
-                steps.append(Step(var="distance", value=x.value))
+    def distance(self) -> None:
+        """ "if I were 3 m away": the distance between the points an action moves."""
+        if not any(a.move is not None for a in self.lex.actions.values()):
+            return
+        for i, x in enumerate(self.qty):
+            after = self.toks[x.end:x.end + 2]
+            if i not in self.used and x.unit == "m" and (
+                    after[:1] == ["away"] or after[:2] in (["from", "you"], ["from", "the"])):
+                self.used.add(i)
+                self.steps.append(Step(var="distance", value=x.value))
 
-    if not steps and not any(m.kind == "entity" for m in mentions) and _CLEAR.search(plain) \
-            and set(toks) & _PRONOUNS:
-        steps.append(Step(clear={}))                 # "what if it leaves?"
-    assigned = {s.var for s in steps if s.var}
-    for m in ordered:
-        if m.kind != "entity" or any(s.clear for s in steps):
-            continue
-        e = lex.entities[m.keys[0]]
-        if any(v in assigned for v in e.facts):
-            continue
-        around = " ".join(toks[max(0, m.start - 3):m.end + 4])
-        if _CLEAR.search(around) and all("none" in spec.variables[v].type.values for v in e.facts
-                                          if spec.variables[v].type.kind == "enum"):
-            steps.append(Step(clear=dict(e.facts)))
-        elif any(spec.variables[v].actionable for v in e.facts):
-            steps.append(Step(var=next(iter(e.facts)), value=next(iter(e.facts.values()))))
-    return steps
+    def pronoun_gone(self) -> None:
+        if not self.steps and not any(m.kind == "entity" for m in self.ordered) \
+                and _CLEAR.search(" ".join(self.toks)) and set(self.toks) & _PRONOUNS:
+            self.steps.append(Step(clear={}))   # "what if it leaves?"
+
+    def entity(self, m: Mention) -> None:
+        """ "the forklift leaves" / "the outfeed curtain is clear" (gone); "someone is at the
+        outfeed" (there); an actionable entity named alone is there."""
+        if m.start in self.taken or any(s.clear for s in self.steps):
+            return
+        e = self.lex.entities[m.keys[0]]
+        if any(v in {s.var for s in self.steps if s.var} for v in e.facts):
+            return
+        near = self.toks[max(0, m.start - 3):m.start] + ["|"] + self.toks[m.end:m.end + 4]
+        if _CLEAR.search(" ".join(near)):
+            self.steps.append(Step(clear=dict(e.facts)))
+        elif _PRESENT.search(" ".join(near)) or any(self.spec.variables[v].actionable for v in e.facts):
+            self.steps.append(Step(facts=dict(e.facts)))
+
+
+PASSES = [("variable", _Steps.assignment), ("action", _Steps.action), (None, _Steps.distance),
+          (None, _Steps.pronoun_gone), ("entity", _Steps.entity)]
+
+
+def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity]) -> list[Step]:
+    """The hypothetical changes named: assignments, actions with amounts, distances, entities
+    gone or there - one pass each, in PASSES order (earlier passes consume what they read)."""
+    r = _Steps(lex, toks, mentions, qty)
+    for kind, fn in PASSES:
+        if kind is None:
+            fn(r)
+        else:
+            for m in [x for x in r.ordered if x.kind == kind]:
+                fn(r, m)
+    return r.steps
 
 
 _QUAL_BEFORE = {"minimum", "min", "maximum", "max", "required", "allowed", "permitted", "safety",

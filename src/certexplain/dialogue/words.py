@@ -16,7 +16,9 @@ _CONTRACTIONS = [
     (r"n't\b", " not"), (r"\blet'?s\b", "let us"), (r"'re\b", " are"), (r"'ll\b", " will"),
     (r"'ve\b", " have"), (r"'d\b", " would"), (r"\bi'?m\b", "i am"), (r"'s\b", " is"),
 ]
-_TOKEN = re.compile(r"[a-z_][a-z0-9_]*(?:\.[a-z_][a-z0-9_]*)+|(?<![\w.])-?\d+(?:\.\d+)?|\d+(?:\.\d+)?|\.\d+|[a-z]+|[=<>%?!]")
+_NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)(?:e[+-]?\d+)?"          # 3, 0.5, .5, 1e-3, 2.5e+4
+_TOKEN = re.compile(r"[a-z_][a-z0-9_]*(?:\.[a-z_][a-z0-9_]*)+|(?<![\w.])-?" + _NUMBER + "|" + _NUMBER
+                    + r"|[a-z]+|[=<>%?!]")
 
 NUMBERS = {"zero": 0, "one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6,
            "seven": 7, "eight": 8, "nine": 9, "ten": 10, "eleven": 11, "twelve": 12,
@@ -44,7 +46,7 @@ def normalise(text: str) -> str:
     for pat, rep in _CONTRACTIONS:
         t = re.sub(pat, rep, t)
     t = re.sub(r"(?<=[a-z])-(?=[a-z])", " ", t)
-    t = re.sub(r"(?<=\d)(?=[a-z%])", " ", t)          # "2m" -> "2 m", "70%" -> "70 %"
+    t = re.sub(r"(?<=\d)(?!e[+-]?\d)(?=[a-z%])", " ", t)   # "2m" -> "2 m", "70%" -> "70 %"; not 1e-3
     return t
 
 
@@ -87,7 +89,7 @@ class Quantity:
 def _number_at(toks: list[str], i: int) -> tuple[float, int] | None:
     """A number starting at token i (digits or words, "one and a half", "half a"), with its end."""
     t = toks[i]
-    if re.fullmatch(r"-?\d+(?:\.\d+)?|\.\d+", t):
+    if re.fullmatch("-?" + _NUMBER, t):
         v, j = float(t), i + 1
     elif t in NUMBERS:
         v, j = float(NUMBERS[t]), i + 1
