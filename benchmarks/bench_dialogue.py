@@ -45,7 +45,7 @@ def bench_turns(env, tmp: Path, n: int) -> None:
     for name, (text, role) in cases.items():
         times = []
         for i in range(n):
-            s.memory.discuss(None, None)                    # a fresh first-level turn each time
+            s.memory.forget()                    # a fresh first-level turn each time
             s.at(random.choice([15.0, 17.0, 18.0, 19.0, 20.0]))
             t0 = time.perf_counter()
             s.ask(text, role=role)
@@ -54,7 +54,7 @@ def bench_turns(env, tmp: Path, n: int) -> None:
     s.cores = True                                          # as `ask`/`chat` run: with blocking cores
     times = []
     for i in range(n):
-        s.memory.discuss(None, None)
+        s.memory.forget()
         s.at(random.choice([15.0, 17.0, 18.0, 19.0, 20.0]))
         t0 = time.perf_counter()
         s.ask("Why didn't you continue lifting?")
@@ -62,7 +62,7 @@ def bench_turns(env, tmp: Path, n: int) -> None:
     print(f"  {'why-not + cores':16s} {ms(times)}   (with the z3 blocking cores, as ask/chat answer)")
     times = []
     for i in range(max(5, n // 20)):
-        s.memory.discuss(None, None)
+        s.memory.forget()
         s.at(19.0)
         t0 = time.perf_counter()
         s.ask("What if I guide you past it manually?")

@@ -111,8 +111,8 @@ def why(s, q: Query, rec: dict) -> Answer:
             rec = earlier
         else:
             note = {"not_done": asked}
-    same = (rec["t"], rec["behaviour"]) == (mem.t, mem.behaviour) and mem.last_intent in ("why", "clarify")
-    mem.discuss(rec["t"], rec["behaviour"])
+    same = mem.same(rec) and mem.last_intent in ("why", "clarify")
+    mem.discuss(rec)
     if same and (q.deeper or asked is None or asked == rec["behaviour"]):
         mem.depth = min(mem.depth + 1, 2)
     level = mem.depth
@@ -170,7 +170,7 @@ def clarify(s, q: Query, rec: dict) -> Answer:
     facts = {c["variable"]: c["actual"] for c in checks}
     facts.update(causes(env, cids, state))
     mem.entities = list(dict.fromkeys(q.entities))
-    mem.discuss(rec["t"], rec["behaviour"])
+    mem.discuss(rec)
     return Answer("clarify", rec["t"], rec["behaviour"],
                   {"verdict": verdict, "checks": checks, "focus": cids, "values": values},
                   used or cids, facts)
@@ -200,7 +200,7 @@ def why_not(s, q: Query, rec: dict) -> Answer:
         w = env.why(state, sufficient=False)
         facts = grounding(w.constraints[c] for c in env.spec.behaviours[b].requires)
     facts.update(causes(env, violated, state))
-    mem.discuss(rec["t"], current)
+    mem.discuss(rec)
     mem.constraints = violated
     mem.target = b
     return Answer("why_not", rec["t"], current,
@@ -230,8 +230,7 @@ def _unnamed(lex, q: Query) -> str | None:
 def what_if(s, q: Query, rec: dict) -> Answer:
     env, mem, lex = s.env, s.memory, s.lex
     state = rec["state"]
-    if (rec["t"], rec["behaviour"]) != (mem.t, mem.behaviour):
-        mem.discuss(rec["t"], rec["behaviour"])
+    mem.discuss(rec)
     steps, follow = _composed(s, q, rec)
     if isinstance(steps, Answer):
         return steps
@@ -347,7 +346,7 @@ def command(s, q: Query, rec: dict) -> Answer:
                                   for v in env.spec.variables if v in read
                                   and not same_value(proposal.state.get(v), state.get(v))}
     mem.constraints = cids
-    mem.t, mem.behaviour = d_t(s, rec), d.behaviour
+    mem.t, mem.behaviour, mem.binding = d_t(s, rec), d.behaviour, tuple(d.binding)
     return Answer("command", d_t(s, rec), d.behaviour, content, cids, facts, request=b, decision=d, result=result)
 
 
@@ -381,7 +380,7 @@ def status(s, q: Query, rec: dict) -> Answer:
         asked = narrowed or asked
     facts = {v: values.get(v) for v in asked}
     cids = list(rec.get("binding") or [])
-    s.memory.discuss(rec["t"], rec["behaviour"])
+    s.memory.discuss(rec)
     return Answer("status", rec["t"], rec["behaviour"],
                   {"asked": asked, "values": values, "request": rec.get("request"),
                    "candidate": rec.get("candidate"), "binding": cids, "active": list(rec.get("active") or [])},

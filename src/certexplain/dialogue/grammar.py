@@ -59,8 +59,14 @@ def past(verb_phrase: str) -> str:
     return p + (" " + rest if rest else "")
 
 
+PARTICLES = {"down", "up", "on", "off", "back", "out", "away", "over", "in", "going", "forward",
+             "ahead", "slowly", "still", "around"}
+
+
 def is_verb_phrase(text: str) -> bool:
-    return text.split(" ", 1)[0].lower() in VERBS
+    """ "stop", "slow down", "keep going" (a verb, maybe with a particle), not "teach mode"."""
+    words = text.lower().split()
+    return bool(words) and words[0] in VERBS and (len(words) == 1 or (len(words) == 2 and words[1] in PARTICLES))
 
 
 def split_tail(text: str) -> tuple[str, str]:
@@ -106,10 +112,12 @@ class Clause:
         return f"{self.head} is required{self.tail}"
 
     def condition(self) -> str:
-        """After "if" / "as long as": "you stay within 1 m ...", or the rule named as holding."""
+        """After "if" / "as long as": "you stay within 1 m ...", "both curtains are clear",
+        else the rule named as holding."""
         if self.style == "instruction":
             return _second_person(self.head) + self.tail
-        return f"\"{self.head}\" holds{self.tail}"
+        plain = indicative(self.head) if self.style == "statement" else _comparative(self.head)
+        return (plain or f"\"{self.head}\" holds") + self.tail
 
     def rule(self) -> str:
         """On its own, as a requirement: "you must keep 1.5 m between us"."""
@@ -124,6 +132,46 @@ class Clause:
             m = re.match(r"be (\w+ing)\b", head)
             return ("keep " + head[3:] if m else head) + self.tail      # "be guiding me" -> "keep guiding me"
         return f"make sure \"{self.head}\" keeps holding{self.tail}"
+
+
+_PLURAL_HINTS = {"both", "all", "they", "we", "you", "these", "those"}
+_ADVERBS = {"still", "always", "also", "only", "then", "now"}
+_COMPARATIVE = re.compile(r"^(.+?) (at most|at least|no more than|no less than|less than|more than|below|above|"
+                          r"under|over|within|between|up to) (.+)$")
+_DETERMINERS = {"the", "my", "your", "a", "an", "its", "our", "their", "this", "that", "both", "all", "each", "every"}
+
+
+def indicative(head: str) -> str | None:
+    """A "must" statement as a plain one: "both curtains must be clear" -> "both curtains are
+    clear", "I must still see you" -> "I still see you"; None when there is no "must"."""
+    m = re.match(r"^(.*?)\bmust( not)?((?: (?:%s))*) (\w+)(.*)$" % "|".join(_ADVERBS), head)
+    if not m or not m.group(1).strip():
+        return None
+    subject, neg, adverbs, verb, rest = m.group(1).strip(), m.group(2), m.group(3), m.group(4), m.group(5)
+    words = subject.lower().split()
+    first, last = words[0], words[-1]
+    person = "I" if subject == "I" else "you" if first in ("you", "we", "they") and len(words) == 1 else \
+        "plural" if first in _PLURAL_HINTS or (last.endswith("s") and not last.endswith(("ss", "'s", "us", "is"))) else "it"
+    if verb == "be":
+        be = {"I": "am", "you": "are", "plural": "are", "it": "is"}[person]
+        return f"{subject} {be}{' not' if neg else ''}{adverbs}{rest}"
+    if neg:
+        return f"{subject} {'does' if person == 'it' else 'do'} not{adverbs} {verb}{rest}"
+    if person == "it":
+        verb = verb + ("es" if verb.endswith(("s", "sh", "ch", "x", "o")) else "s") \
+            if not (verb.endswith("y") and verb[-2:-1] not in "aeiou") else verb[:-1] + "ies"
+    return f"{subject}{adverbs} {verb}{rest}"
+
+
+def _comparative(head: str) -> str | None:
+    """ "effective speed at most 0.25 m/s" -> "the effective speed is at most 0.25 m/s"."""
+    m = _COMPARATIVE.match(head)
+    if not m or " " in m.group(1) and any(w in AUX for w in m.group(1).lower().split()):
+        return None
+    subject = m.group(1)
+    if subject.split()[0].lower() not in _DETERMINERS:
+        subject = "the " + subject
+    return f"{subject} is {m.group(2)} {m.group(3)}"
 
 
 def _strip_opener(head: str) -> str:

@@ -33,12 +33,27 @@ class Memory:
     proposal: Proposal | None = None
     last_intent: str | None = None
     history: list[tuple[str, str]] = field(default_factory=list)
+    live: bool = False                     # a running robot: time moves on within one discussion
+    binding: tuple = ()
 
-    def discuss(self, t: float | None, behaviour: str | None) -> None:
-        """Move the discussion to another decision: the why-depth and hypothetical restart."""
-        if (t, behaviour) != (self.t, self.behaviour):
+    def forget(self) -> None:
+        """No decision under discussion (the next question starts afresh)."""
+        self.t = self.behaviour = None
+        self.binding, self.depth, self.steps, self.target, self.proposal = (), 0, [], None, None
+
+    def same(self, rec: dict) -> bool:
+        """Is `rec` the decision under discussion? Over a recording, the same time and
+        behaviour; live, the same behaviour for the same reason (binding constraints)."""
+        if self.live:
+            return (rec["behaviour"], tuple(rec.get("binding") or ())) == (self.behaviour, self.binding)
+        return (rec["t"], rec["behaviour"]) == (self.t, self.behaviour)
+
+    def discuss(self, rec: dict) -> None:
+        """Move the discussion to the decision `rec`: if it is another decision, the
+        why-depth and the hypothetical restart."""
+        if not self.same(rec):
             self.depth = 0
             self.steps = []
             self.target = None
             self.proposal = None
-        self.t, self.behaviour = t, behaviour
+        self.t, self.behaviour, self.binding = rec["t"], rec["behaviour"], tuple(rec.get("binding") or ())

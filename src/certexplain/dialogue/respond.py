@@ -177,7 +177,7 @@ class Speaker:
             return ("the limit is " if len(limits) == 1 else "the limits are ") + join(limits) + "."
         checks = c["checks"]
         if c["verdict"] == "yes":
-            cause = v.cause(c["focus"], values)
+            cause = v.cause_template(c["focus"], values)
             names = [x["name"] for x in _unique(checks)]
             if cause and any(n in cause for n in names):
                 lowered = self._lowered(c["focus"], {x["variable"] for x in checks})
@@ -277,7 +277,7 @@ class Speaker:
         if diff:
             state = a.decision.state
             assumed = {k: x["what_if"] for k, x in diff.items()}
-            txt += ("; in the what-if " + join(v.state_words(list(diff), {**state, **assumed})) +
+            txt += ("; in the what-if " + join(v.state_words(list(diff), {**state, **assumed}, tense="were")) +
                     ", but now " + join(v.state_words(list(diff), state)))
         return txt + f", so I stay in {v.mode(a.decision.behaviour)}."
 

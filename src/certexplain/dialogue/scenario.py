@@ -9,7 +9,8 @@
 
     [motion]                             # optional closed loop: the robot moves as decided
     speed = "robot.speed"                # the variable holding the speed
-    x = "robot.x"                        # position variables (integrated along heading)
+    x = "robot.x"                        # position variables (integrated along heading; optional,
+                                         #   without them only the speed follows the decision)
     y = "robot.y"
     heading = 0                          # degrees, counter-clockwise from +x
     start = [0, 0]                       # initial position
@@ -57,8 +58,8 @@ class Event:
 @dataclass
 class Motion:
     speed: str
-    x: str
-    y: str
+    x: str | None              # position variables; None for a robot that does not travel
+    y: str | None
     heading: float
     speeds: dict[str, float]
     start: tuple[float, float] = (0.0, 0.0)
@@ -119,7 +120,7 @@ class Scenario:
         if self.envelope is not None and self.envelope != env.id:
             raise ScenarioError(f"{where}: written for envelope {self.envelope!r}, not {env.id!r}")
         spec = env.spec
-        moving = {self.motion.speed, self.motion.x, self.motion.y} if self.motion else set()
+        moving = {self.motion.speed, self.motion.x, self.motion.y} - {None} if self.motion else set()
         for name, keys in self.keys.items():
             if name not in spec.variables:
                 raise ScenarioError(f"{where}: keyframe variable {name!r} is not a variable of {env.id}")
@@ -221,11 +222,14 @@ def load_scenario(path: str | Path) -> Scenario:
         m = data["motion"]
         try:
             start = m.get("start", [0.0, 0.0])
-            motion = Motion(m["speed"], m["x"], m["y"], float(m.get("heading", 0.0)),
+            if ("x" in m) != ("y" in m):
+                raise KeyError("x")
+            motion = Motion(m["speed"], m.get("x"), m.get("y"), float(m.get("heading", 0.0)),
                             {k: _num(v, f"{path}: [motion] speeds.{k}") for k, v in m.get("speeds", {}).items()},
                             (_num(start[0], f"{path}: [motion] start"), _num(start[1], f"{path}: [motion] start")))
         except (KeyError, TypeError):
-            raise ScenarioError(f"{path}: [motion] needs speed, x, y (variable names) and speeds") from None
+            raise ScenarioError(f"{path}: [motion] needs speed (and x, y together, if the robot travels): "
+                                "variable names, and speeds") from None
     end = max([last_t] + [e.t for e in events])
     duration = _num(head.get("duration", end), f"{path}: [scenario] duration")
     return Scenario(head["id"], str(path), rate, duration, keys, events, motion,

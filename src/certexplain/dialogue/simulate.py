@@ -65,6 +65,8 @@ def simulate(env, scenario: Scenario, trace: str | Path, *, role: str = "worker"
     live = LiveTimeline()
     ctl = LiveController(env)
     session = Session(env, live, role=role, controller=ctl) if any(e.say for e in scenario.events) else None
+    if session is not None:
+        session.memory.live = True
     m = scenario.motion
     speed, pos = 0.0, None
     counts: Counter = Counter()
@@ -79,7 +81,9 @@ def simulate(env, scenario: Scenario, trace: str | Path, *, role: str = "worker"
             if m is not None:
                 if pos is None:
                     pos = list(m.start)
-                fixed = {m.speed: round(speed, 9), m.x: round(pos[0], 9), m.y: round(pos[1], 9)}
+                fixed = {m.speed: round(speed, 9)}
+                if m.x is not None:
+                    fixed.update({m.x: round(pos[0], 9), m.y: round(pos[1], 9)})
             state = scenario.state_at(t, env, fixed)
             ctl.state, ctl.t = state, t
             due = []

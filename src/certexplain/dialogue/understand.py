@@ -236,6 +236,17 @@ _PRESENT = re.compile(r"\b(is|are|was|were|be|there|present|back|here|comes?|cam
                       r"arrives?|arrived|returns?|returned|shows? up|appears?|appeared)\b")
 
 
+def _state_words(phrase: str | None) -> set[str]:
+    """The words that say a bool's value in its lexicon phrase: "the cell door is closed and
+    locked" -> {closed, locked} (those after is/are)."""
+    if not phrase:
+        return set()
+    words = tokens(phrase)
+    at = next((i for i, w in enumerate(words) if w in ("is", "are", "am")), None)
+    return {w for w in words[at + 1:] if w not in ("and", "or", "not", "the", "a", "an", "in", "its")} \
+        if at is not None else set()
+
+
 class _Steps:
     """The hypothetical changes named in one utterance, read pass by pass (see PASSES)."""
 
@@ -288,10 +299,9 @@ class _Steps:
         if word in _TRUE_WORDS or word in _FALSE_WORDS:
             return word in _TRUE_WORDS
         w = self.lex.variables.get(var)
-        for value, phrase in ((True, w.true if w else None), (False, w.false if w else None)):
-            if phrase and phrase.split()[-1].lower() == word:
-                return value
-        return None
+        said = {value: _state_words(phrase) for value, phrase in ((True, w.true), (False, w.false))} if w else {}
+        hits = [value for value, words in said.items() if word in words]
+        return hits[0] if len(hits) == 1 else None
 
     def action(self, m: Mention) -> None:
         """ "step back 2 m", "guide you", "the forklift moves away", "it moves off"."""

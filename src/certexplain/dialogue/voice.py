@@ -181,7 +181,9 @@ class Voice:
         if cmp is None or cmp[1] in ("eq", "ne"):
             return self.reason(cid, values)
         name, op, par = cmp
-        v, p = self.amount(name, values.get(name)), self.amount(par, self.spec.parameters[par[2:]].value)
+        limit = self.spec.parameters[par[2:]].value
+        v = self.amount(name, values.get(name))
+        p = self.amount(par, limit) if self.unit(par) or not self.unit(name) else self.amount(name, limit)
         if op in ("ge", "gt"):
             return f"{self.noun(name)} dropped below the required threshold ({v}; it must be at least {p})"
         return f"{self.noun(name)} is above the allowed limit ({v}; it must be at most {p})"
@@ -206,8 +208,23 @@ class Voice:
         return ("as long as " + join(conds)) if conds else ""
 
     def requests(self, cids, values: dict) -> str:
-        """ "please stay within 1 m on my right side and keep at least 0.5 m from me"."""
-        return ("please " + join([c.request() for c in self.clauses(cids, values)])) if cids else ""
+        """ "please stay within 1 m on my right side and keep at least 0.5 m from me", and for
+        statements "make sure that both curtains are clear"."""
+        clauses = self.clauses(cids, values)
+        asks = [c.request() for c in clauses if c.style == "instruction"]
+        sure = [c.condition() for c in clauses if c.style != "instruction"]
+        parts = (["please " + join(asks)] if asks else []) + \
+            [("and " if asks else "please ") + "make sure that " + join(sure)] * bool(sure)
+        return ("; " if asks and sure else "").join(parts)
+
+    def cause_template(self, cids, values: dict) -> str:
+        """The lexicon's cause for the first of `cids` whose template can be filled ("")."""
+        for cid in cids:
+            tpl = self.lex.causes.get(cid)
+            if tpl and not self.bad_reading(cid, values) and \
+                    all(values.get(u) not in (None, "none") for u, _ in placeholders(tpl)):
+                return render(tpl, self.word_values(tpl, values))
+        return ""
 
     def distance(self, state: dict) -> tuple[str, float] | None:
         """(who moves, distance) between the lexicon's moving point and its anchor in `state`."""
@@ -261,10 +278,9 @@ class Voice:
         """What made the readings so: the lexicon's cause template, else the named entities
         present among what the constraints read or are about ("" when nothing is named)."""
         cids = [c for c in cids if not self.bad_reading(c, values)]
-        for cid in cids:
-            tpl = self.lex.causes.get(cid)
-            if tpl and all(values.get(u) not in (None, "none") for u, _ in placeholders(tpl)):
-                return render(tpl, self.word_values(tpl, values))
+        told = self.cause_template(cids, values)
+        if told:
+            return told
         read = {}
         for cid in cids:
             c = self.spec.constraints[cid]
