@@ -212,7 +212,8 @@ _CUE_WORDS = set("""why not no do does did you i we it can could would will shou
 was were be been being the a an to what how come still only instead now then so and but please just
 ever yet mode anymore there that this me us my your let right take need needed get make able allowed
 permitted possible ok okay safe from stop stopping stops prevent prevents preventing keep keeping
-block blocking blocks hold holding holds ? ! . = either again also too already yourself""".split())
+block blocking blocks hold holding holds ? ! . = either again also too already yourself if about
+suppose imagine happen happens instead more further one another say""".split())
 
 
 def _unnamed(lex, q: Query) -> str | None:
@@ -286,6 +287,10 @@ def _composed(s, q: Query, rec: dict):
     if q.parameters and not q.steps:                # "what if d_min were 1?": P is certified
         return _refused(s, rec, refuse_parameters(s.env.spec, tuple(q.parameters))), False
     if q.amount is not None and not q.steps:
+        unknown = _unnamed(s.lex, q)
+        if unknown:                                 # "what if visibility were 0.3" without visibility
+            return _ask_back(s, rec, f"I don't know \"{unknown}\" here; what would change? Say, for example, "
+                             + _example_what_if(s)), False
         last = next((i for i in range(len(mem.steps) - 1, -1, -1)
                      if mem.steps[i].action and s.lex.actions[mem.steps[i].action].move is not None
                      or mem.steps[i].var), None)

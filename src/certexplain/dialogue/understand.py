@@ -96,7 +96,7 @@ _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (s
                      r"\bhow fast\b|\bwhat is (your|the|my) VAR\b|\bcurrent\w*\b|\bright now\b|\bsituation\b|"
                      r"\bwhat are you up to\b|\bare you BEH\b|\bwhat (is|was) (your|the) (decision|behaviour|behavior)\b|"
                      r"\bhow is (it|everything) going\b|\bwhat now\b|\bVAR (am i|are you|are we|is it)\b|"
-                     r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so )?VAR \?$")
+                     r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so )?VAR \?$|\bhow (many|much) VAR\b")
 _HOW = re.compile(r"\bhow (far|close|near|fast|quick|quickly|slow|slowly|heavy|high|low|long)\b")
 _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )*(BEH)\b|"
                       r"\b(switch|change|go|get|put yourself|move) (back )?(in)?to BEH\b|\bstart BEH\b|"
@@ -280,7 +280,11 @@ class _Steps:
             j += 1
         qi, ent = self.number_at(j), self.at(j, "entity")
         key = m.keys[0]
-        if qi is not None:
+        value = self.enum_value(key, j)
+        if value is not None:                       # "the key is at teach": a value of that enum
+            self.taken.add(j)
+            self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=value))
+        elif qi is not None:
             self.used.add(qi)
             x = self.qty[qi]
             self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=x.value,
@@ -294,6 +298,17 @@ class _Steps:
             value = self.bool_word(key, self.toks[j])
             if value is not None:
                 self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=value))
+
+    def enum_value(self, var: str, j: int) -> str | None:
+        """The value of enum `var` spelled at token j ("zone c" for zone_c), longest first."""
+        v = self.spec.variables.get(var)
+        if v is None or v.type.kind != "enum":
+            return None
+        for value in sorted(v.type.values, key=lambda x: -len(x)):
+            words = value.split("_")
+            if self.toks[j:j + len(words)] == words:
+                return value
+        return None
 
     def bool_word(self, var: str, word: str) -> bool | None:
         if word in _TRUE_WORDS or word in _FALSE_WORDS:

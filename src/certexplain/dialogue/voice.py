@@ -104,7 +104,10 @@ class Voice:
             return self._bool_fact(v, value)
         if var is not None and var.type.kind == "enum" and value == "none":
             return f"there is no {self.lex.variable_name(v)}"
-        return f"{self.noun(v)} is {self.amount(v, value)}"
+        noun = self.noun(v)
+        last = noun.split()[-1]
+        be = "are" if last.endswith("s") and not last.endswith(("ss", "us", "is")) else "is"
+        return f"{noun} {be} {self.amount(v, value)}"
 
     def _bool_fact(self, v: str, value: bool) -> str:
         doc = self.spec.variables[v].doc.strip().rstrip(".") if v in self.spec.variables else ""
