@@ -32,6 +32,7 @@ def register(sub) -> None:
     _add_source(p)
     p.add_argument("--at", type=float, metavar="T", help="time to start at (default: the last decision)")
     p.add_argument("--role", default="worker", help="worker or engineer")
+    p.add_argument("--history", metavar="FILE", help="keep the typed lines here across sessions (on a terminal)")
     p.set_defaults(run=run_chat)
 
     p = sub.add_parser("demo", help="the paper's construction conversation, end to end")
@@ -86,58 +87,10 @@ def _warn(s) -> None:
         print(f"warning: {w}", file=sys.stderr)
 
 
-HELP = """Ask about my decisions in your own words, e.g. "why did you stop?",
-"why didn't you continue?", "what if I step back 2 m?", "was it the forklift?", "do it".
-  :at T      discuss the decision at time T        :role worker|engineer
-  :history   what was said                         :help   this text       :quit"""
-
-
 def run_chat(args) -> int:
+    from ..dialogue.repl import chat
     env = envelope(args)
-    s = session_for(args, env)
-    tty = sys.stdin.isatty()
-    rec = s.record()
-    print(f"certexplain chat - {env.id} {env.version}; decision at t = {rec['t']:g}: "
-          f"{rec['behaviour']}. :help for help, :quit to leave.", flush=True)
-    while True:
-        if tty:
-            print("you> ", end="", flush=True)
-        line = sys.stdin.readline()
-        if not line:
-            break
-        line = line.strip()
-        if not line:
-            continue
-        try:
-            if line.startswith(":"):
-                cmd, _, arg = line[1:].partition(" ")
-                if cmd in ("quit", "q", "exit"):
-                    break
-                if cmd == "help":
-                    print(HELP)
-                elif cmd == "at":
-                    try:
-                        t = float(arg)
-                    except ValueError:
-                        raise QueryError(":at needs a time in seconds, e.g. :at 17") from None
-                    s.at(t)
-                    r = s.record()
-                    print(f"[t = {r['t']:g}: {r['behaviour']}]")
-                elif cmd == "role":
-                    from ..dialogue.session import check_role
-                    s.role = check_role(arg.strip())
-                    print(f"[role: {s.role}]")
-                elif cmd == "history":
-                    for q, a in s.memory.history:
-                        print(f"you> {q}\nrobot> {a}")
-                else:
-                    print(f"unknown command :{cmd} (:help lists them)")
-                continue
-            a = s.ask(line)
-            print(f"robot> {a.text}", flush=True)
-        except QueryError as e:
-            print(f"robot> {e}", flush=True)
-    return 0
+    return chat(session_for(args, env), json_lines=args.json, history=args.history)
 
 
 def run_simulate(args) -> int:
