@@ -34,9 +34,9 @@ def problems(text: str, *, one_sentence: bool = True, statements: tuple[str, ...
             out.append(f"'I need you to' before the statement {s!r}")
     if re.search(r"\b(chose|have|has) (to )?(chose|went|ran|did)\b|\bhave chose\b|\bdid you \w+ing\b", text):
         out.append("a wrong verb form")
-    if re.search(r"\byou (switch|keep|make) to\b|\bdidn't you [a-z]+ing\b", text):
+    if re.search(r"\b(did|didn't|can't|can|could) you [a-z]+ing\b", text):
         out.append("a wrong verb form")
-    if re.search(r"  | ,|,,|\.\.(?!\.)|,\.|:\.|\(\)", text):
+    if re.search(r"  | ,|,,|(?<!\.)\.\.(?!\.)|,\.|:\.|\(\)", text):
         out.append("stray spacing or punctuation")
     if re.search(r"\b[a-z]+_[a-z_]+\b|\bP\.[a-z]", text):
         out.append("an id in a worker's answer")

@@ -10,6 +10,7 @@ import re
 from dataclasses import dataclass, field
 
 from ..state import jsonable, reading_problem
+from .grammar import join
 from .hypothesis import Ambiguous, Refused, apply_steps, refuse_parameters
 from .lexicon import same_value
 from .memory import Proposal
@@ -240,7 +241,9 @@ def what_if(s, q: Query, rec: dict) -> Answer:
     try:
         changes = apply_steps(lex, state, steps, mem.entities)
     except Ambiguous as e:
-        a = _ask_back(s, rec, str(e))
+        said = [s.voice.noun(o) for o in e.options]
+        text = f"Which {e.word} do you mean: {join(said, 'or')}?" if len(set(said)) == len(said) else str(e)
+        a = _ask_back(s, rec, text[:1].upper() + text[1:])
         a.content["options"] = list(e.options)
         return a
     except Refused as e:

@@ -77,9 +77,10 @@ def split_tail(text: str) -> tuple[str, str]:
     return text.rstrip(" ,;."), ""
 
 
-def detect_style(text: str) -> str:
+def detect_style(text: str, nouns: frozenset = frozenset()) -> str:
     """instruction ("keep 1.5 m between us"), statement ("both curtains must be clear") or
-    condition ("effective speed at most 0.25 m/s")."""
+    condition ("effective speed at most 0.25 m/s"). `nouns` are words the envelope uses as
+    names (its variables), so "load closed" is about the load, not an order to load."""
     head = re.sub(r"\([^()]*\)", " ", text.lower())
     words = re.findall(r"[a-z][a-z'\-]*", head)
     if not words:
@@ -87,7 +88,8 @@ def detect_style(text: str) -> str:
     w0 = words[0]
     if w0 in OPENERS and w0 != "only":
         return "instruction"
-    verb_first = w0 in VERBS and (len(words) == 1 or words[1] not in AUX)
+    verb_first = w0 in VERBS and w0 not in nouns and (len(words) == 1 or words[1] not in AUX) \
+        and not (len(words) > 1 and words[1].endswith("ed") and words[1] not in _OBJECT)
     finite = any(w in AUX for w in words)
     if verb_first and (not finite or words[1] in _OBJECT):
         return "instruction"

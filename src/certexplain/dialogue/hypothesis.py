@@ -19,7 +19,7 @@ class Ambiguous(QueryError):
     """A name that could mean several variables; the answer asks which."""
 
     def __init__(self, word: str, options: tuple[str, ...]):
-        self.options = options
+        self.word, self.options = word, options
         super().__init__(f"which {word} do you mean: {' or '.join(options)}?")
 
 

@@ -152,7 +152,7 @@ class Speaker:
         if not r:
             return lead + "I have nothing simpler to add: the readings above are the whole reason."
         return lead + ("these readings alone are enough for my decision, whatever else changes: "
-                       + ", ".join(f"{v.noun(k)} {v.amount(k, x)}" for k, x in r.items()) + ".")
+                       + join(v.state_words(list(r), r)) + ".")
 
     def _margin_words(self, cid: str, values: dict, m: float) -> str:
         v = self.v
@@ -298,17 +298,27 @@ class Speaker:
         """A what-if not answered (nothing guessed); a certified parameter is named as P.<id>."""
         r, v = a.content["refused"], self.v
         spec = self.env.spec
-        if r["kind"] not in ("reading", "integer", "range"):
-            return r["reason"]
 
         def whose(x):
             return v.noun(x) if x in spec.variables or x in spec.defines else str(x)
+        x = r.get("variable")
+        var = spec.variables.get(x)
+        if r["kind"] in ("entity", "value") and var is not None:
+            said = v.amount(x, r["value"]) if r["kind"] == "entity" or var.type.kind != "bool" else num(r["value"])
+            if var.type.kind == "enum":
+                options = join([v.amount(x, o) for o in var.type.values if o != r["value"]], "or")
+            else:
+                options = "yes or no" if var.type.kind == "bool" else "a number"
+            if r["kind"] == "entity":
+                return f"I can't tell what {whose(x)} would be instead of {said}: say which ({options})."
+            return f"I can't answer that what-if: {whose(x)} is {options}, not {said}."
+        if r["kind"] not in ("reading", "integer", "range"):
+            return r["reason"]
         if r["kind"] == "reading":
             bad = join([f"{whose(b['variable'])} reading is unusable ({b['problem']})" for b in r["readings"]])
             return (f"I can't work out where that would put you: {bad}; I never guess a position: with an "
                     f"unusable reading I fail safe and treat the checks that read it as failed, so I "
                     f"{v.past(a.behaviour)}.")
-        x = r.get("variable")
         if r.get("moved"):
             return (f"I can't answer that what-if: it would put {whose(x)} at {num(r['value'])}, outside its "
                     f"range of {num(r['range'][0])} to {num(r['range'][1])}, and I don't guess what you meant.")

@@ -72,6 +72,15 @@ class Voice:
         return None if u is None or u.strip() in _HIDDEN_UNITS else u.strip()
 
     @cached_property
+    def _nouns(self) -> frozenset:
+        """Words this envelope uses as names: its variables' short names and first words."""
+        out = set()
+        for v in list(self.spec.variables) + list(self.spec.defines):
+            out.add(v.split(".")[-1].split("_")[0])
+            out.update(w.split()[0].lower() for w in (self.lex.variables[v].words if v in self.lex.variables else ()))
+        return frozenset(out)
+
+    @cached_property
     def _define_units(self) -> dict[str, str]:
         from ..verify.units import LITERAL, UnitWalker
         out = {}
@@ -156,7 +165,8 @@ class Voice:
 
     def clause(self, cid: str, values: dict) -> Clause:
         head, tail = split_tail(self.says(cid, values))
-        style = self.lex.style(cid) or (detect_style(head) if self.spec.constraints[cid].says else "condition")
+        style = self.lex.style(cid) or (detect_style(head, self._nouns) if self.spec.constraints[cid].says
+                                        else "condition")
         if style == "statement":                    # "you must be guiding me" asks the listener
             m = _YOU_MUST.match(head)
             if m:
