@@ -14,7 +14,8 @@ from .grammar import join
 from .hypothesis import Ambiguous, Refused, apply_steps, refuse_parameters
 from .lexicon import same_value
 from .memory import Proposal
-from .understand import Query, Step
+from .steps import Step
+from .understand import Query
 
 
 @dataclass

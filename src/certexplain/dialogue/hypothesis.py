@@ -12,7 +12,7 @@ from ..errors import QueryError
 from ..state import reading_problem
 from .grammar import num
 from .lexicon import Lexicon
-from .understand import Step
+from .steps import Step
 
 
 class Ambiguous(QueryError):

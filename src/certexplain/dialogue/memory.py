@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .understand import Step
+from .steps import Step
 
 
 @dataclass

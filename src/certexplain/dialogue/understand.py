@@ -10,31 +10,10 @@ import re
 from dataclasses import dataclass, field
 
 from .lexicon import Lexicon
-from .words import Quantity, normalise, quantities, stem, stems, tokens
+from .steps import Mention, Step, qualified, steps_of
+from .words import Quantity, normalise, quantities, stem, tokens
 
 INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
-
-
-@dataclass
-class Mention:
-    kind: str                 # behaviour | entity | variable | action
-    keys: tuple[str, ...]     # what it can mean (several for an ambiguous phrase)
-    start: int
-    end: int
-
-
-@dataclass
-class Step:
-    """One hypothetical change: an action (with an amount) or an assignment."""
-    action: str | None = None
-    amount: float | None = None
-    var: str | None = None            # assignment target (a variable, or a definition)
-    options: tuple[str, ...] = ()     # when the variable is ambiguous
-    value: object = None
-    clear: dict | None = None         # entity facts gone ("the forklift leaves", "the curtain is clear")
-    facts: dict | None = None         # entity facts there ("someone is at the outfeed")
-    unit: str | None = None           # the unit the value was given in ("%", "m")
-    params: tuple[str, ...] = ()      # certified parameters named ("the minimum separation"): refused
 
 
 @dataclass
@@ -104,15 +83,8 @@ _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )
                       r"\b(you can|you may|you should|go and) BEH\b|\bgo back to BEH\b|\bresume BEH\b|"
                       r"\bBEH !")
 _MORE = re.compile(r"\b(more|further|another|again|also|extra|additional|too|as well)\b|^(and|plus) ")
-_CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
-                    r"not there|was not there|were not there|without|mov\w* away|mov\w* off|no)\b")
-_PRONOUNS = {"it", "that", "they", "this"}
 _T = r"(-?(?:\d+(?:\.\d*)?|\.\d+)(?:e[+-]?\d+)?)"
 _AT = re.compile(r"\b(?:at|around|about) (?:t ?= ?)?" + _T + r" ?(?:s|sec|secs|seconds)\b|\b(?:(?:at|around|about) )?t ?= ?" + _T + r"(?![\w.])")
-_ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be",
-                 "went", "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls",
-                 "back", "up", "down", "only", "just", "set", "reaches", "reached", "had", "has",
-                 "only", "around", "about", "exactly", "been"}
 
 
 def _match(lex: Lexicon, stems: list[str]) -> list[Mention]:
@@ -220,199 +192,13 @@ def understand(text: str, lex: Lexicon) -> Query:
     if u.words and set(u.words) <= _GO and _GO_KEYS.search(plain):
         q.intent, q.go_ahead = "command", True
         return q
-    q.steps = _steps(lex, toks, mentions, qty)
+    q.steps = steps_of(lex, toks, mentions, qty)
     for rule in _RULES:
         intent = rule(q, u) if callable(rule) else (rule[0] if rule[1](q, u) else None)
         if intent:
             q.intent = intent
             break
     return q
-
-
-# Hypothetical steps --------------------------------------------------------------------
-_TRUE_WORDS = {"true", "yes", "on"}
-_FALSE_WORDS = {"false", "no", "off"}
-_PRESENT = re.compile(r"\b(is|are|was|were|be|there|present|back|here|comes?|came|enters?|entered|"
-                      r"arrives?|arrived|returns?|returned|shows? up|appears?|appeared)\b")
-
-
-def _state_words(phrase: str | None) -> set[str]:
-    """The words that say a bool's value in its lexicon phrase: "the cell door is closed and
-    locked" -> {closed, locked} (those after is/are)."""
-    if not phrase:
-        return set()
-    words = tokens(phrase)
-    at = next((i for i, w in enumerate(words) if w in ("is", "are", "am")), None)
-    return {w for w in words[at + 1:] if w not in ("and", "or", "not", "the", "a", "an", "in", "its")} \
-        if at is not None else set()
-
-
-class _Steps:
-    """The hypothetical changes named in one utterance, read pass by pass (see PASSES)."""
-
-    def __init__(self, lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Quantity]):
-        self.lex, self.spec, self.toks, self.qty = lex, lex.env.spec, toks, qty
-        self.ordered = sorted(mentions, key=lambda m: m.start)
-        self.used: set[int] = set()               # quantities consumed
-        self.taken: set[int] = set()              # entity mentions consumed (by position)
-        self.steps: list[Step] = []
-
-    def number_at(self, j: int) -> int | None:
-        return next((i for i, x in enumerate(self.qty) if x.start == j and i not in self.used), None)
-
-    def number_near(self, m: Mention, limit: int = 3) -> int | None:
-        after = [i for i, x in enumerate(self.qty) if i not in self.used and m.end <= x.start <= m.end + limit]
-        before = [i for i, x in enumerate(self.qty) if i not in self.used and m.start - limit <= x.end <= m.start]
-        return after[0] if after else (before[-1] if before else None)
-
-    def at(self, j: int, kind: str) -> Mention | None:
-        return next((x for x in self.ordered if x.start == j and x.kind == kind), None)
-
-    def clearable(self, facts: dict) -> bool:
-        return all("none" in self.spec.variables[v].type.values for v in facts
-                   if self.spec.variables[v].type.kind == "enum")
-
-    # passes ------------------------------------------------------------------------
-    def assignment(self, m: Mention) -> None:
-        """ "x = 8", "visibility were 0.7", "the zone is zone c", "guiding is true"."""
-        j = m.end
-        while j < len(self.toks) and self.toks[j] in _ASSIGN_WORDS:
-            j += 1
-        qi, ent = self.number_at(j), self.at(j, "entity")
-        key = m.keys[0]
-        value = self.enum_value(key, j)
-        if value is not None:                       # "the key is at teach": a value of that enum
-            self.taken.add(j)
-            self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=value))
-        elif qi is not None:
-            self.used.add(qi)
-            x = self.qty[qi]
-            self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=x.value,
-                                   unit=x.unit, params=_qualified(self.lex, m, self.toks)))
-        elif ent is not None:
-            self.taken.add(ent.start)
-            e = self.lex.entities[ent.keys[0]]
-            var = next(iter(e.facts))
-            self.steps.append(Step(var=var, value=e.facts[var]))
-        elif j < len(self.toks):
-            value = self.bool_word(key, self.toks[j])
-            if value is not None:
-                self.steps.append(Step(var=key, options=_options(self.lex, m, self.toks), value=value))
-
-    def enum_value(self, var: str, j: int) -> str | None:
-        """The value of enum `var` spelled at token j ("zone c" for zone_c), longest first."""
-        v = self.spec.variables.get(var)
-        if v is None or v.type.kind != "enum":
-            return None
-        for value in sorted(v.type.values, key=lambda x: -len(x)):
-            words = value.split("_")
-            if self.toks[j:j + len(words)] == words:
-                return value
-        return None
-
-    def bool_word(self, var: str, word: str) -> bool | None:
-        if word in _TRUE_WORDS or word in _FALSE_WORDS:
-            return word in _TRUE_WORDS
-        w = self.lex.variables.get(var)
-        said = {value: _state_words(phrase) for value, phrase in ((True, w.true), (False, w.false))} if w else {}
-        hits = [value for value, words in said.items() if word in words]
-        return hits[0] if len(hits) == 1 else None
-
-    def action(self, m: Mention) -> None:
-        """ "step back 2 m", "guide you", "the forklift moves away", "it moves off"."""
-        a = self.lex.actions[m.keys[0]]
-        if a.move is not None:
-            subject = next((x for x in self.ordered if x.kind == "entity" and 0 <= m.start - x.end <= 2), None)
-            if subject is not None and self.clearable(self.lex.entities[subject.keys[0]].facts):
-                self.taken.add(subject.start)
-                self.steps.append(Step(clear=dict(self.lex.entities[subject.keys[0]].facts)))
-                return
-            if set(self.toks[max(0, m.start - 2):m.start]) & _PRONOUNS:
-                self.steps.append(Step(clear={}))   # "it moves away": the entity under discussion
-                return
-        amount = None
-        if a.move is not None:
-            qi = self.number_near(m)
-            if qi is not None:
-                self.used.add(qi)
-                amount = self.qty[qi].value
-        self.steps.append(Step(action=a.id, amount=amount))
-
-    def distance(self) -> None:
-        """ "if I were 3 m away": the distance between the points an action moves."""
-        if not any(a.move is not None for a in self.lex.actions.values()):
-            return
-        for i, x in enumerate(self.qty):
-            after = self.toks[x.end:x.end + 2]
-            if i not in self.used and x.unit == "m" and (
-                    after[:1] == ["away"] or after[:2] in (["from", "you"], ["from", "the"])):
-                self.used.add(i)
-                self.steps.append(Step(var="distance", value=x.value))
-
-    def pronoun_gone(self) -> None:
-        if not self.steps and not any(m.kind == "entity" for m in self.ordered) \
-                and _CLEAR.search(" ".join(self.toks)) and set(self.toks) & _PRONOUNS:
-            self.steps.append(Step(clear={}))   # "what if it leaves?"
-
-    def entity(self, m: Mention) -> None:
-        """ "the forklift leaves" / "the outfeed curtain is clear" (gone); "someone is at the
-        outfeed" (there); an actionable entity named alone is there."""
-        if m.start in self.taken or any(s.clear for s in self.steps):
-            return
-        e = self.lex.entities[m.keys[0]]
-        if any(v in {s.var for s in self.steps if s.var} for v in e.facts):
-            return
-        near = self.toks[max(0, m.start - 3):m.start] + ["|"] + self.toks[m.end:m.end + 4]
-        if _CLEAR.search(" ".join(near)):
-            self.steps.append(Step(clear=dict(e.facts)))
-        elif _PRESENT.search(" ".join(near)) or any(self.spec.variables[v].actionable for v in e.facts):
-            self.steps.append(Step(facts=dict(e.facts)))
-
-
-PASSES = [("variable", _Steps.assignment), ("action", _Steps.action), (None, _Steps.distance),
-          (None, _Steps.pronoun_gone), ("entity", _Steps.entity)]
-
-
-def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity]) -> list[Step]:
-    """The hypothetical changes named: assignments, actions with amounts, distances, entities
-    gone or there - one pass each, in PASSES order (earlier passes consume what they read)."""
-    r = _Steps(lex, toks, mentions, qty)
-    for kind, fn in PASSES:
-        if kind is None:
-            fn(r)
-        else:
-            for m in [x for x in r.ordered if x.kind == kind]:
-                fn(r, m)
-    return r.steps
-
-
-_QUAL_BEFORE = {"minimum", "min", "maximum", "max", "required", "allowed", "permitted", "safety",
-                "certified", "needed", "lowest", "highest", "smallest", "largest"}
-_QUAL_AFTER = {"threshold", "thresholds", "limit", "limits", "minimum", "maximum", "requirement",
-               "parameter", "bound", "setting"}
-
-
-def _qualified(lex: Lexicon, m: Mention, toks) -> tuple[str, ...]:
-    """The certified parameters meant when a variable is named as a limit ("the minimum
-    separation", "the visibility threshold"): the parameters of the constraints about that
-    variable, narrowed to those whose doc shares the most words with the phrase."""
-    before = toks[m.start - 1] if m.start > 0 else None
-    after = toks[m.end] if m.end < len(toks) else None
-    qual = [w for w, ok in ((before, before in _QUAL_BEFORE), (after, after in _QUAL_AFTER)) if ok]
-    if not qual:
-        return ()
-    spec = lex.env.spec
-    key = m.keys[0]
-    cands = [p for c in spec.constraints.values() if key in c.variables or key in c.about
-             for p in sorted(c.parameters)]
-    cands = list(dict.fromkeys(cands))
-    if not cands:
-        return ()
-    said = {stem(w) for w in qual + toks[m.start:m.end]} | {"minimum" if w == "min" else "maximum" if w == "max"
-                                                           else w for w in qual}
-    score = {p: len(said & set(stems(f"{p.replace('_', ' ')} {spec.parameters[p].doc}"))) for p in cands}
-    best = max(score.values())
-    return tuple(p for p in cands if score[p] == best) if best else tuple(cands)
 
 
 def _parameters(lex: Lexicon, text: str, toks, mentions: list[Mention]) -> list[str]:
@@ -423,23 +209,5 @@ def _parameters(lex: Lexicon, text: str, toks, mentions: list[Mention]) -> list[
            if w in spec.parameters and (pre or "_" in w)]
     for m in mentions:
         if m.kind == "variable":
-            out += _qualified(lex, m, toks)
+            out += qualified(lex, m, toks)
     return list(dict.fromkeys(out))
-
-
-def _options(lex: Lexicon, m: Mention, toks) -> tuple[str, ...]:
-    """Every variable a generic short name could mean ("x": human.x, robot.x), narrowed by
-    pronouns: "my"/"i" mean the human, "your"/"you" the robot."""
-    key = m.keys[0]
-    short = key.split(".")[-1]
-    opts = [v for v in lex.env.spec.variables if v.split(".")[-1] == short] if "." in key else [key]
-    if len(opts) > 1 and " ".join(toks[m.start:m.end]) == key:
-        return (key,)                               # spelled out in full
-    if len(opts) > 1:
-        before = toks[max(0, m.start - 2):m.start]
-        for pron, group in (("my", "human"), ("i", "human"), ("your", "robot"), ("you", "robot")):
-            if pron in before:
-                g = [v for v in opts if v.startswith(group + ".")]
-                if g:
-                    return tuple(g)
-    return tuple(opts)
