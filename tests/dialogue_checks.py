@@ -21,7 +21,7 @@ def problems(text: str, *, one_sentence: bool = True, statements: tuple[str, ...
     out = []
     if not text or not text[0].isupper():
         out.append("does not start with a capital letter")
-    if not text or text[-1] not in ".?!":
+    if not text or text.rstrip("\"")[-1:] not in (".", "?", "!"):
         out.append("does not end a sentence")
     if "{" in text or "}" in text:
         out.append("a placeholder is left")

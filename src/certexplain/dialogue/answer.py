@@ -10,7 +10,8 @@ import re
 from dataclasses import dataclass, field
 
 from ..state import jsonable, reading_problem
-from .grammar import join
+from .asking import example_what_if as _example_what_if, examples, unnamed as _unnamed
+from .grammar import join, num
 from .hypothesis import Ambiguous, Refused, apply_steps, refuse_parameters
 from .lexicon import same_value
 from .memory import Proposal
@@ -210,26 +211,6 @@ def why_not(s, q: Query, rec: dict) -> Answer:
                   violated, facts, result=wn)
 
 
-_CUE_WORDS = set("""why not no do does did you i we it can could would will should may might must is are
-was were be been being the a an to what how come still only instead now then so and but please just
-ever yet mode anymore there that this me us my your let right take need needed get make able allowed
-permitted possible ok okay safe from stop stopping stops prevent prevents preventing keep keeping
-block blocking blocks hold holding holds ? ! . = either again also too already yourself if about
-suppose imagine happen happens instead more further one another say""".split())
-
-
-def _unnamed(lex, q: Query) -> str | None:
-    """The words a why-not names that are no behaviour, entity, variable or action of the
-    envelope ("fly" in "why not fly?"), or None when nothing is left over ("why not?")."""
-    from .understand import _AT, _match
-    from .words import normalise, quantities, stem, tokens
-    toks = tokens(_AT.sub(" ", normalise(q.text)))
-    spans = [(m.start, m.end) for m in _match(lex, [stem(t) for t in toks])]
-    spans += [(x.start, x.end) for x in quantities(toks)]
-    left = [t for i, t in enumerate(toks) if t not in _CUE_WORDS and not any(a <= i < b for a, b in spans)]
-    return " ".join(left) or None
-
-
 def what_if(s, q: Query, rec: dict) -> Answer:
     env, mem, lex = s.env, s.memory, s.lex
     state = rec["state"]
@@ -299,7 +280,7 @@ def _composed(s, q: Query, rec: dict):
                      if mem.steps[i].action and s.lex.actions[mem.steps[i].action].move is not None
                      or mem.steps[i].var), None)
         if last is None:
-            return _ask_back(s, rec, f"{_num(q.amount.value)} {q.amount.unit or ''} of what? "
+            return _ask_back(s, rec, f"{num(q.amount.value)} {q.amount.unit or ''} of what? "
                              "Say, for example, \"what if I step back 2 m\"."), False
         old = mem.steps[last]
         new = Step(old.action, q.amount.value, old.var, old.options,
@@ -426,33 +407,3 @@ def _refused(s, rec, e: Refused) -> Answer:
 
 def _ask_back(s, rec, question: str, intent: str = "what_if") -> Answer:
     return Answer(intent, rec["t"], rec["behaviour"], {"ask_back": question})
-
-
-def _num(v: float) -> str:
-    from .grammar import num
-    return num(v)
-
-
-def _example_what_if(s) -> str:
-    lex = s.lex
-    a = next(iter(lex.actions.values()), None)
-    if a is not None:
-        return f"\"what if I {a.words[0]}{' 1 m' if a.move else ''}?\""
-    v = next((v for v, var in lex.env.spec.variables.items() if var.actionable and var.type.kind == "real"), None)
-    if v is None:
-        return "\"what if ... = ...?\""
-    return f"\"what if {lex.variable_name(v)} = {_num(float(lex.env.spec.variables[v].range[1]))}?\""
-
-
-def examples(s, rec: dict) -> list[str]:
-    """What can be asked, in this envelope's own words."""
-    voice, lex = s.voice, s.lex
-    b = rec["behaviour"]
-    other = next((x for x in lex.env.spec.behaviours if x != b), b)
-    ent = next((e for e in lex.entities.values() if e.words), next(iter(lex.entities.values()), None))
-    out = [f"\"Why did you {voice.verb(b)}?\"", f"\"Why didn't you {voice.verb(other)}?\"",
-           f"\"What if ...?\", for example {_example_what_if(s)}"]
-    if ent is not None:
-        out.append(f"\"Was it {ent.name}?\"")
-    out += ["\"Do it.\" (after a what-if that works)", "\"What are you doing?\""]
-    return out

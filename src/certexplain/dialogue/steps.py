@@ -82,7 +82,7 @@ def _assign(r: _Reading, us: list[Unit]) -> Step | None:
     if value.quantity is not None:
         q = value.quantity
         return Step(var=key, options=opts, value=q.value, unit=q.unit, params=qualified(r.lex, var, r.toks))
-    enum = _enum_value(r.spec, key, r.toks[value.start:value.end])
+    enum = _enum_value(r.spec, key, r.toks[value.start:])
     if enum is not None:
         return Step(var=key, options=opts, value=enum)
     if value.code == "E":
@@ -192,11 +192,12 @@ def _units(lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Qua
 
 
 def _enum_value(spec, var: str, words: list[str]) -> str | None:
-    """The value of enum `var` spelled by `words` ("zone c" for zone_c)."""
+    """The value of enum `var` that `words` start with ("zone c ..." for zone_c), longest first."""
     v = spec.variables.get(var)
     if v is None or v.type.kind != "enum":
         return None
-    return next((x for x in v.type.values if x.split("_") == words), None)
+    return next((x for x in sorted(v.type.values, key=len, reverse=True)
+                 if words[:len(x.split("_"))] == x.split("_")), None)
 
 
 def _said_value(lex: Lexicon, var: str, word: str) -> bool | None:
