@@ -186,12 +186,14 @@ class Voice:
 
     def threshold(self, cid: str, values: dict) -> str:
         """ "my visibility confidence dropped below the required threshold (0.35; it must be at
-        least 0.4)" for a reading compared with a certified limit; else the reason."""
+        least 0.4)" for a reading compared with a certified limit, when the lexicon names the
+        reading (or the constraint has no `says`); else the reason in the `says` words."""
         bad = self.bad_reading(cid, values)
         if bad:
             return bad
         cmp = self.comparison(cid)
-        if cmp is None or cmp[1] in ("eq", "ne"):
+        named = cmp is not None and (cmp[0] in self.lex.variables or not self.spec.constraints[cid].says)
+        if not named or cmp[1] in ("eq", "ne"):      # the envelope's own words, unless the lexicon names the reading
             return self.reason(cid, values)
         name, op, par = cmp
         limit = self.spec.parameters[par[2:]].value
