@@ -119,12 +119,16 @@ def plot_map(env, trace, out: str, at: float | None = None, target: str | None =
     centres = {"robot": (rx, ry)}
     centres.update({p.name: (layout.resolve(values, p.x), layout.resolve(values, p.y))
                     for p in layout.points if p.collection is None})
+    drawn = []
     for i, z in enumerate(layout.zones):
         r = layout.resolve(values, z.radius)
         cx, cy = centres.get(z.around, (None, None))
         if r is None or cx is None or cy is None:
             continue
         colour = PALETTE[(i + 3) % len(PALETTE)]
+        drawn.append({"label": z.label, "radius": r, "around": z.around,
+                      "from": None if z.start is None else heading + z.start,
+                      "to": None if z.end is None else heading + z.end})
         if z.start is None:
             ax.add_patch(Circle((cx, cy), r, fill=False, ls="--", lw=1.5, color=colour, label=f"{z.label} ({r:g} m)"))
         else:
@@ -135,7 +139,7 @@ def plot_map(env, trace, out: str, at: float | None = None, target: str | None =
     ax.annotate("", (rx + 0.8 * math.cos(a), ry + 0.8 * math.sin(a)), (rx, ry),
                 arrowprops={"arrowstyle": "->", "color": "#37474f", "lw": 2})
     info = {"out": str(out), "kind": "map", "t": rec["t"], "behaviour": rec["behaviour"],
-            "heading": heading, "points": {}, "missing": missing}
+            "heading": heading, "points": {}, "zones": drawn, "missing": missing}
     shown = [(rx, ry)]
     for j, (label, x, y) in enumerate(pts[1:]):
         if x is None or y is None:
