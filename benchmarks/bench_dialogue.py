@@ -2,9 +2,10 @@
 
     python benchmarks/bench_dialogue.py [--ticks 1000000] [--turns 200]
 
-1. Answer latency in-process (Session.ask over the simulated forklift trace), per intent;
-   the what-if turn includes the certified counterfactual and is reported separately.
-   Target: <= 5 ms per why / why-not turn.
+1. Answer latency in-process (Session.ask over the simulated forklift and palletizing
+   traces), per intent, beside the engine call the turn makes (env.why / env.why_not /
+   env.what_if alone) and their ratio: what parsing, memory and words add. The what-if with
+   the certified counterfactual is reported separately. Target: <= 5 ms per why / why-not turn.
 2. `Trace.at(t)` (bisection on byte offsets) on a generated trace of --ticks records,
    side by side with a naive linear scan in the same run. Target: <= 50 ms."""
 from __future__ import annotations
@@ -31,43 +32,65 @@ def ms(xs):
     return f"median {statistics.median(xs) * 1e3:7.3f} ms  p95 {xs[int(0.95 * (len(xs) - 1))] * 1e3:7.3f} ms"
 
 
-def bench_turns(env, tmp: Path, n: int) -> None:
-    trace = tmp / "forklift.jsonl"
-    simulate(env, load_scenario(ROOT / "scenarios" / "forklift_occlusion.toml"), trace)
-    s = Session(env, TraceTimeline(trace, env), t=17)
-    s.ask("Why did you stop?")                              # warm caches (lexicon, compiled evaluators)
-    cases = {"why (worker)": ("Why did you stop?", "worker"),
-             "why (engineer)": ("Why did you stop?", "engineer"),
-             "why-not": ("Why didn't you continue lifting?", "worker"),
-             "clarify": ("Was it the forklift near the column?", "worker"),
-             "status": ("What are you doing?", "worker")}
-    print(f"answer latency over the recorded forklift trace ({n} turns each, in-process):")
-    for name, (text, role) in cases.items():
-        times = []
-        for i in range(n):
-            s.memory.forget()                    # a fresh first-level turn each time
-            s.at(random.choice([15.0, 17.0, 18.0, 19.0, 20.0]))
-            t0 = time.perf_counter()
-            s.ask(text, role=role)
-            times.append(time.perf_counter() - t0)
-        print(f"  {name:16s} {ms(times)}   (target <= 5 ms)" if name.startswith("why") else f"  {name:16s} {ms(times)}")
+# (label, question, role, the engine call a turn of that intent makes, for the baseline)
+CASES = {
+    "construction": ("scenarios/forklift_occlusion.toml", [15.0, 17.0, 18.0, 19.0, 20.0], [
+        ("why (worker)", "Why did you stop?", "worker", lambda env, st: env.why(st, sufficient=False)),
+        ("why (engineer)", "Why did you stop?", "engineer", lambda env, st: env.why(st, sufficient=False)),
+        ("why-not", "Why didn't you continue lifting?", "worker", lambda env, st: env.why_not(st, "continue", cores=False)),
+        ("clarify", "Was it the forklift near the column?", "worker", None),
+        ("status", "What are you doing?", "worker", lambda env, st: env.decide(st)),
+        ("status: how far", "How far am I?", "worker", lambda env, st: env.values(st)),
+    ]),
+    "palletizing": ("scenarios/palletizing_shift.toml", [12.0, 14.0, 16.0, 18.0, 20.0], [
+        ("why (statement)", "Why did you stop?", "worker", lambda env, st: env.why(st, sufficient=False)),
+        ("why-not", "Why can't you keep palletizing?", "worker", lambda env, st: env.why_not(st, "palletizing", cores=False)),
+        ("clarify (bool)", "Was it the outfeed curtain?", "worker", None),
+        ("what-if (bool)", "What if the outfeed curtain is clear?", "worker",
+         lambda env, st: env.what_if(st, {"cell.outfeed_clear": True})),
+        ("status: how far", "How far am I?", "worker", lambda env, st: env.values(st)),
+    ]),
+}
+
+
+def _time(fn, n: int, setup=None) -> list[float]:
+    out = []
+    for _ in range(n):
+        if setup is not None:
+            setup()
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def bench_turns(env, name: str, tmp: Path, n: int) -> None:
+    scenario, times, cases = CASES[name]
+    trace = tmp / f"{name}.jsonl"
+    simulate(env, load_scenario(ROOT / scenario), trace)
+    s = Session(env, TraceTimeline(trace, env), t=times[1])
+    s.ask(cases[0][1])                                      # warm caches (lexicon, compiled evaluators)
+    print(f"\nanswer latency over the recorded {name} trace ({n} turns each, in-process), beside the "
+          "engine call alone:")
+    print(f"  {'turn':20s} {'dialogue turn (words included)':38s} {'engine alone':>20s}   ratio")
+    def fresh(at=None):
+        s.memory.forget()                                   # a fresh first-level turn each time
+        s.at(random.choice(times) if at is None else at)    # (locating the time is timed below)
+    for label, text, role, engine in cases:
+        dt = _time(lambda: s.ask(text, role=role), n, fresh)
+        line = f"  {label:20s} {ms(dt)}"
+        if engine is not None:
+            states = [s.timeline.at(t)["state"] for t in times]
+            base = _time(lambda: engine(env, random.choice(states)), n)
+            line += f"   {statistics.median(base) * 1e3:7.3f} ms   {statistics.median(dt) / statistics.median(base):5.1f}x"
+        print(line + ("   (target <= 5 ms)" if label.startswith("why") else ""))
+    if name != "construction":
+        return
     s.cores = True                                          # as `ask`/`chat` run: with blocking cores
-    times = []
-    for i in range(n):
-        s.memory.forget()
-        s.at(random.choice([15.0, 17.0, 18.0, 19.0, 20.0]))
-        t0 = time.perf_counter()
-        s.ask("Why didn't you continue lifting?")
-        times.append(time.perf_counter() - t0)
-    print(f"  {'why-not + cores':16s} {ms(times)}   (with the z3 blocking cores, as ask/chat answer)")
-    times = []
-    for i in range(max(5, n // 20)):
-        s.memory.forget()
-        s.at(19.0)
-        t0 = time.perf_counter()
-        s.ask("What if I guide you past it manually?")
-        times.append(time.perf_counter() - t0)
-    print(f"  {'what-if + cf':16s} {ms(times)}   (includes the certified counterfactual)")
+    dt = _time(lambda: s.ask("Why didn't you continue lifting?"), n, fresh)
+    print(f"  {'why-not + cores':20s} {ms(dt)}   (with the z3 blocking cores, as ask/chat answer)")
+    dt = _time(lambda: s.ask("What if I guide you past it manually?"), max(5, n // 20), lambda: fresh(19.0))
+    print(f"  {'what-if + cf':20s} {ms(dt)}   (includes the certified counterfactual)")
 
 
 def bench_locate(env, tmp: Path, ticks: int, probes: int = 50) -> None:
@@ -115,8 +138,10 @@ def main() -> None:
     args = ap.parse_args()
     random.seed(5)
     env = certexplain.load(ROOT / "specs" / "construction.toml")
+    pallet = certexplain.load(ROOT / "specs" / "palletizing.toml")
     with tempfile.TemporaryDirectory() as d:
-        bench_turns(env, Path(d), args.turns)
+        bench_turns(env, "construction", Path(d), args.turns)
+        bench_turns(pallet, "palletizing", Path(d), args.turns)
         bench_locate(env, Path(d), args.ticks)
 
 

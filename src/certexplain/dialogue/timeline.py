@@ -73,9 +73,14 @@ class TraceTimeline(Timeline):
     def __init__(self, path: str | Path, env):
         self.trace: Trace = open_trace(path, env)
         self._first = None
+        self._recent: dict[float, dict | None] = {}    # the few times under discussion
 
     def at(self, t):
-        return self.trace.at(t)
+        if t not in self._recent:
+            if len(self._recent) >= 8:
+                self._recent.pop(next(iter(self._recent)))
+            self._recent[t] = self.trace.at(t)
+        return self._recent[t]
 
     def first(self):
         if self._first is None:
