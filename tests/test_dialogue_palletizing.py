@@ -148,6 +148,11 @@ def test_the_recorded_trace_answers_the_same(run, env):
     a = s.ask("what if the key is at teach?")            # an enum value that is also a behaviour's word
     assert a.content["changes"] == {"pendant.mode": {"from": "automatic", "to": "teach"}}
     assert a.content["target"] == "teach"
+    a = s.ask("what if a full pallet is there?")         # a numeric fact set ...
+    assert a.content["changes"] == {"cell.layers": {"from": 9, "to": 12}}
+    assert a.text.startswith("If the layers are 12, I would stay in safe stop mode")
+    a = s.ask("what if the full pallet is gone?")        # ... but never guessed away
+    assert a.content["refused"]["kind"] == "entity" and "say which (a number)" in a.text
     a = s.ask("what if the door is open?")               # a bool variable said in its own words
     assert a.content["changes"] == {"cell.door_locked": {"from": True, "to": False}}
     assert "the cell door is open" in a.text
