@@ -239,12 +239,13 @@ class Speaker:
                 own = set(c["own_vars"])
                 conds = [x for x in c["conditions"] if not self.env.spec.constraints[x].variables <= own]
                 need = [x for x in conds if not m[x] >= 0]
-                keep = v.keep([x for x in conds if m[x] >= 0], vals)
-                tail = (f", {keep}." if keep else ".")
+                clauses = v.clauses(need + [x for x in conds if m[x] >= 0], vals)   # one parenthesis each
+                keep = [c.condition() for c in clauses[len(need):]]
+                tail = f", as long as {join(keep)}." if keep else "."
                 if w.target_permitted or not need:
                     lead = f"if {hypo}" if ch else "as things are"
                     return f"yes: {lead}, I can {v.verb(target)}" + tail
-                needs = join([v.clause(x, vals).condition() for x in need])
+                needs = join([c.condition() for c in clauses[:len(need)]])
                 return f"if {needs}, I can switch to {v.mode(target)}" + tail
             cf = w.counterfactual
             if cf is not None and cf.status == "unknown":

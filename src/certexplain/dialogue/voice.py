@@ -217,11 +217,6 @@ class Voice:
         name = a.value if a.op == "var" else self._define_of.get(a)
         return (name, op, f"P.{b.value}") if name else None
 
-    def keep(self, cids, values: dict) -> str:
-        """ "as long as you keep 1.5 m between us" (empty when there is nothing to keep)."""
-        conds = [c.condition() for c in self.clauses(cids, values)]
-        return ("as long as " + join(conds)) if conds else ""
-
     def requests(self, cids, values: dict) -> str:
         """ "please stay within 1 m on my right side and keep at least 0.5 m from me", and for
         statements "make sure that both curtains are clear"."""
