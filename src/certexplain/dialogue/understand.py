@@ -10,30 +10,10 @@ import re
 from dataclasses import dataclass, field
 
 from .lexicon import Lexicon
-from .words import Quantity, normalise, quantities, stem, stems, tokens
+from .steps import Mention, Step, qualified, steps_of
+from .words import Quantity, normalise, quantities, stem, tokens
 
 INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
-
-
-@dataclass
-class Mention:
-    kind: str                 # behaviour | entity | variable | action
-    keys: tuple[str, ...]     # what it can mean (several for an ambiguous phrase)
-    start: int
-    end: int
-
-
-@dataclass
-class Step:
-    """One hypothetical change: an action (with an amount) or an assignment."""
-    action: str | None = None
-    amount: float | None = None
-    var: str | None = None            # assignment target (a variable, or a definition)
-    options: tuple[str, ...] = ()     # when the variable is ambiguous
-    value: object = None
-    clear: dict | None = None         # entity facts to clear ("the forklift leaves")
-    unit: str | None = None           # the unit the value was given in ("%", "m")
-    params: tuple[str, ...] = ()      # certified parameters named ("the minimum separation"): refused
 
 
 @dataclass
@@ -94,30 +74,24 @@ _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (s
                      r"\bhow are (you|things)\b|\bwhat is (happening|going on|BEH)( \?)?$|\breport\b|\bhow far\b|"
                      r"\bhow fast\b|\bwhat is (your|the|my) VAR\b|\bcurrent\w*\b|\bright now\b|\bsituation\b|"
                      r"\bwhat are you up to\b|\bare you BEH\b|\bwhat (is|was) (your|the) (decision|behaviour|behavior)\b|"
-                     r"\bhow is (it|everything) going\b|\bwhat now\b")
+                     r"\bhow is (it|everything) going\b|\bwhat now\b|\bVAR (am i|are you|are we|is it)\b|"
+                     r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so )?VAR \?$|\bhow (many|much) VAR\b")
+_HOW = re.compile(r"\bhow (far|close|near|fast|quick|quickly|slow|slowly|heavy|high|low|long)\b")
 _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )*(BEH)\b|"
                       r"\b(switch|change|go|get|put yourself|move) (back )?(in)?to BEH\b|\bstart BEH\b|"
                       r"\benter BEH\b|\bBEH (now|please|mode|then)\b|\bi want you to BEH\b|\bplease BEH\b|"
                       r"\b(you can|you may|you should|go and) BEH\b|\bgo back to BEH\b|\bresume BEH\b|"
                       r"\bBEH !")
 _MORE = re.compile(r"\b(more|further|another|again|also|extra|additional|too|as well)\b|^(and|plus) ")
-_CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
-                    r"not there|was not there|were not there|without|mov\w* away|mov\w* off|no)\b")
-_PRONOUNS = {"it", "that", "they", "this"}
-_AT = re.compile(r"\b(?:at|around|about) (?:t ?= ?)?(-?\d+(?:\.\d+)?) ?(?:s|sec|secs|seconds)\b|\b(?:(?:at|around|about) )?t ?= ?(-?\d+(?:\.\d+)?)\b")
-_ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be",
-                 "went", "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls",
-                 "back", "up", "down", "only", "just", "set", "reaches", "reached", "had", "has",
-                 "only", "around", "about", "exactly", "been"}
+_T = r"(-?(?:\d+(?:\.\d*)?|\.\d+)(?:e[+-]?\d+)?)"
+_AT = re.compile(r"\b(?:at|around|about) (?:t ?= ?)?" + _T + r" ?(?:s|sec|secs|seconds)\b|\b(?:(?:at|around|about) )?t ?= ?" + _T + r"(?![\w.])")
 
 
 def _match(lex: Lexicon, stems: list[str]) -> list[Mention]:
     """Longest-first, non-overlapping lexicon matches over the stems."""
     out: list[Mention] = []
     i, n = 0, len(stems)
-    by_first: dict[str, list] = {}
-    for p in lex.phrases:
-        by_first.setdefault(p.stems[0], []).append(p)
+    by_first = lex.by_first
     while i < n:
         best = None
         for p in by_first.get(stems[i], ()):
@@ -148,190 +122,83 @@ def _coded(toks: list[str], mentions: list[Mention], qty: list[Quantity]) -> str
     return " ".join(t for t in code if t is not None)
 
 
+@dataclass
+class _Utterance:
+    toks: list[str]
+    plain: str
+    coded: str
+    words: list[str]
+    mentions: list[Mention]
+    qty: list[Quantity]
+
+
+def _about(q: Query, u: _Utterance) -> bool:
+    return bool(re.search(r"\bwhat about\b|\bhow about\b", u.plain))
+
+
+def _what_if(q: Query, u: _Utterance) -> str | None:
+    if not _WHAT_IF.search(u.coded):
+        return None
+    if not q.steps:
+        bare = [x for x in u.qty if not any(m.start <= x.start < m.end for m in u.mentions)]
+        if bare:
+            q.amount = bare[0]
+        elif q.entities and _about(q, u):
+            return "clarify"
+        elif q.behaviours and _about(q, u):
+            return "why_not"
+    return "what_if"
+
+
+def _why(q: Query, u: _Utterance) -> str | None:
+    if not _WHY.search(u.coded):
+        return None
+    q.deeper = len(u.words) <= 3 and not q.behaviours and not q.entities
+    return "why"
+
+
+# Intent rules, first match wins: (intent, test) or a function that returns the intent.
+_RULES = [
+    _what_if,
+    ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
+    ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
+    _why,
+    ("clarify", lambda q, u: _CLARIFY.search(u.coded) and re.search(r"\b(which|what|mean)\b", u.plain)),
+    ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
+    ("command", lambda q, u: q.behaviours and _COMMAND.search(u.coded)),
+    ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
+    ("clarify", lambda q, u: q.entities),
+]
+
+
 def understand(text: str, lex: Lexicon) -> Query:
     """Classify one utterance and extract its arguments."""
-    at = _AT.search(normalise(text))
-    toks = tokens(_AT.sub(" ", normalise(text)) if at else text)
-    st = [stem(t) for t in toks]
+    norm = normalise(text)
+    at = _AT.search(norm)
+    toks = tokens(_AT.sub(" ", norm) if at else text)
     qty = quantities(toks)
-    mentions = [m for m in _match(lex, st)
+    mentions = [m for m in _match(lex, [stem(t) for t in toks])
                 if not any(q.start <= m.start and m.end <= q.end for q in qty)]
-    coded = _coded(toks, mentions, qty)
     plain = " ".join(toks)
+    u = _Utterance(toks, plain, _coded(toks, mentions, qty), [t for t in toks if t not in "!?."], mentions, qty)
     q = Query(text=text, intent="unknown")
     q.behaviours = [m.keys for m in mentions if m.kind == "behaviour"]
     q.entities = [k for m in mentions if m.kind == "entity" for k in m.keys[:1]]
     q.variables = [m.keys[0] for m in mentions if m.kind == "variable"]
     q.more = bool(_MORE.search(plain))
-    q.parameters = _parameters(lex, normalise(text), toks, mentions)
+    q.parameters = _parameters(lex, norm, toks, mentions)
     if at:
         q.at = float(at.group(1) or at.group(2))
-
-    words = [t for t in toks if t not in "!?."]
-    if words and set(words) <= _GO and _GO_KEYS.search(plain):
+    if u.words and set(u.words) <= _GO and _GO_KEYS.search(plain):
         q.intent, q.go_ahead = "command", True
         return q
-
-    steps = _steps(lex, toks, mentions, qty, plain)
-    q.steps = steps
-    if _WHAT_IF.search(coded):
-        q.intent = "what_if"
-        if not steps:
-            bare = [x for x in qty if not any(m.start <= x.start < m.end for m in mentions)]
-            if bare:
-                q.amount = bare[0]
-            elif q.entities and re.search(r"\bwhat about\b|\bhow about\b", plain):
-                q.intent = "clarify"
-            elif q.behaviours and re.search(r"\bwhat about\b|\bhow about\b", plain):
-                q.intent = "why_not"
-        return q
-    if _WHY_NOT.search(coded):
-        q.intent = "why_not"
-        return q
-    if q.entities and _CLARIFY.search(coded):
-        q.intent = "clarify"
-        return q
-    if _WHY.search(coded):
-        q.intent = "why"
-        q.deeper = len(words) <= 3 and not q.behaviours and not q.entities
-        return q
-    if _CLARIFY.search(coded) and re.search(r"\b(which|what|mean)\b", plain):
-        q.intent = "clarify"
-        return q
-    if _STATUS.search(coded):
-        q.intent = "status"
-        return q
-    if q.behaviours and _COMMAND.search(coded):
-        q.intent = "command"
-        return q
-    if steps and ("?" in toks or re.search(r"\bif\b", plain)):
-        q.intent = "what_if"
-        return q
-    if q.entities:
-        q.intent = "clarify"
+    q.steps = steps_of(lex, toks, mentions, qty)
+    for rule in _RULES:
+        intent = rule(q, u) if callable(rule) else (rule[0] if rule[1](q, u) else None)
+        if intent:
+            q.intent = intent
+            break
     return q
-
-
-def _steps(lex: Lexicon, toks, mentions: list[Mention], qty: list[Quantity], plain: str) -> list[Step]:
-    """The hypothetical changes named: actions with amounts, assignments, entities cleared."""
-    used: set[int] = set()
-    steps: list[Step] = []
-    spec = lex.env.spec
-
-    def number_after(end: int, limit: int = 3):
-        for i, x in enumerate(qty):
-            if i not in used and end <= x.start <= end + limit:
-                return i
-        return None
-
-    def number_before(start: int, limit: int = 3):
-        for i, x in reversed(list(enumerate(qty))):
-            if i not in used and start - limit <= x.end <= start:
-                return i
-        return None
-
-    ordered = sorted(mentions, key=lambda m: m.start)
-    for k, m in enumerate(ordered):
-        if m.kind != "variable":
-            continue
-        j = m.end
-        while j < len(toks) and toks[j] in _ASSIGN_WORDS:
-            j += 1
-        nxt = next((x for x in ordered if x.start == j), None)
-        qi = next((i for i, x in enumerate(qty) if x.start == j and i not in used), None)
-        if qi is not None:
-            used.add(qi)
-            steps.append(Step(var=m.keys[0], options=_options(lex, m, toks), value=qty[qi].value,
-                              unit=qty[qi].unit, params=_qualified(lex, m, toks)))
-        elif nxt is not None and nxt.kind == "entity":
-            e = lex.entities[nxt.keys[0]]
-            var = next(iter(e.facts))
-            steps.append(Step(var=var, value=e.facts[var]))
-        elif j < len(toks) and toks[j] in ("true", "false", "yes", "no", "on", "off"):
-            steps.append(Step(var=m.keys[0], options=_options(lex, m, toks),
-                              value=toks[j] in ("true", "yes", "on")))
-
-    for m in ordered:
-        if m.kind != "action":
-            continue
-        a = lex.actions[m.keys[0]]
-        subject = next((x for x in ordered if x.kind == "entity" and 0 <= m.start - x.end <= 2), None)
-        if subject is not None and a.move is not None:
-            e = lex.entities[subject.keys[0]]
-            if all("none" in spec.variables[v].type.values for v in e.facts
-                   if spec.variables[v].type.kind == "enum"):
-                steps.append(Step(clear=dict(e.facts)))
-                continue
-        if a.move is not None and set(toks[max(0, m.start - 2):m.start]) & _PRONOUNS:
-            steps.append(Step(clear={}))             # "it moves away": the entity under discussion
-            continue
-        amount = None
-        if a.move is not None:
-            qi = number_after(m.end)
-            if qi is None:
-                qi = number_before(m.start)
-            if qi is not None:
-                used.add(qi)
-                amount = qty[qi].value
-        steps.append(Step(action=a.id, amount=amount))
-
-    # "if I were 3 m away": the distance between the points an action moves
-    for i, x in enumerate(qty):
-        if i in used or x.unit != "m":
-            continue
-        after = toks[x.end:x.end + 2]
-        if after[:1] == ["away"] or after[:2] in (["from", "you"], ["from", "the"]):
-            mover = next((a for a in lex.actions.values() if a.move is not None), None)
-            if mover is not None:
-                used.add(i)
-                steps.append(Step(var="distance", value=x.value))
-
-    if not steps and not any(m.kind == "entity" for m in mentions) and _CLEAR.search(plain) \
-            and set(toks) & _PRONOUNS:
-        steps.append(Step(clear={}))                 # "what if it leaves?"
-    assigned = {s.var for s in steps if s.var}
-    for m in ordered:
-        if m.kind != "entity" or any(s.clear for s in steps):
-            continue
-        e = lex.entities[m.keys[0]]
-        if any(v in assigned for v in e.facts):
-            continue
-        around = " ".join(toks[max(0, m.start - 3):m.end + 4])
-        if _CLEAR.search(around) and all("none" in spec.variables[v].type.values for v in e.facts
-                                          if spec.variables[v].type.kind == "enum"):
-            steps.append(Step(clear=dict(e.facts)))
-        elif any(spec.variables[v].actionable for v in e.facts):
-            steps.append(Step(var=next(iter(e.facts)), value=next(iter(e.facts.values()))))
-    return steps
-
-
-_QUAL_BEFORE = {"minimum", "min", "maximum", "max", "required", "allowed", "permitted", "safety",
-                "certified", "needed", "lowest", "highest", "smallest", "largest"}
-_QUAL_AFTER = {"threshold", "thresholds", "limit", "limits", "minimum", "maximum", "requirement",
-               "parameter", "bound", "setting"}
-
-
-def _qualified(lex: Lexicon, m: Mention, toks) -> tuple[str, ...]:
-    """The certified parameters meant when a variable is named as a limit ("the minimum
-    separation", "the visibility threshold"): the parameters of the constraints about that
-    variable, narrowed to those whose doc shares the most words with the phrase."""
-    before = toks[m.start - 1] if m.start > 0 else None
-    after = toks[m.end] if m.end < len(toks) else None
-    qual = [w for w, ok in ((before, before in _QUAL_BEFORE), (after, after in _QUAL_AFTER)) if ok]
-    if not qual:
-        return ()
-    spec = lex.env.spec
-    key = m.keys[0]
-    cands = [p for c in spec.constraints.values() if key in c.variables or key in c.about
-             for p in sorted(c.parameters)]
-    cands = list(dict.fromkeys(cands))
-    if not cands:
-        return ()
-    said = {stem(w) for w in qual + toks[m.start:m.end]} | {"minimum" if w == "min" else "maximum" if w == "max"
-                                                           else w for w in qual}
-    score = {p: len(said & set(stems(f"{p.replace('_', ' ')} {spec.parameters[p].doc}"))) for p in cands}
-    best = max(score.values())
-    return tuple(p for p in cands if score[p] == best) if best else tuple(cands)
 
 
 def _parameters(lex: Lexicon, text: str, toks, mentions: list[Mention]) -> list[str]:
@@ -342,23 +209,5 @@ def _parameters(lex: Lexicon, text: str, toks, mentions: list[Mention]) -> list[
            if w in spec.parameters and (pre or "_" in w)]
     for m in mentions:
         if m.kind == "variable":
-            out += _qualified(lex, m, toks)
+            out += qualified(lex, m, toks)
     return list(dict.fromkeys(out))
-
-
-def _options(lex: Lexicon, m: Mention, toks) -> tuple[str, ...]:
-    """Every variable a generic short name could mean ("x": human.x, robot.x), narrowed by
-    pronouns: "my"/"i" mean the human, "your"/"you" the robot."""
-    key = m.keys[0]
-    short = key.split(".")[-1]
-    opts = [v for v in lex.env.spec.variables if v.split(".")[-1] == short] if "." in key else [key]
-    if len(opts) > 1 and " ".join(toks[m.start:m.end]) == key:
-        return (key,)                               # spelled out in full
-    if len(opts) > 1:
-        before = toks[max(0, m.start - 2):m.start]
-        for pron, group in (("my", "human"), ("i", "human"), ("your", "robot"), ("you", "robot")):
-            if pron in before:
-                g = [v for v in opts if v.startswith(group + ".")]
-                if g:
-                    return tuple(g)
-    return tuple(opts)

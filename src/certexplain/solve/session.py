@@ -146,7 +146,10 @@ class Session:
             return UNKNOWN
         with limit(self.deadline.end):
             r = answer(self.solver.check(*assumptions))
-        self.model = self.solver.model() if r == SAT else None
+            try:
+                self.model = self.solver.model() if r == SAT else None
+            except z3.Z3Exception:           # interrupted at the deadline: no model, no verdict
+                self.model, r = None, UNKNOWN
         self.core_ids = {c.get_id() for c in self.solver.unsat_core()} if r == UNSAT else set()
         return r
 
