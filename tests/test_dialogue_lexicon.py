@@ -131,7 +131,9 @@ def test_default_map_and_no_positions(tmp_path):
     trace = tmp_path / "t.jsonl"
     simulate(certexplain.load(spec), load_scenario(sc), trace)
     r = _plot(str(trace), "--out", str(tmp_path / "x.png"), "--spec", str(spec), "--map")
-    assert r.returncode == 2 and "[lexicon.map]" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "Traceback" not in r.stderr + r.stdout
+    err = json.loads(r.stdout)["error"]                 # under --json the error is JSON on stdout
+    assert err["kind"] and "[lexicon.map]" in err["message"]
 
 
 SECOND = """
