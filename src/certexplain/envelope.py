@@ -11,7 +11,7 @@ from .decision import BatchDecision, Decision
 from .errors import QueryError, StateError
 from .loader import load_spec
 from .spec import Spec
-from .state import input_errors, normalize
+from .state import input_errors, normalize, plain
 
 
 class Envelope:
@@ -53,7 +53,7 @@ class Envelope:
     # controller --------------------------------------------------------------
     def state(self, state: dict) -> dict:
         """Validate a state's keys (flattening nested objects); values are checked per tick."""
-        if state.__class__ is dict and self._varset.issuperset(state):
+        if state.__class__ is dict and self._varset.issuperset(state) and plain(state):
             return state
         return normalize(self.spec, state)
 
@@ -65,7 +65,7 @@ class Envelope:
 
     def decide(self, state: dict, request: str | None = None) -> Decision:
         """u_t: the first permitted behaviour along the candidate's fallback chain."""
-        if state.__class__ is not dict or not self._varset.issuperset(state):
+        if state.__class__ is not dict or not self._varset.issuperset(state) or not plain(state):
             state = normalize(self.spec, state)
         candidate = self.spec.nominal if request is None else request
         chain = self._chains.get(candidate)
