@@ -52,11 +52,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def emit(args, payload: dict, text: str) -> None:
-    """Print the JSON object with --json, else the readable text."""
-    if getattr(args, "json", False):
-        print(json.dumps(payload, indent=None, default=str))
-    else:
-        print(text)
+    """Print the JSON object with --json, else the readable text. A reader that went away
+    (closed pipe) does not change the exit code the command returns; output that cannot
+    be written (a full disk) is an error."""
+    if sys.stdout is None:                   # started with stdout closed: nothing to print to
+        return
+    try:
+        if getattr(args, "json", False):
+            print(json.dumps(payload, indent=None, default=str))
+        else:
+            print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _stdout_gone()
+    except OSError as e:
+        _stdout_gone()
+        raise CertexplainError(f"cannot write the output: {e.strerror or e}") from None
+
+
+def _stdout_gone() -> None:
+    """Point stdout at /dev/null, so that nothing more (nor the exit's flush) fails."""
+    import os
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError):
+        pass
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,9 +2,29 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..envelope import Envelope, load
 from ..state import read_state_file
+
+
+MAX_TIMEOUT = 1e6                  # seconds; solvers take their budget in 32-bit milliseconds
+
+
+def seconds(text: str) -> float:
+    """A --timeout value: a positive, finite number of seconds, at most MAX_TIMEOUT."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and 0 < value <= MAX_TIMEOUT):
+        raise argparse.ArgumentTypeError(f"expected a positive, finite number of seconds "
+                                         f"(at most {MAX_TIMEOUT:g}), got {text!r}")
+    return value
+
+
+def add_timeout(p: argparse.ArgumentParser, default: float, help: str) -> None:
+    p.add_argument("--timeout", type=seconds, default=default, metavar="S", help=help)
 
 
 def add_spec(p: argparse.ArgumentParser) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..cli import emit
 from ..errors import QueryError
+from ..trace import TraceError
 from .common import add_spec, envelope, state as read_state
 
 
@@ -16,6 +17,8 @@ def register(sub) -> None:
     add_spec(p)
     p.add_argument("scenario", metavar="SCENARIO", help="scenario (TOML)")
     p.add_argument("--trace", metavar="OUT", required=True, help="trace file to write (JSON Lines)")
+    p.add_argument("--force", action="store_true",
+                   help="replace OUT even if it is not a certexplain trace")
     p.add_argument("--role", default="worker", help="role for the scenario's dialogue turns")
     p.set_defaults(run=run_simulate)
 
@@ -38,6 +41,8 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--role", default="worker", help="worker or engineer")
     p.add_argument("--trace", metavar="OUT", help="keep the simulated trace here")
+    p.add_argument("--force", action="store_true",
+                   help="replace OUT even if it is not a certexplain trace")
     p.set_defaults(run=run_demo)
 
     p = sub.add_parser("plot", help="margins over time, behaviour bands; or a top-down map")
@@ -74,7 +79,12 @@ def run_ask(args) -> int:
     env = envelope(args)
     s = session_for(args, env)
     a = s.ask(args.question)
-    emit(args, a.to_json(), a.text)
+    payload, text = a.to_json(), a.text
+    notes = _notes(s)
+    if notes:
+        payload["trace_notes"] = notes
+        text += "".join(f"\nNote: {n}" for n in notes)
+    emit(args, payload, text)
     _warn(s)
     return 0
 
@@ -84,6 +94,13 @@ def _warn(s) -> None:
     trace = getattr(s.timeline, "trace", None)
     for w in (trace.warnings if trace is not None else []):
         print(f"warning: {w}", file=sys.stderr)
+
+
+def _notes(s, seen: int = 0) -> list[str]:
+    """Records whose recorded decision is not what their state gives (re-decided, and the
+    re-decided one explained): the trace may be forged or corrupt."""
+    trace = getattr(s.timeline, "trace", None)
+    return list(trace.notes[seen:]) if trace is not None else []
 
 
 HELP = """Ask about my decisions in your own words, e.g. "why did you stop?",
@@ -99,6 +116,16 @@ def run_chat(args) -> int:
     rec = s.record()
     print(f"certexplain chat - {env.id} {env.version}; decision at t = {rec['t']:g}: "
           f"{rec['behaviour']}. :help for help, :quit to leave.", flush=True)
+    shown = 0
+
+    def notes():
+        nonlocal shown
+        new = _notes(s, shown)
+        for n in new:
+            print(f"robot> (note: {n})", flush=True)
+        shown += len(new)
+
+    notes()
     while True:
         if tty:
             print("you> ", end="", flush=True)
@@ -135,8 +162,10 @@ def run_chat(args) -> int:
                 continue
             a = s.ask(line)
             print(f"robot> {a.text}", flush=True)
-        except QueryError as e:
+        except (QueryError, TraceError) as e:
             print(f"robot> {e}", flush=True)
+        finally:
+            notes()
     return 0
 
 
@@ -147,7 +176,7 @@ def run_simulate(args) -> int:
     env = envelope(args)
     check_role(args.role)
     sc = load_scenario(args.scenario)
-    r = simulate(env, sc, args.trace, role=args.role)
+    r = simulate(env, sc, args.trace, role=args.role, force=args.force)
     lines = [f"{sc.id}: {r.ticks} ticks -> {args.trace}",
              "decisions: " + ", ".join(f"{b} {n}" for b, n in r.decisions.items())]
     lines += [f"  t={c['t']:>6g}  {c['behaviour']}" + (f"  ({', '.join(c['binding'])})" if c['binding'] else "")
@@ -192,7 +221,7 @@ def run_demo(args) -> int:
     if not args.json:
         print(f"certexplain demo: {sc.description}\n(envelope {env.id} {env.version}, "
               f"digest {env.digest[:12]}; scenario {sc.id}, {sc.ticks} ticks at {sc.rate:g} Hz)")
-    r = simulate(env, sc, out, role=args.role, on_turn=show)
+    r = simulate(env, sc, out, role=args.role, on_turn=show, force=args.force)
     if args.json:
         print(json.dumps({**r.to_json(), "trace": out}, default=str))
     else:
@@ -206,19 +235,57 @@ def _before(turn) -> str:
     return f"{b}" if turn.answer.intent != "command" else f"request judged -> {b}"
 
 
+MAP_READINGS = ("human.x", "human.y", "robot.x", "robot.y", "env.visibility")
+
+
+def _image(out: str):
+    """The checked target of `plot --out` and its temporary file (same folder, same suffix)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from ..outfile import Replacement, check_target
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    suffix = Path(out).suffix.lower().lstrip(".")
+    target = check_target(out, what="plot")
+    if suffix not in formats:
+        raise QueryError(f"--out {out}: name the image with its format, e.g. plot.png "
+                         f"(formats: {', '.join(sorted(formats))})")
+    return Replacement(target, what="plot", suffix="." + suffix)
+
+
+def _mappable(env, tr, at) -> None:
+    """The state a map draws must have usable positions (and visibility)."""
+    from ..state import reading_problem
+    rec = tr.at(at) if at is not None else tr.last()
+    if rec is None:
+        return
+    for v in MAP_READINGS:
+        if v in env.spec.variables:
+            problem = reading_problem(env.spec.variables[v], rec["state"].get(v))
+            if problem:
+                raise QueryError(f"no map of t = {rec['t']:g}: the reading of {v} is unusable ({problem})")
+
+
 def run_plot(args) -> int:
     from ..dialogue.plot import plot_map, plot_timeline
     from ..envelope import load
     from ..trace import open_trace
     env = load(args.spec) if args.spec else None
     tr = open_trace(args.trace, env)
+    if args.map and env is None:
+        raise QueryError("--map needs --spec SPEC (positions and P come from the envelope)")
+    if not args.map and args.target:
+        raise QueryError("--target applies to --map")
     if args.map:
-        if env is None:
-            raise QueryError("--map needs --spec SPEC (positions and P come from the envelope)")
-        info = plot_map(env, tr, args.out, at=args.at, target=args.target)
-    else:
-        if args.target:
-            raise QueryError("--target applies to --map")
-        info = plot_timeline(tr, args.out, at=args.at, env=env)
-    emit(args, info, f"wrote {args.out}")
+        _mappable(env, tr, args.at)
+    out = _image(args.out)
+    try:
+        if args.map:
+            info = plot_map(env, tr, str(out.tmp), at=args.at, target=args.target)
+        else:
+            info = plot_timeline(tr, str(out.tmp), at=args.at, env=env)
+        written = out.commit()
+    except BaseException:
+        out.discard()
+        raise
+    info["out"] = str(args.out)
+    emit(args, info, f"wrote {args.out}" + (f" ({written})" if str(written) != str(Path(args.out).absolute()) else ""))
     return 0

@@ -3,7 +3,10 @@ from __future__ import annotations
 
 from ..cli import emit
 from ..errors import QueryError
-from .common import add_spec, add_state, envelope, fmt, state
+from .common import add_spec, add_state, add_timeout, envelope, fmt, state
+
+
+MAX_K = 100                        # answers asked of one counterfactual search
 
 
 def register(sub) -> None:
@@ -11,14 +14,14 @@ def register(sub) -> None:
     add_spec(p)
     add_state(p)
     p.add_argument("--request", metavar="B", help="requested behaviour (default: policy.nominal)")
-    p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
+    add_timeout(p, 5.0, "solver budget (s)")
     p.set_defaults(run=run_why)
 
     p = sub.add_parser("why-not", help="why not behaviour B: violated requirements, blocking cores")
     add_spec(p)
     add_state(p)
     p.add_argument("--behaviour", "--behavior", metavar="B", required=True, help="the alternative")
-    p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
+    add_timeout(p, 5.0, "solver budget (s)")
     p.set_defaults(run=run_why_not)
 
     p = sub.add_parser("what-if", help="decide in a hypothetical state (P unchanged)")
@@ -43,19 +46,12 @@ def _add_search(p) -> None:
     p.add_argument("--metric", choices=["l1", "l0", "linf", "l2"], default="l1",
                    help="cost of a change (default l1)")
     p.add_argument("--k", type=int, default=1, metavar="N", help="up to N answers changing different variables")
-    p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="solver budget (s)")
-
-
-def _timeout(args) -> float:
-    if not args.timeout > 0:
-        raise QueryError(f"--timeout must be positive, got {args.timeout}")
-    return args.timeout
+    add_timeout(p, 5.0, "solver budget (s)")
 
 
 def _k(args) -> int:
-    if args.k < 1:
-        raise QueryError(f"--k must be at least 1, got {args.k}")
-    _timeout(args)
+    if not 1 <= args.k <= MAX_K:
+        raise QueryError(f"--k must be between 1 and {MAX_K}, got {args.k}")
     return args.k
 
 
@@ -65,7 +61,7 @@ def run_why(args) -> int:
     if args.request is not None:
         env.check_behaviour(args.request, "request")
     from ..explain.why import why
-    a = why(env, s, args.request, timeout=_timeout(args))
+    a = why(env, s, args.request, timeout=args.timeout)
     lines = [a.text, "", f"behaviour: {a.behaviour}   (candidate {a.candidate})"]
     for f in a.binding:
         lines.append(f"binding:   {f.id}  margin {fmt(f.margin)}  " + _facts(f))
@@ -90,7 +86,7 @@ def run_why_not(args) -> int:
     env = envelope(args)
     s = state(args, env)
     from ..explain.why_not import why_not
-    a = why_not(env, s, args.behaviour, timeout=_timeout(args))
+    a = why_not(env, s, args.behaviour, timeout=args.timeout)
     lines = [a.text]
     for f in a.violated:
         lines.append(f"violated:  {f.id}  margin {fmt(f.margin)}  {_facts(f)}")

@@ -4,12 +4,11 @@ from __future__ import annotations
 from ..cli import emit
 from ..envelope import load
 from ..errors import CertexplainError
-from .common import add_spec
+from .common import add_spec, add_timeout
 
 
 def _timeout(p) -> None:
-    p.add_argument("--timeout", type=float, default=10.0, metavar="S",
-                   help="per solver question, in seconds (a timeout is 'unknown', never a yes)")
+    add_timeout(p, 10.0, "per solver question, in seconds (a timeout is 'unknown', never a yes)")
 
 
 def register(sub) -> None:
@@ -33,9 +32,7 @@ def register(sub) -> None:
 
 
 def _ms(args) -> int:
-    if not args.timeout > 0:
-        raise CertexplainError(f"--timeout must be a positive number of seconds, got {args.timeout}")
-    return int(args.timeout * 1000)
+    return max(1, round(args.timeout * 1000))      # 0 ms would mean "no limit" to a solver
 
 
 def run_check(args) -> int:

@@ -56,12 +56,12 @@ class Result:
 
 
 def simulate(env, scenario: Scenario, trace: str | Path, *, role: str = "worker",
-             on_turn=None) -> Result:
-    """Simulate `scenario` under `env`, writing the trace to `trace` (a new file)."""
+             on_turn=None, force: bool = False) -> Result:
+    """Simulate `scenario` under `env`, writing the trace to `trace`: a new trace, renamed
+    over `trace` when the run completes (a file there that is not a trace is kept, unless
+    `force`)."""
     scenario.check(env)
     path = Path(trace)
-    if path.exists():
-        path.unlink()
     live = LiveTimeline()
     ctl = LiveController(env)
     session = Session(env, live, role=role, controller=ctl) if any(e.say for e in scenario.events) else None
@@ -73,7 +73,7 @@ def simulate(env, scenario: Scenario, trace: str | Path, *, role: str = "worker"
     events = list(scenario.events)
     prev = None
     dt = 1.0 / scenario.rate
-    with TraceWriter(path, env) as w:
+    with TraceWriter(path, env, replace=True, force=force) as w:
         for t in scenario.times():
             fixed = {}
             if m is not None:

@@ -4,7 +4,6 @@ Each gives records in the trace's format (`trace.record`): {t, state, request, c
 behaviour, active, binding, margins}."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..errors import QueryError
@@ -66,7 +65,8 @@ class StateTimeline(Timeline):
 
 
 class TraceTimeline(Timeline):
-    """A recorded trace, read by bisection; never loaded whole."""
+    """A recorded trace, read by bisection; never loaded whole. Every record served is
+    re-decided from its state (`Trace.redecide`): a forged decision is never explained."""
 
     SCAN_LIMIT = 200_000          # records looked back through for `latest_with`
 
@@ -79,29 +79,14 @@ class TraceTimeline(Timeline):
 
     def first(self):
         if self._first is None:
-            for rec in self.trace:
-                self._first = rec
-                break
+            self._first = self.trace.first()
         return self._first
 
     def last(self):
         return self.trace.last()
 
     def latest_with(self, behaviour, t):
-        n = 0
-        for raw in _reverse_lines(self.trace.path):
-            try:
-                rec = json.loads(raw)
-            except (json.JSONDecodeError, UnicodeDecodeError):
-                continue
-            if not isinstance(rec, dict) or "t" not in rec:
-                return None                       # reached the header
-            if rec["t"] <= t and rec.get("behaviour") == behaviour:
-                return rec
-            n += 1
-            if n > self.SCAN_LIMIT:
-                return None
-        return None
+        return self.trace.latest_with(behaviour, t, self.SCAN_LIMIT)
 
 
 class LiveTimeline(Timeline):
@@ -129,22 +114,3 @@ class LiveTimeline(Timeline):
             if r["t"] <= t and r["behaviour"] == behaviour:
                 return r
         return None
-
-
-def _reverse_lines(path: Path, block: int = 1 << 16):
-    """The file's lines, last first, read in blocks from the end."""
-    with open(path, "rb") as f:
-        f.seek(0, 2)
-        pos, rest = f.tell(), b""
-        while pos > 0:
-            step = min(block, pos)
-            pos -= step
-            f.seek(pos)
-            chunk = f.read(step) + rest
-            lines = chunk.split(b"\n")
-            rest = lines[0]
-            for line in reversed(lines[1:]):
-                if line.strip():
-                    yield line
-        if rest.strip():
-            yield rest
