@@ -9,6 +9,7 @@ fails at once with an error naming the holder's process id."""
 from __future__ import annotations
 
 import fcntl
+import glob
 import os
 import secrets
 import stat
@@ -145,6 +146,20 @@ class Replacement:
             self.discard()
             raise OutputError(f"{self.target}: cannot write the {self.what}: {_strerror(e)}") from None
         return self.target
+
+    @staticmethod
+    def sweep(target: Path) -> int:
+        """Remove the temporary files of writers of `target` that died before commit (call
+        it holding the target's WriterLock: no live writer has one then). Returns how many."""
+        n = 0
+        for p in glob.glob(os.path.join(glob.escape(str(target.parent)),
+                                        f".{glob.escape(target.name)}.*.tmp*")):
+            try:
+                os.unlink(p)
+                n += 1
+            except OSError:
+                pass
+        return n
 
     def discard(self) -> None:
         try:

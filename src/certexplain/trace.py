@@ -79,6 +79,7 @@ class TraceWriter:
         try:
             target = check_target(self.path, what="trace", force=force, ours=is_trace)
             self._lock = WriterLock(target, "trace")
+            Replacement.sweep(target)            # left by a writer killed mid-run
             target = check_target(self.path, what="trace", force=force, ours=is_trace)
             appending = (not replace and target.exists() and target.stat().st_size > 0
                          and (not force or is_trace(target)))
