@@ -57,6 +57,15 @@ def is_integral(value) -> bool:
     return is_number(value) and (isinstance(value, (int, np.integer)) or float(value).is_integer())
 
 
+def as_float(value) -> float:
+    """float(value) of a numeric reading, or NaN where no float64 holds it (10**400): a bad
+    reading either way, never an OverflowError."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.nan
+
+
 def plain(state: dict) -> bool:
     """Whether every value is a plain Python reading (no numpy scalar, nothing to convert)."""
     return _PLAIN.issuperset(map(type, state.values()))
@@ -171,7 +180,7 @@ def _digits(n: int) -> str:
     return f"about {int(n.bit_length() * 0.30103) + 1} digits"
 
 
-def _show(value) -> str:
+def show(value) -> str:
     """A reading as a problem message shows it (a huge integer by its length)."""
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
         return f"an integer of {_digits(value)}"
@@ -187,23 +196,23 @@ def reading_problem(var, value) -> str | None:
         if isinstance(value, Unrepresentable):
             return f"{value!r} is beyond float64 (about ±1.8e308): not a usable number"
         if not is_number(value):
-            return f"expected a number, got {type(value).__name__} {_show(value)}"
+            return f"expected a number, got {type(value).__name__} {show(value)}"
         try:
             f = float(value)
         except OverflowError:
-            return f"{_show(value)} is beyond float64 (about ±1.8e308): not a usable number"
+            return f"{show(value)} is beyond float64 (about ±1.8e308): not a usable number"
         if math.isnan(f):
             return "NaN"
         if kind == "int" and not is_integral(value):
-            return f"expected an integer, got {_show(value)}"
+            return f"expected an integer, got {show(value)}"
         lo, hi = var.range
         if not lo <= value <= hi:
-            return f"{_show(value)} is outside the range [{lo}, {hi}]"
+            return f"{show(value)} is outside the range [{lo}, {hi}]"
         return None
     if kind == "bool":
-        return None if isinstance(value, bool) else f"expected true/false, got {_show(value)}"
+        return None if isinstance(value, bool) else f"expected true/false, got {show(value)}"
     if not isinstance(value, str) or value not in var.type.values:
-        return f"{_show(value)} is not one of {', '.join(var.type.values)}"
+        return f"{show(value)} is not one of {', '.join(var.type.values)}"
     return None
 
 
@@ -229,5 +238,5 @@ def jsonable(value):
     if isinstance(value, Unrepresentable):
         return repr(value)
     if isinstance(value, int) and value.bit_length() > 1024:
-        return _show(value)
+        return show(value)
     return value

@@ -38,8 +38,9 @@ def render(template: str, values: dict[str, object]) -> str:
             return "?"
         try:
             return format(v, fmt)
-        except (ValueError, TypeError):
-            return str(v)
+        except (ValueError, TypeError, OverflowError):    # a bad reading: shown, never raised
+            from .state import show
+            return show(v)
     parts = template.split("{{")
     out = []
     for p in parts:

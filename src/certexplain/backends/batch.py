@@ -5,7 +5,7 @@ import numpy as np
 
 from ..ir import Walker, fold, defined, margin
 from ..ir.nodes import TRUE
-from ..state import is_number
+from ..state import as_float, is_number
 
 TINY = -5e-324
 
@@ -86,7 +86,7 @@ def prepare_columns(spec, columns: dict, n: int | None = None, needed=None):
                 ok = (x >= var.range[0]) & (x <= var.range[1])
             elif col.dtype == object:                    # mixed column: judge each entry
                 ok = np.array([is_number(v) for v in col], dtype=bool)
-                x = np.array([float(v) if k else 0.0 for v, k in zip(col, ok)])
+                x = np.array([as_float(v) if k else 0.0 for v, k in zip(col, ok)])
                 ok &= (x >= var.range[0]) & (x <= var.range[1])
             else:
                 x, ok = np.zeros(n), np.zeros(n, dtype=bool)
