@@ -58,6 +58,7 @@ class Bomb:
     timeout: float = 20.0
     memory: int = 2 * 2**30
     tags: set = field(default_factory=set)
+    repeat: int = 1                    # runs (a timing-dependent failure shows in one of them)
 
 
 def clean(r) -> bool:
@@ -142,16 +143,16 @@ LOADER = [
     Bomb("495 nested not", "loader limits", "6", load_bomb(lambda: _nots(495)), owner="lead",
          pending="issue 8: nested not hits RecursionError"),
     Bomb("and of 2,000 atoms", "loader limits", "6", load_bomb(lambda: _and(2000)), owner="lead",
-         pending="issue 8: quadratic and/or", timeout=10),
+         pending="issue 8: quadratic and/or", timeout=6),
     Bomb("1 MB expression", "loader limits", "6", load_bomb(_megabyte), owner="lead",
-         pending="issue 8: a 1 MB expression hangs", timeout=10),
+         pending="issue 8: a 1 MB expression hangs", timeout=6),
     Bomb("boolean define chain of 30", "loader limits", "6", load_bomb(lambda: _bool_chain(30)),
-         owner="lead", pending="issue 8: define chains expand exponentially", timeout=10),
+         owner="lead", pending="issue 8: define chains expand exponentially", timeout=6),
     Bomb("800 linear defines", "loader limits", "6", load_bomb(lambda: _linear_defines(800)),
-         owner="lead", pending="issue 8: 800 defines take minutes to compile", timeout=10),
+         owner="lead", pending="issue 8: 800 defines take minutes to compile", timeout=6),
     Bomb("2,000-behaviour chain", "loader limits", "6",
          decide_bomb(lambda: _behaviour_chain(2000), {"h.x": 1.0, "h.y": 0.0}), owner="lead",
-         pending="issue 8: a 2,000-behaviour chain makes decide take 30 s", timeout=10),
+         pending="issue 8: a 2,000-behaviour chain makes decide take 30 s", timeout=6),
     Bomb("hex integer of 4,400 digits", "loader limits", "6", load_bomb(lambda: _param("0x" + "f" * 4400)),
          owner="lead", pending="issue 8: huge TOML integers raise ValueError"),
     Bomb("decimal integer of 4,400 digits", "loader limits", "6", load_bomb(lambda: _param("9" * 4400)),
@@ -189,13 +190,14 @@ SOLVER = [
     Bomb("30-step multiplication chain, check --timeout 1", "solver limits", "4",
          load_bomb(lambda: _mul_chain(30), "check", "--timeout", "1"), owner="lead",
          pending="issue 8: encoding a 2^30-degree chain exhausts memory before any timeout",
-         timeout=15, memory=2 * 2**30),
+         timeout=12, memory=2 * 2**30),
     Bomb("exponent 10**6, check", "solver limits", "4",
          load_bomb(lambda: spec("h.x ** 1000000 >= 0"), "check", "--timeout", "1"), owner="lead",
-         pending="issue 8: an exponent of 10**6 hangs check", timeout=15),
+         pending="issue 8: an exponent of 10**6 hangs check", timeout=12),
     Bomb("integer sum of cubes, prove --timeout 0.01", "solver limits", "4",
          load_bomb(_cubes, "prove", "--no-certificates", "--timeout", "0.01"), owner="newuser",
-         pending="solvers.py (newuser): cvc5 ignores the timeout on nonlinear integers", timeout=15),
+         pending="solvers.py (newuser): cvc5 ignores the timeout on nonlinear integers", timeout=12,
+         repeat=5),
 ]
 
 
@@ -215,6 +217,8 @@ def _overflow_not_proved(r) -> bool:
     return ob["status"] != "proved"
 
 
+# the l0 claim under a timeout (item 1) depends on where the budget runs out: it is tried
+# in-process, many times (tests/test_fuzz_timeouts.py, benchmarks/fuzz.py), not as one bomb
 L0_STATE = {"human.x": -3.227887410614173, "human.y": 0.8446087077844133, "human.side": "left",
             "human.guiding": False, "robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.23912926879064886,
             "robot.load": 200.0, "env.visibility": 0.8715061593924835, "env.occluder": "none",
@@ -243,9 +247,6 @@ CLAIMS = [
     Bomb("overflow through a conditional: prove", "fail-safe numbers", "2",
          load_bomb(lambda: OVERFLOW_ITE, "prove", "--no-certificates", "--json"), accept=_overflow_not_proved,
          owner="lead", pending="issue 8: prove proves decision != 'go' while decide says go", tags={"unsafe"}),
-    Bomb("l0 counterfactual under a 0.01 s timeout", "timeouts", "1", _l0, accept=_l0_claim_holds,
-         owner="lead", pending="issue 8: a timed-out l0 search claims a lower bound above the optimum",
-         tags={"unsafe"}),
 ]
 
 
@@ -259,8 +260,16 @@ def _all_proved(r) -> bool:
     return r.rc == 0 and all(o["status"] == "proved" for o in r.json()["obligations"])
 
 
+def _collision_refuted(r) -> bool:
+    """go is reachable (a_b.c = 0.6, a.b_c = 0.1): `decision != 'go'` must be refuted, which
+    it cannot be if the two names are one solver variable."""
+    if clean_error(r):
+        return True
+    return r.rc == 1 and [o["status"] for o in r.json()["obligations"] if o["id"] == "never-go"] == ["refuted"]
+
+
 def _collide():
-    text = spec("a_b.c >= 0 and a.b_c <= 1", state="")
+    text = spec("a_b.c >= 0.5 and a.b_c <= 0.2", state="")
     return text.replace("[state.h]", "[state.a_b]\nc = { type = \"real\", range = [0, 1] }\n[state.a]\n"
                         "b_c = { type = \"real\", range = [0, 1] }\n\n[state.h]")
 
@@ -270,10 +279,8 @@ HYGIENE = [
          load_bomb(_enum_pipe, "prove", "--no-certificates", "--json"), accept=_all_proved, owner="lead",
          pending="issue 8: | or \\ in enum values makes every obligation unknown"),
     Bomb("names colliding after mangling", "spec hygiene", "9",
-         load_bomb(lambda: _collide() + "[[properties]]\nid = \"p\"\nclaim = \"a_b.c >= 0\"\n",
-                   "prove", "--no-certificates", "--json"),
-         accept=lambda r: _all_proved(r) or clean_error(r), owner="lead",
-         pending="issue 8: a_b.c and a.b_c collide in the solvers' names"),
+         load_bomb(lambda: _collide() + "[[properties]]\nid = \"never-go\"\nclaim = \"decision != 'go'\"\n",
+                   "prove", "--no-certificates", "--json"), accept=_collision_refuted),
     Bomb("name with a newline", "spec hygiene", "9",
          load_bomb(lambda: spec("h.x >= 0").replace("[state.h]\n", '[state.h]\n"x2\\n" = { type = "bool" }\n')),
          accept=clean_error, owner="lead", pending="issue 8: the name \"x2\\n\" is accepted"),

@@ -28,6 +28,15 @@ def classify(r: Run, accept=None, unsafe: bool = False) -> str:
 
 
 def run_bomb(bomb) -> tuple[str, Run]:
+    """The bomb's outcome: its first unclean one over `bomb.repeat` runs."""
+    for _ in range(bomb.repeat):
+        outcome, r = _run_once(bomb)
+        if outcome not in ("ok", "clean error"):
+            break
+    return outcome, r
+
+
+def _run_once(bomb) -> tuple[str, Run]:
     with tempfile.TemporaryDirectory(prefix="certexplain-bomb-") as d:
         args = bomb.make(Path(d))
         r = cli(*args, timeout=bomb.timeout, memory=bomb.memory, cwd=d)
