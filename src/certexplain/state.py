@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -124,12 +123,17 @@ def _int_literal(text: str):
     return int(text) if digits <= MAX_INT_DIGITS else Unrepresentable(text)
 
 
+def json_value(text: str | bytes):
+    """json.loads as readings need it: a key given twice is refused (StateError), an integer
+    literal too long for Python is kept as Unrepresentable; otherwise json's own errors
+    (ValueError, RecursionError for nesting too deep)."""
+    return json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_int_literal)
+
+
 def parse_json(text: str | bytes, where: str):
-    """JSON text -> value, every failure a StateError naming `where` (line:col when known):
-    duplicate keys refused, integer literals too long for Python kept as Unrepresentable,
-    nesting too deep for the parser reported, not raised as RecursionError."""
+    """JSON text -> value, every failure a StateError naming `where` (line:col when known)."""
     try:
-        return json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_int_literal)
+        return json_value(text)
     except json.JSONDecodeError as e:
         raise StateError(f"{where}:{e.lineno}:{e.colno}: not JSON: {e.msg}") from None
     except UnicodeDecodeError as e:

@@ -23,8 +23,8 @@ from pathlib import Path
 
 from .decision import Decision, margin_json
 from .errors import CertexplainError, StateError
-from .outfile import OutputError, Replacement, WriterLock, check_target, target_of
-from .state import _int_literal, _no_duplicates, jsonable
+from .outfile import OutputError, Replacement, WriterLock, check_target
+from .state import json_value, jsonable
 
 FORMAT = "certexplain-trace/1"
 MAX_LINE_BYTES = 16 * 2**20         # a longer line is not a record
@@ -189,7 +189,7 @@ def _loads(line: bytes):
     """A line's JSON value, or _BAD (never an exception: nesting bombs, huge literals,
     duplicate keys and bad UTF-8 are all just 'not JSON')."""
     try:
-        return json.loads(line, object_pairs_hook=_no_duplicates, parse_int=_int_literal)
+        return json_value(line)
     except (ValueError, RecursionError, StateError):
         return _BAD
 

@@ -179,11 +179,12 @@ def _mul_chain(n):
 
 
 def _cubes():
-    return spec("h.a**3 + h.b**3 + h.c**3 == 33",
-                state=("a = { type = \"int\", range = [-100000000, 100000000] }\n"
-                       "b = { type = \"int\", range = [-100000000, 100000000] }\n"
-                       "c = { type = \"int\", range = [-100000000, 100000000] }"),
-                properties="[[properties]]\nid = \"no-33\"\nclaim = \"decision != 'go'\"\n")
+    """a**3 + b**3 + c**3 == 42 over big integers, six properties that need it (whether a
+    solver honours a tiny timeout on one is a matter of timing: six make a hang near certain)."""
+    ints = "\n".join(f'{v} = {{ type = "int", range = [-100000000, 100000000] }}' for v in "abc")
+    props = "".join(f"[[properties]]\nid = \"p{k}\"\nclaim = \"implies(h.a >= {-k * 1000}, decision != 'go')\"\n"
+                    for k in range(6))
+    return spec("h.a**3 + h.b**3 + h.c**3 == 42", state=ints, properties=props)
 
 
 SOLVER = [
@@ -197,7 +198,7 @@ SOLVER = [
     Bomb("integer sum of cubes, prove --timeout 0.01", "solver limits", "4",
          load_bomb(_cubes, "prove", "--no-certificates", "--timeout", "0.01"), owner="newuser",
          pending="solvers.py (newuser): cvc5 ignores the timeout on nonlinear integers", timeout=12,
-         repeat=5),
+         repeat=4),
 ]
 
 
@@ -290,6 +291,51 @@ HYGIENE = [
 ]
 
 
+# dialogue numbers (item 8: the dialogue's, issue 14) ---------------------------------------
+ASK_STATE = {"human.x": 3.0, "human.y": 0.5, "human.side": "front", "human.guiding": False, "robot.x": 0.0,
+             "robot.y": 0.0, "robot.speed": 0.5, "robot.load": 200.0, "env.visibility": 0.9,
+             "env.occluder": "none", "env.occluder_zone": "none", "env.occluder_near": "none"}
+
+
+def _ask(question: str):
+    def make(folder: Path):
+        s = _write(folder, "s.json", json.dumps(ASK_STATE))
+        return ["ask", CONSTRUCTION, "--state", s, question, "--json"]
+    return make
+
+
+def _heard(var: str, value: float):
+    """The what-if moved `var` to exactly `value`, or did not guess (refused / asked back)."""
+    def accept(r) -> bool:
+        if r.rc == 2 and clean_error(r):
+            return True
+        if r.rc != 0:
+            return False
+        a = r.json()
+        changes = a.get("changes") or {}
+        if not changes:
+            return a.get("refused") is not None or a["intent"] in ("clarify", "unknown")
+        return var in changes and changes[var]["to"] == value
+    return accept
+
+
+def _refused(r) -> bool:
+    if r.rc != 0:
+        return clean_error(r)
+    a = r.json()
+    return not a.get("changes") or a.get("refused") is not None
+
+
+DIALOGUE = [
+    Bomb("what if visibility were 1e-3?", "dialogue numbers", "8", _ask("what if visibility were 1e-3?"),
+         accept=_heard("env.visibility", 0.001), owner="dialogue", pending="issue 14: 1e-3 is read as 1.0"),
+    Bomb("step back 1e308 m", "dialogue numbers", "8", _ask("what if I step back 1e308 m?"),
+         accept=_refused, owner="dialogue", pending="issue 14: 1e308 m is read as 1 m"),
+    Bomb("x = 3e1", "dialogue numbers", "8", _ask("what if human.x = 3e1?"),
+         accept=_heard("human.x", 30.0), owner="dialogue", pending="issue 14: 3e1 is read as 3 (or not at all)"),
+]
+
+
 # readings, traces and the CLI (items 3, 5, 7, 9: ours) ------------------------------------
 def _state_literal(folder: Path, literal: str, command=("decide",)):
     text = json.dumps({"human.x": 0, "env.visibility": 0.9}).replace('"human.x": 0', f'"human.x": {literal}')
@@ -299,7 +345,6 @@ def _state_literal(folder: Path, literal: str, command=("decide",)):
 
 def _trace_with(folder: Path, line: str):
     from certexplain.trace import FORMAT
-    import hashlib  # noqa: F401
     header = json.dumps({"format": FORMAT, "envelope": "construction-beam-transport", "version": "1.0.0",
                          "digest": _digest()})
     return _write(folder, "t.jsonl", header + "\n" + line + "\n")
@@ -333,4 +378,4 @@ OURS = [
          lambda f: ["plot", _trace_with(f, ""), "--out", f / "no" / "x.png"], accept=clean_error),
 ]
 
-ALL = LOADER + SOLVER + CLAIMS + HYGIENE + OURS
+ALL = LOADER + SOLVER + CLAIMS + HYGIENE + DIALOGUE + OURS

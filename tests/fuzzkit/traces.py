@@ -43,7 +43,7 @@ def mutate(lines: list[str], rng: random.Random, header_of) -> list[str]:
     elif op == "forge":
         try:
             rec = json.loads(lines[i])
-        except ValueError:
+        except (ValueError, RecursionError):
             return lines
         if isinstance(rec, dict) and "format" not in rec:
             k, v = rng.choice(FORGERIES)
