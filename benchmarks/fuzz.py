@@ -47,6 +47,13 @@ CONSTRUCTION = ROOT / "specs" / "construction.toml"
 SPECS = [ROOT / "specs" / "construction.toml", ROOT / "specs" / "paper_table2.toml"]
 
 
+def _tb() -> str:
+    """The escaping exception in one line, with where it was raised."""
+    kind, exc, tb = sys.exc_info()
+    last = traceback.extract_tb(tb)[-1]
+    return f"{kind.__name__}: {exc} (at {Path(last.filename).name}:{last.lineno})"
+
+
 def _unsafe_states(env, oracle, states) -> str | None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -71,14 +78,14 @@ def random_envelopes(table: Table, n: int, seed: int) -> None:
             table.add("random envelopes", "clean error")
             return
         except Exception:                                  # noqa: BLE001
-            table.add("random envelopes", "traceback", traceback.format_exc(limit=3))
+            table.add("random envelopes", "traceback", _tb())
             return
         oracle = Oracle(e.text)
         for s in states:
             try:
                 why = _unsafe_states(env, oracle, [s])
             except Exception:                              # noqa: BLE001
-                table.add("random envelopes", "traceback", traceback.format_exc(limit=3))
+                table.add("random envelopes", "traceback", _tb())
                 continue
             table.add("random envelopes", "unsafe" if why else "ok", (why or "") + "\n" + e.text)
     _seeded(run, seed)
@@ -101,7 +108,7 @@ def spec_mutants(table: Table, n: int, rng: random.Random) -> None:
                       f"no line number (issue 8): {e}")
             continue
         except Exception:                                  # noqa: BLE001
-            table.add("spec mutants", "traceback", traceback.format_exc(limit=3) + text)
+            table.add("spec mutants", "traceback", _tb() + text)
             continue
         try:
             oracle = Oracle(text)
@@ -112,7 +119,7 @@ def spec_mutants(table: Table, n: int, rng: random.Random) -> None:
             why = _unsafe_states(env, oracle, [random_state(rng, env.spec) for _ in range(10)])
             table.add("spec mutants", "unsafe" if why else "ok", (why or "") + "\n" + text)
         except Exception:                                  # noqa: BLE001
-            table.add("spec mutants", "traceback", traceback.format_exc(limit=3))
+            table.add("spec mutants", "traceback", _tb())
 
 
 def hostile_readings(table: Table, n: int, rng: random.Random) -> None:
@@ -126,7 +133,7 @@ def hostile_readings(table: Table, n: int, rng: random.Random) -> None:
             why = _unsafe_states(env, oracle, [s])
             table.add("readings: decide", "unsafe" if why else "ok", why or "")
         except Exception:                                  # noqa: BLE001
-            table.add("readings: decide", "traceback", traceback.format_exc(limit=3))
+            table.add("readings: decide", "traceback", _tb())
         if i % 10:
             continue
         target = rng.choice(env.behaviours)
@@ -140,7 +147,7 @@ def hostile_readings(table: Table, n: int, rng: random.Random) -> None:
             except CertexplainError:
                 table.add("readings: engines", "clean error")
             except Exception:                              # noqa: BLE001
-                table.add("readings: engines", "traceback", f"{name} {s}\n" + traceback.format_exc(limit=3))
+                table.add("readings: engines", "traceback", f"{name} {s}\n" + _tb())
 
 
 class _Quiet:
@@ -195,7 +202,7 @@ def claims(table: Table, n: int, seed: int) -> None:
         except CertexplainError:
             table.add("check/prove claims", "clean error")
         except Exception:                                  # noqa: BLE001
-            table.add("check/prove claims", "traceback", traceback.format_exc(limit=3))
+            table.add("check/prove claims", "traceback", _tb())
     _seeded(run, seed)
 
 
@@ -215,7 +222,7 @@ def timeouts(table: Table, n: int, rng: random.Random) -> None:
             try:
                 c = env.counterfactual(s, "manual_follow", metric=metric, timeout=budget)
             except Exception:                              # noqa: BLE001
-                table.add(f"timeouts: {metric}", "traceback", traceback.format_exc(limit=3))
+                table.add(f"timeouts: {metric}", "traceback", _tb())
                 continue
             limit = full.cost * (1 + 1e-4) + 1e-6
             false = (c.lower_bound is not None and c.lower_bound > limit) or (c.status == "optimal" and c.cost > limit)
@@ -239,39 +246,42 @@ def trace_mutants(table: Table, n: int, rng: random.Random) -> None:
             table.add("trace mutants", outcome, detail)
 
 
-def _write_one(path, ident, barrier, results):
+def _write_one(path, ident, start, barrier, results):
     env = load(CONSTRUCTION)
     barrier.wait()
     try:
         with TraceWriter(path, env, replace=ident % 2 == 0) as w:
             for i in range(50):
-                w.append(env.decide(random_state(random.Random(ident * 1000 + i), env.spec, 0.0)), t=float(i))
+                w.append(env.decide(random_state(random.Random(ident * 1000 + i), env.spec, 0.0)), t=start + i)
                 time.sleep(0.002)
         results.put("ok")
-    except TraceError:
-        results.put("clean error")
+    except TraceError as e:
+        results.put("clean error" if "being written by" in str(e) else f"wrong: {e}")
 
 
 def concurrent_writers(table: Table, rounds: int) -> None:
     """Rounds of 8 writers (appending and replacing) racing for one trace: every writer
-    succeeds or fails cleanly, and the trace is whole afterwards."""
+    succeeds or fails cleanly, and the trace is whole afterwards: blocks of 50 records, each
+    one writer's, in time order."""
     ctx = multiprocessing.get_context("fork")
     with tempfile.TemporaryDirectory() as d:
         path = str(Path(d) / "t.jsonl")
         for r in range(rounds):
             barrier, results = ctx.Barrier(8), ctx.Queue()
-            procs = [ctx.Process(target=_write_one, args=(path, r * 8 + i, barrier, results)) for i in range(8)]
+            procs = [ctx.Process(target=_write_one, args=(path, r * 8 + i, r * 100.0, barrier, results))
+                     for i in range(8)]
             for p in procs:
                 p.start()
             for p in procs:
                 p.join(60)
             for p in procs:
-                table.add("concurrent writers", results.get(timeout=5) if p.exitcode == 0 else "traceback")
+                got = results.get(timeout=5) if p.exitcode == 0 else "traceback"
+                table.add("concurrent writers", got if got in ("ok", "clean error", "traceback") else "wrong", got)
             try:
-                recs = open_trace(path, load(CONSTRUCTION)).records()
-                ts = [x["t"] for x in recs]
-                whole = len(ts) % 50 == 0 and all(ts[i:i + 50] == [float(k) for k in range(50)]
-                                                  for i in range(0, len(ts), 50))
+                ts = [x["t"] for x in open_trace(path, load(CONSTRUCTION)).records()]
+                blocks = [ts[i:i + 50] for i in range(0, len(ts), 50)]
+                whole = all(len(b) == 50 and b[0] % 100 == 0 and b == [b[0] + k for k in range(50)]
+                            for b in blocks)
                 if not whole:
                     table.add("concurrent writers", "unsafe", f"round {r}: records {ts[:60]}")
             except TraceError as e:

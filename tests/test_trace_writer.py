@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from certexplain.trace import TraceError, TraceWriter, is_trace, open_trace
@@ -120,6 +121,32 @@ def test_replacing_keeps_mode_and_symbolic_links(construction, tmp_path):
     write(construction, link, n=4, replace=True)
     assert link.is_symlink() and len(open_trace(real).records()) == 4
     assert stat.S_IMODE(os.stat(real).st_mode) == 0o640
+
+
+# appending ----------------------------------------------------------------------------
+def test_appending_keeps_time_order(construction, tmp_path):
+    p = tmp_path / "t.jsonl"
+    write(construction, p, n=3)                                  # t = 0, 1, 2
+    with TraceWriter(p, construction) as w:
+        with pytest.raises(TraceError, match="time order"):
+            w.append(construction.decide(BASE), t=1.5)
+        for bad in (float("nan"), float("inf"), "3", True):
+            with pytest.raises(TraceError):
+                w.append(construction.decide(BASE), t=bad)
+        w.append(construction.decide(BASE), t=2)
+        w.append(construction.decide(BASE), t=np.float64(2.5))
+    assert [r["t"] for r in open_trace(p).records()] == [0.0, 1.0, 2.0, 2, 2.5]
+
+
+def test_appending_after_a_torn_line_drops_the_fragment(construction, tmp_path):
+    p = tmp_path / "t.jsonl"
+    write(construction, p, n=3)
+    with open(p, "a") as f:
+        f.write('{"t": 3.0, "state": {"human.x"')                # a crashed writer's last words
+    with TraceWriter(p, construction) as w:
+        w.append(construction.decide(BASE), t=4.0)
+    tr = open_trace(p, construction)
+    assert [r["t"] for r in tr.records()] == [0.0, 1.0, 2.0, 4.0] and tr.warnings == []
 
 
 # one writer at a time --------------------------------------------------------------

@@ -24,7 +24,7 @@ from pathlib import Path
 from .decision import Decision, margin_json
 from .errors import CertexplainError, StateError
 from .outfile import OutputError, Replacement, WriterLock, check_target
-from .state import json_value, jsonable
+from .state import is_number, json_value, jsonable
 
 FORMAT = "certexplain-trace/1"
 MAX_LINE_BYTES = 16 * 2**20         # a longer line is not a record
@@ -76,6 +76,7 @@ class TraceWriter:
         self.path = Path(path)
         self.envelope = envelope
         self._lock = self._new = None
+        self._last_t = -math.inf
         try:
             target = check_target(self.path, what="trace", force=force, ours=is_trace)
             self._lock = WriterLock(target, "trace")
@@ -85,6 +86,7 @@ class TraceWriter:
                          and (not force or is_trace(target)))
             if appending:
                 self._check_envelope(target)
+                self._last_t = self._resume(target)
                 self._f = open(target, "a", encoding="utf-8")
             else:
                 self._new = Replacement(target, what="trace")
@@ -112,12 +114,35 @@ class TraceWriter:
                              f"{existing['digest'][:12]}, not {self.envelope.digest[:12]}; "
                              "write a new trace")
 
+    def _resume(self, target: Path) -> float:
+        """Before appending: drop a torn last line (a crashed writer's fragment, which
+        readers ignore; appended to, it would corrupt the next record) and return the last
+        record's time (records stay in time order)."""
+        with open(target, "rb+") as f:
+            f.seek(0, 2)
+            size = f.tell()
+            f.seek(max(0, size - 1))
+            if size and f.read(1) != b"\n":
+                tail = _last_newline(f, size)
+                f.truncate(tail)
+        last = Trace(target, read_header(target))._last()
+        return last["t"] if last is not None else -math.inf
+
     def _write(self, obj: dict) -> None:
         self._f.write(json.dumps(obj, separators=(",", ":")) + "\n")
         self._f.flush()
 
     def append(self, decision: Decision, t: float) -> None:
-        """Write one tick and flush it (a crash loses at most the line being written)."""
+        """Write one tick and flush it (a crash loses at most the line being written).
+        Times must not go backwards (readers find a time by bisection)."""
+        if t.__class__ is not float and t.__class__ is not int:
+            if not is_number(t):
+                raise TraceError(f"{self.path}: record time t = {t!r} is not a number")
+            t = float(t)
+        if not (t >= self._last_t and math.isfinite(t)):
+            raise TraceError(f"{self.path}: record time t = {t!r} is not a finite number at or "
+                             f"after the last record's t = {self._last_t:g}: records are in time order")
+        self._last_t = t
         try:                                   # fast path: every number finite
             line = self._encode(record(decision, t, sanitize=False))
         except (ValueError, TypeError):        # -inf margins (fail-safe), NaN, unusable readings
@@ -166,6 +191,19 @@ class TraceWriter:
             self.close()
         else:
             self.discard()
+
+
+def _last_newline(f, size: int) -> int:
+    """The offset just after the last newline of an open file (0 if it has none)."""
+    pos = size
+    while pos > 0:
+        step = min(1 << 16, pos)
+        pos -= step
+        f.seek(pos)
+        i = f.read(step).rfind(b"\n")
+        if i >= 0:
+            return pos + i + 1
+    return 0
 
 
 def read_header(path: Path) -> dict:
