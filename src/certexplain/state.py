@@ -123,11 +123,16 @@ def _int_literal(text: str):
     return int(text) if digits <= MAX_INT_DIGITS else Unrepresentable(text)
 
 
+_DECODER = json.JSONDecoder(object_pairs_hook=_no_duplicates, parse_int=_int_literal)
+
+
 def json_value(text: str | bytes):
     """json.loads as readings need it: a key given twice is refused (StateError), an integer
     literal too long for Python is kept as Unrepresentable; otherwise json's own errors
-    (ValueError, RecursionError for nesting too deep)."""
-    return json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_int_literal)
+    (ValueError, including bad UTF-8; RecursionError for nesting too deep)."""
+    if isinstance(text, (bytes, bytearray)):
+        text = text.decode("utf-8")
+    return _DECODER.decode(text)
 
 
 def parse_json(text: str | bytes, where: str):

@@ -233,37 +233,36 @@ def _loads(line: bytes):
 
 
 def _is_number(v) -> bool:
-    return v.__class__ in (int, float)
-
-
-_STR_LISTS = ("active", "binding")
+    return v.__class__ is float or v.__class__ is int
 
 
 def record_problem(rec) -> str | None:
     """Why a JSON value is not a decision record, or None when it is one."""
-    if not isinstance(rec, dict):
+    if rec.__class__ is not dict:
         return f"a record is a JSON object, got {type(rec).__name__}"
     if "format" in rec:
         return "a second header (a trace has one; traces are not concatenated)"
     t = rec.get("t")
     if not _is_number(t) or not math.isfinite(t):
         return f"'t' must be a finite number of seconds, got {_brief(t)}"
-    if not isinstance(rec.get("state"), dict):
+    if rec.get("state").__class__ is not dict:
         return "'state' must be an object"
     for k in ("behaviour", "candidate"):
-        if not isinstance(rec.get(k), str):
+        if rec.get(k).__class__ is not str:
             return f"{k!r} must be a behaviour name, got {_brief(rec.get(k))}"
-    if rec.get("request") is not None and not isinstance(rec["request"], str):
-        return f"'request' must be a behaviour name or null, got {_brief(rec['request'])}"
-    for k in _STR_LISTS:
+    r = rec.get("request")
+    if r is not None and r.__class__ is not str:
+        return f"'request' must be a behaviour name or null, got {_brief(r)}"
+    for k in ("active", "binding"):
         v = rec.get(k)
-        if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+        if v.__class__ is not list or not all(x.__class__ is str for x in v):
             return f"{k!r} must be a list of constraint ids"
     m = rec.get("margins")
-    if not isinstance(m, dict) or not all(x is None or _is_number(x) for x in m.values()):
+    if m.__class__ is not dict or not all(x is None or x.__class__ is float or x.__class__ is int
+                                          for x in m.values()):
         return "'margins' must map constraint ids to numbers (or null)"
-    e = rec.get("input_errors", [])
-    if not isinstance(e, list) or not all(isinstance(x, dict) for x in e):
+    e = rec.get("input_errors")
+    if e is not None and (e.__class__ is not list or not all(x.__class__ is dict for x in e)):
         return "'input_errors' must be a list of objects"
     return None
 
@@ -355,17 +354,10 @@ class Trace:
         the record as recorded). Where the recorded decision differs, the result carries
         `mismatch` {field: recorded value} and a note is added to `notes`: what is
         explained is the decision the state gives, never a recorded claim."""
-        env = self.envelope
-        if rec is None or env is None:
+        if rec is None or self.envelope is None:
             return rec
         where = f"{self.path}: record at t = {rec['t']:g}"
-        request = rec.get("request")
-        if request is not None and request not in env.spec.behaviours:
-            raise TraceError(f"{where}: request {_brief(request)} is not a behaviour of {env.id}")
-        try:
-            d = env.decide(rec["state"], request=request)
-        except StateError as e:
-            raise TraceError(f"{where}: {e}") from None
+        d = self._decide(rec)
         new = record(d, rec["t"])
         new["active"], new["binding"] = list(d.active), list(d.binding)
         differs = {k: rec[k] for k in ("behaviour", "candidate", "active", "binding")
@@ -376,14 +368,31 @@ class Trace:
             differs["margins"] = old_m
         if differs:
             new["mismatch"] = differs
-            what = (f"decision {rec['behaviour']!r}" if "behaviour" in differs
-                    else ", ".join(differs))
-            note = (f"{where} says {what}, but its state gives {new['behaviour']!r}"
-                    + (f" ({', '.join(sorted(differs))} differ)" if "behaviour" in differs and len(differs) > 1 else "")
-                    + f": explaining {new['behaviour']!r} (the trace may be forged or corrupt)")
+            b = new["behaviour"]
+            if "behaviour" in differs:
+                others = sorted(set(differs) - {"behaviour"})
+                note = (f"{where} says decision {rec['behaviour']!r}, but its state gives {b!r}"
+                        + (f" ({', '.join(others)} differ too)" if others else "") + f": explaining {b!r}")
+            else:
+                note = (f"{where} records {', '.join(sorted(differs))} that its state does not give "
+                        f"(the decision, {b!r}, is the same): explaining what the state gives")
+            note += " (the trace may be forged or corrupt)"
             if note not in self.notes:
                 self.notes.append(note)
         return new
+
+    def _decide(self, rec: dict):
+        """The envelope's decision for a record's state and request (TraceError if the
+        envelope cannot decide it: a request naming no behaviour, a key naming no variable)."""
+        env = self.envelope
+        request = rec.get("request")
+        if request is not None and request not in env.spec.behaviours:
+            raise TraceError(f"{self.path}: record at t = {rec['t']:g}: request {_brief(request)} "
+                             f"is not a behaviour of {env.id}")
+        try:
+            return env.decide(rec["state"], request=request)
+        except StateError as e:
+            raise TraceError(f"{self.path}: record at t = {rec['t']:g}: {e}") from None
 
     def first(self) -> dict | None:
         for rec in self:
@@ -470,9 +479,9 @@ class Trace:
                 continue
             rec = self._parse(raw, -offset, last=n == 0 and not raw.endswith(b"\n"))
             if rec is not None and rec["t"] <= t:
-                mine = self.redecide(rec)
-                if mine["behaviour"] == behaviour:
-                    return mine
+                decided = rec["behaviour"] if self.envelope is None else self._decide(rec).behaviour
+                if decided == behaviour:
+                    return self.redecide(rec)
         return None
 
 
