@@ -108,7 +108,7 @@ def spec_mutants(table: Table, n: int, rng: random.Random) -> None:
                       f"no line number (issue 8): {e}")
             continue
         except Exception:                                  # noqa: BLE001
-            table.add("spec mutants", "traceback", _tb() + text)
+            table.add("spec mutants", "traceback", _tb() + "\n" + text)
             continue
         try:
             oracle = Oracle(text)
@@ -207,13 +207,19 @@ def claims(table: Table, n: int, seed: int) -> None:
 
 
 def timeouts(table: Table, n: int, rng: random.Random) -> None:
-    """Counterfactuals under tiny budgets against the optimum a full budget proves."""
+    """Counterfactuals under tiny budgets against the optimum a full budget proves: the
+    issue's states (3 and 2 changes from manual_follow), then random ones."""
+    from test_fuzz_timeouts import FAR_FROM_MANUAL
     env = load(CONSTRUCTION)
+    known = [(B.L0_STATE, "l0"), (FAR_FROM_MANUAL, "l0")] * 3
     done = 0
     while done < n:
-        s = random_state(rng, env.spec, hostile=0.0)
-        s.update({"robot.speed": rng.uniform(0, 0.3), "env.visibility": rng.uniform(0.3, 1)})
-        metric = rng.choice(["l0", "l1", "linf", "l2"])
+        if known:
+            s, metric = known.pop()
+        else:
+            s = random_state(rng, env.spec, hostile=0.0)
+            s.update({"robot.speed": rng.uniform(0, 0.3), "env.visibility": rng.uniform(0.3, 1)})
+            metric = rng.choice(["l0", "l1", "linf", "l2"])
         full = env.counterfactual(s, "manual_follow", metric=metric, timeout=30)
         if full.status != "optimal":
             continue
@@ -228,7 +234,7 @@ def timeouts(table: Table, n: int, rng: random.Random) -> None:
             false = (c.lower_bound is not None and c.lower_bound > limit) or (c.status == "optimal" and c.cost > limit)
             table.add(f"timeouts: {metric}", "unsafe" if false else "ok",
                       f"{metric} --timeout {budget}: {c.status} cost {c.cost} lower bound {c.lower_bound}, "
-                      f"optimum {full.cost} (issue 8) in {s}")
+                      f"optimum {full.cost} (issue 8)")
 
 
 def trace_mutants(table: Table, n: int, rng: random.Random) -> None:
