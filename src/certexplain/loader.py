@@ -22,7 +22,10 @@ CONSTRAINT_KEYS = {"holds", "says", "about", "doc"}
 BEHAVIOUR_KEYS = {"requires", "fallback", "terminal", "doc"}
 RESERVED = {"P", "decision", "candidate", "abs", "min", "max", "sqrt", "implies", "True", "False"}
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-MAX_FORMAT = 100            # width / precision in a `says` placeholder
+# how many of each a spec may declare (docs/limits.md): far above any real cell, low enough
+# that every engine's work stays bounded
+MAX_COUNT = {"behaviours": 256, "constraints": 2048, "define": 4096, "variables": 1024,
+             "properties": 256, "assumptions": 256}
 
 
 def canonical_digest(data: dict) -> str:
@@ -108,6 +111,7 @@ class _Loader:
             name = sorted(unknown)[0]
             raise self.error(f"unknown section [{name}] (known: {', '.join(sorted(SECTIONS))})",
                              f"[{name}]", name)
+        self.counts(data)
         env = self.table(data, "envelope", required=True)
         for k in ("id", "version"):
             if not isinstance(env.get(k), str) or not env.get(k):
@@ -126,9 +130,9 @@ class _Loader:
         behaviours = self.behaviours(self.table(data, "behaviours"), constraints)
         policy = self.table(data, "policy")
         nominal = policy.get("nominal")
-        if nominal not in behaviours:
+        if not isinstance(nominal, str) or nominal not in behaviours:
             raise self.error(f"[policy].nominal must name a behaviour (one of: "
-                             f"{', '.join(behaviours)}), got {nominal!r}", "[policy].nominal",
+                             f"{', '.join(behaviours)}), got {_text(nominal)}", "[policy].nominal",
                              "policy", "nominal")
         extra = set(policy) - {"nominal", "doc"}
         if extra:
@@ -162,7 +166,13 @@ class _Loader:
                   for c in constraints.values()]
         items += [(f"[[properties]] ({p.id}) claim", "properties", "claim", p.claim)
                   for p in properties]
+        degree: dict = {}
         for where, header, key, node in items:
+            d = _degree(node, degree)
+            if d > MAX_DEGREE:
+                raise self.error(f"this expression has polynomial degree {d} in the state "
+                                 f"variables; the limit is {MAX_DEGREE} (higher degrees defeat "
+                                 "the solvers; docs/limits.md)", where, header, key)
             for n in iter_nodes(node):
                 if n.type.kind == "int" and n.op not in ("const", "var"):
                     r = iv.walk(n)
@@ -170,6 +180,21 @@ class _Loader:
                         raise self.error("integer arithmetic here can exceed 2**53 over the "
                                          "declared ranges, where float64 (what the controller "
                                          "computes in) is no longer exact", where, header, key)
+
+    def counts(self, data: dict) -> None:
+        for section, limit in MAX_COUNT.items():
+            if section == "variables":
+                groups = data.get("state")
+                n = sum(len(t) for t in groups.values() if isinstance(t, dict)) \
+                    if isinstance(groups, dict) else 0
+                header = "state"
+            else:
+                t = data.get(section)
+                n = len(t) if isinstance(t, (dict, list)) else 0
+                header = section
+            if n > limit:
+                raise self.error(f"the spec declares {n} {section}; the limit is {limit} "
+                                 "(docs/limits.md)", f"[{header}]", header)
 
     def table(self, data: dict, name: str, required: bool = False) -> dict:
         if name not in data:
@@ -200,22 +225,22 @@ class _Loader:
             value = spec.get("value")
             kind = spec.get("type")
             if kind is not None and kind not in ("real", "int", "bool"):
-                raise self.error(f"a parameter's type is real, int or bool; got {kind!r}",
+                raise self.error(f"a parameter's type is real, int or bool; got {_text(kind)}",
                                  where, "parameters", name)
             if isinstance(value, bool):
                 t = BOOL
             elif isinstance(value, int):
                 if abs(value) > 2 ** 53:
-                    raise self.error(f"parameter value {str(value)[:40]} is beyond 2**53, where "
+                    raise self.error(f"parameter value {_text(value)} is beyond 2**53, where "
                                      "float64 is no longer exact", where, "parameters", name)
                 t = INT if kind == "int" else REAL
             elif isinstance(value, float) and math.isfinite(value):
                 t = REAL
             else:
                 raise self.error(f"parameter value must be a finite number or bool, got "
-                                 f"{str(value)[:40]}", where, "parameters", name)
+                                 f"{_text(value)}", where, "parameters", name)
             if kind is not None and kind != t.kind:
-                raise self.error(f"type = {kind!r} but the value {value!r} is "
+                raise self.error(f"type = {kind!r} but the value {_text(value)} is "
                                  f"{'a bool' if t.kind == 'bool' else 'a number' if kind == 'bool' else 'not an integer'}",
                                  where, "parameters", name)
             self.text_field(spec, "unit", where, "parameters", name)
@@ -230,7 +255,7 @@ class _Loader:
 
     def text_field(self, spec: dict, key: str, where, header, name) -> None:
         if key in spec and not isinstance(spec[key], str):
-            raise self.error(f"{key} must be a string, got {str(spec[key])[:40]}", where, header, name)
+            raise self.error(f"{key} must be a string, got {_text(spec[key])}", where, header, name)
 
     def range(self, rng, where, header, key) -> tuple[float, float]:
         def ok(x) -> bool:
@@ -239,7 +264,7 @@ class _Loader:
             return abs(x) <= 2 ** 53 if isinstance(x, int) else math.isfinite(x)
         if not isinstance(rng, list) or len(rng) != 2 or not all(ok(x) for x in rng):
             raise self.error(f"range must be [low, high] with finite float64 numbers (integers "
-                             f"within 2**53), got {str(rng)[:60]}", where, header, key)
+                             f"within 2**53), got {_text(rng)}", where, header, key)
         if rng[0] > rng[1]:
             raise self.error(f"range [{rng[0]}, {rng[1]}] is empty (low > high)", where, header, key)
         return (rng[0], rng[1])
@@ -281,17 +306,17 @@ class _Loader:
                                          where, header, name)
                     t = enum(f"{group}.{name}", values)
                 else:
-                    raise self.error(f"type must be one of real, int, bool, enum; got {kind!r}",
+                    raise self.error(f"type must be one of real, int, bool, enum; got {_text(kind)}",
                                      where, header, name)
                 self.text_field(spec, "unit", where, header, name)
                 self.text_field(spec, "doc", where, header, name)
                 cost = spec.get("cost", 1.0)
                 if isinstance(cost, bool) or not isinstance(cost, (int, float)) or not cost > 0 \
                         or not math.isfinite(cost):
-                    raise self.error(f"cost must be a positive number, got {cost!r}", where, header, name)
+                    raise self.error(f"cost must be a positive number, got {_text(cost)}", where, header, name)
                 act = spec.get("actionable", False)
                 if not isinstance(act, bool):
-                    raise self.error(f"actionable must be true or false, got {act!r}", where, header, name)
+                    raise self.error(f"actionable must be true or false, got {_text(act)}", where, header, name)
                 full = f"{group}.{name}"
                 out[full] = Variable(full, group, t, spec.get("unit"), rng, act, float(cost),
                                      spec.get("doc", ""))
@@ -364,10 +389,6 @@ class _Loader:
                     raise self.error("says must be a string template", where + " says", header, "says")
                 try:
                     for name, fmt in placeholders(says):
-                        if _format_too_big(fmt):
-                            raise self.error(f"format {{{name}:{fmt}}} asks for more than "
-                                             f"{MAX_FORMAT} characters", where + " says", header,
-                                             "says", expr=says)
                         if (name not in variables_ and name not in defines
                                 and not (name.startswith("P.") and name[2:] in params)):
                             raise self.error(f"template names {{{name}}}, which is no variable, "
@@ -434,15 +455,21 @@ class _Loader:
                 self.structural("fallback_dangling", b.id,
                                 f"{b.id} is not terminal and has no fallback: its chain never "
                                 "reaches the terminal behaviour", where, "behaviours", b.id)
-        for b in out.values():
-            seen, cur = [], b.id
-            while cur in out and cur not in seen:
-                seen.append(cur)
+        state: dict[str, int] = {}              # 1: on the walk in progress, 2: settled
+        for b in out.values():                  # every behaviour walked once: linear
+            path, cur = [], b.id
+            while cur in out and cur not in state:
+                state[cur] = 1
+                path.append(cur)
                 cur = out[cur].fallback
-            if cur in seen and cur == b.id:
-                cyc = " -> ".join(seen[seen.index(cur):] + [cur])
-                self.structural("fallback_cycle", b.id, f"fallback chain loops: {cyc}",
-                                f"[behaviours].{b.id}", "behaviours", b.id)
+            if cur in out and state.get(cur) == 1:   # the walk met itself: a loop
+                loop = path[path.index(cur):]
+                for x in loop:
+                    cyc = " -> ".join(loop[loop.index(x):] + loop[:loop.index(x)] + [x])
+                    self.structural("fallback_cycle", x, f"fallback chain loops: {cyc}",
+                                    f"[behaviours].{x}", "behaviours", x)
+            for x in path:
+                state[x] = 2
         return out
 
     def properties(self, items, scope: Scope) -> list[Property]:
@@ -483,9 +510,46 @@ class _Loader:
         return out
 
 
-def _format_too_big(fmt: str | None) -> bool:
-    """A format spec whose width or precision exceeds MAX_FORMAT (a memory bomb)."""
-    return bool(fmt) and any(int(d) > MAX_FORMAT for d in re.findall(r"\d+", fmt))
+MAX_DEGREE = 32
+
+
+def _degree(root: Node, memo: dict) -> int:
+    """The polynomial degree of an expression in the state variables (a quotient counts
+    both parts, a square root its argument), iteratively over the shared DAG; it stops
+    counting far above MAX_DEGREE."""
+    from .ir import post_order
+    for n in post_order([root]):
+        if n in memo:
+            continue
+        a = [memo[x] for x in n.args]
+        if n.op == "var":
+            d = 1 if n.type.numeric else 0
+        elif n.op in ("mul", "div"):
+            d = a[0] + a[1]
+        elif n.op == "pow":
+            d = a[0] * n.value
+        elif n.op == "ite":
+            d = max(a[1], a[2])
+        else:
+            d = max(a, default=0)
+        memo[n] = min(d, 10 ** 6)
+    return memo[root]
+
+
+def _text(value, limit: int = 60) -> str:
+    """A value for a message: huge integers by their size (their decimal text may not even
+    be computable), containers item by item, everything cut at `limit` characters."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, int) and value.bit_length() > 200:
+        return f"<an integer of {value.bit_length()} bits>"
+    if isinstance(value, list):
+        out = "[" + ", ".join(_text(v, limit) for v in value[:8]) + (", ..." if len(value) > 8 else "") + "]"
+    elif isinstance(value, dict):
+        out = "{" + ", ".join(f"{k} = {_text(v, limit)}" for k, v in list(value.items())[:8]) + "}"
+    else:
+        out = repr(value) if isinstance(value, str) else str(value)
+    return out if len(out) <= limit else out[:limit] + "..."
 
 
 def load_spec(path: str | Path, *, lenient: bool = False) -> Spec:

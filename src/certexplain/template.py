@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 
 _FIELD = re.compile(r"\{([^{}:!]*)(?::([^{}]*))?\}")
+MAX_WIDTH = 100              # width / precision of a format spec: more is a memory bomb
 
 
 def placeholders(template: str) -> list[tuple[str, str]]:
@@ -18,6 +19,9 @@ def placeholders(template: str) -> list[tuple[str, str]]:
         if not name:
             raise ValueError("empty placeholder {}")
         fmt = m.group(2) or ""
+        if any(int(d) > MAX_WIDTH for d in re.findall(r"\d+", fmt)):
+            raise ValueError(f"format {{{m.group(0)[1:-1]}}} asks for more than {MAX_WIDTH} "
+                             "characters")
         try:
             format(1.0, fmt)
         except ValueError:
@@ -38,8 +42,9 @@ def render(template: str, values: dict[str, object]) -> str:
             return "?"
         try:
             return format(v, fmt)
-        except (ValueError, TypeError):
-            return str(v)
+        except (ValueError, TypeError, OverflowError):    # a bad reading: shown, never raised
+            from .state import show
+            return show(v)
     parts = template.split("{{")
     out = []
     for p in parts:

@@ -23,7 +23,7 @@ from ..ir import Node, margin, variables
 from ..ir.passes import Lowering
 from ..ir.passes.intervals import may_overflow
 from ..ir.walk import post_order
-from ..state import is_number
+from ..state import as_float, is_number
 
 TINY = -5e-324
 
@@ -190,7 +190,7 @@ def _converter(var) -> Callable:
                 ok = (x >= lo) & (x <= hi)
             elif col.dtype == object:                 # mixed: judge each entry
                 ok = np.fromiter((is_number(v) for v in col), dtype=bool, count=len(col))
-                x = np.array([float(v) if k else 0.0 for v, k in zip(col, ok)])
+                x = np.array([as_float(v) if k else 0.0 for v, k in zip(col, ok)])
                 ok &= (x >= lo) & (x <= hi)
             else:
                 return np.zeros(n), np.zeros(n, dtype=bool)

@@ -16,7 +16,8 @@ def wanted(args) -> bool:
     """A person is watching: text output, and both streams are terminals."""
     if getattr(args, "json", False) or getattr(args, "format", None) in ("json", "sarif"):
         return False
-    return sys.stdout.isatty() and sys.stderr.isatty()
+    return (sys.stdout is not None and sys.stderr is not None
+            and sys.stdout.isatty() and sys.stderr.isatty())
 
 
 @contextmanager

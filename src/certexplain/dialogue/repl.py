@@ -64,10 +64,23 @@ def chat(session, *, json_lines: bool = False, history: str | None = None, stdin
         print(json.dumps(obj, default=str) if json_lines else text, file=out, flush=True)
 
     env = session.env
+    trace = getattr(session.timeline, "trace", None)
+    shown = 0
+
+    def notes() -> None:
+        """Records whose recorded decision is not what their state gives (re-decided, and
+        the re-decided one explained): the trace may be forged or corrupt."""
+        nonlocal shown
+        new = list(getattr(trace, "notes", []))[shown:]
+        for n in new:
+            say({"note": n}, f"robot> (note: {n})")
+        shown += len(new)
+
     if not json_lines:
         rec = session.record()
         say({}, f"certexplain chat - {env.id} {env.version}; decision at t = {rec['t']:g}: "
                 f"{rec['behaviour']}. :help for help, :quit to leave.")
+    notes()
     lines = _Lines(stdin, "" if json_lines else "you> ", history)
     try:
         for line in lines:
@@ -83,6 +96,8 @@ def chat(session, *, json_lines: bool = False, history: str | None = None, stdin
             except CertexplainError as e:
                 say({"said": line, "error": {"kind": type(e).__name__, "message": str(e), "location": None}},
                     f"robot> {e}")
+            finally:
+                notes()
     finally:
         lines.close()
     return 0

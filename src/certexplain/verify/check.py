@@ -329,13 +329,13 @@ class _Checker:
             if r == UNSAT:
                 core, minimal = o.core(keys)
                 names = [c for _, c in core]
-                via = [c for c in spec.behaviours if b in spec.chain(c)]
+                via = self.candidates_through(b)
                 what = (f"{names[0]} alone can never hold" if len(names) == 1 else
                         f"its requirements {' and '.join(self.cond(c) for c in names)} never "
                         f"hold together")
                 self.add("unreachable_behaviour", b, f"{b} can never be selected: {what} in any "
                          f"state of the domain{self.params(names)}; so no "
-                         f"candidate whose chain reaches it ({', '.join(via)}) ever yields {b}",
+                         f"candidate whose chain reaches it ({_names(via)}) ever yields {b}",
                          core=names, minimal=minimal, candidates=via)
                 continue
             if r == UNKNOWN:
@@ -345,10 +345,30 @@ class _Checker:
             self.monotone(b, beh)
             self.shadowed(b)
 
+    def candidates_through(self, b: str) -> list[str]:
+        """Every candidate whose fallback chain reaches b (b itself first), by walking the
+        fallback edges backwards once (linear in the behaviours)."""
+        if not hasattr(self, "_preds"):
+            self._preds: dict[str, list[str]] = {}
+            for c, beh in self.spec.behaviours.items():
+                if beh.fallback in self.spec.behaviours and beh.fallback != c:
+                    self._preds.setdefault(beh.fallback, []).append(c)
+        out, seen, todo = [], {b}, [b]
+        while todo:
+            x = todo.pop(0)
+            out.append(x)
+            for p in self._preds.get(x, []):
+                if p not in seen:
+                    seen.add(p)
+                    todo.append(p)
+        return out
+
     def shadowed(self, b):
-        """b is permitted somewhere, yet no other candidate's chain ever stops at it."""
+        """b is permitted somewhere, yet no other candidate's chain ever stops at it. Asked
+        of the behaviours falling back to b directly: a longer chain reaches b only through
+        one of them, and stops at b only where that one would."""
         spec, o = self.spec, self.o
-        via = [c for c in spec.behaviours if c != b and b in spec.chain(c)]
+        via = [c for c in spec.behaviours if c != b and spec.behaviours[c].fallback == b]
         if not via:
             return
         answers = []
@@ -361,9 +381,10 @@ class _Checker:
             self.inconclusive(b, f"whether {b} is ever reached through a fallback chain",
                               "shadowed_behaviour")
             return
+        via = self.candidates_through(b)[1:]
         self.add("shadowed_behaviour", b, f"{b} is selected only when requested: wherever it "
                  f"is permitted, an earlier behaviour in the chains of "
-                 f"{', '.join(via)} is permitted too", candidates=via)
+                 f"{_names(via)} is permitted too", candidates=via)
 
     def redundant(self, b, beh):
         o = self.o
@@ -464,6 +485,11 @@ def negated_ir(low, p) -> Node:
 def negated(s: Session, p) -> list:
     """negated_ir as facts of a session."""
     return [s.prepared(negated_ir(s.enc.lowering, p))]
+
+
+def _names(items, limit: int = 12) -> str:
+    shown = ", ".join(items[:limit])
+    return shown + (f" and {len(items) - limit} more" if len(items) > limit else "")
 
 
 def claim_fails(env, fn, state: dict, candidate: str) -> bool:

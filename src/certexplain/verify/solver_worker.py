@@ -129,6 +129,9 @@ def serve(solver: str, memory_mb: int) -> None:
     solve = SOLVE[solver]
     ready = {"ready": version(solver)}
     limit = int(memory_mb) * 1024 * 1024
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:              # never above a limit set for us already
+        limit = min(limit, hard)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     out = sys.stdout
     out.write(json.dumps(ready) + "\n")

@@ -221,12 +221,28 @@ def margin_units(spec) -> dict[str, str | None]:
             for cid, c in spec.constraints.items()}
 
 
-def _condition_unit(n: Node, w: UnitWalker):
-    if n.op in ("and", "or", "implies"):
-        units = {_condition_unit(a, w) for a in n.args}
-        return units.pop() if len(units) == 1 else None
-    if n.op == "not":
-        return _condition_unit(n.args[0], w)
+def _condition_unit(root: Node, w: UnitWalker):
+    """The margin unit of a condition, over its and/or/not structure (iterative, memoised:
+    a definition used twice is one subterm)."""
+    memo: dict[Node, object] = {}
+    stack = [(root, False)]
+    while stack:
+        n, ready = stack.pop()
+        if n in memo:
+            continue
+        if n.op in ("and", "or", "implies", "not"):
+            if not ready:
+                stack.append((n, True))
+                stack.extend((a, False) for a in n.args if a not in memo)
+                continue
+            units = {memo[a] for a in n.args}
+            memo[n] = units.pop() if len(units) == 1 else None
+        else:
+            memo[n] = _atom_unit(n, w)
+    return memo[root]
+
+
+def _atom_unit(n: Node, w: UnitWalker):
     if n.op in ("lt", "le", "gt", "ge", "eq", "ne") and n.args[0].type.numeric:
         a, b = w.walk(n.args[0]), w.walk(n.args[1])
         if a is None or b is None:
