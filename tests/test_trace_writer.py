@@ -203,7 +203,7 @@ def test_eight_concurrent_writers(tmp_path, replace, construction):
     outcome = dict(refused + [results.get(timeout=5)])
     winners = [i for i, r in outcome.items() if r == "ok"]
     assert len(winners) == 1, outcome
-    assert all("being written by process" in r for i, r in outcome.items() if i not in winners)
+    assert all("is being written by" in r for i, r in outcome.items() if i not in winners)
     recs = open_trace(p, construction).records()
     xs = [r["state"]["human.x"] for r in recs]
     assert xs == ([] if replace else [-1.0]) + [float(winners[0])] * 100
