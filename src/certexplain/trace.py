@@ -43,7 +43,14 @@ def record(decision: Decision, t: float, *, sanitize: bool = True) -> dict:
 
 
 class TraceWriter:
-    """Appends decisions to a trace file; the header is written when the file is new/empty."""
+    """Appends decisions to a trace file; the header is written when the file is new/empty.
+    A path ending in .parquet gets the columnar writer (certexplain.fleet.columnar)."""
+
+    def __new__(cls, path, envelope, *args, **kwargs):
+        if cls is TraceWriter and str(path).lower().endswith(".parquet"):
+            from .fleet.columnar import ParquetTraceWriter
+            return ParquetTraceWriter(path, envelope)
+        return super().__new__(cls)
 
     def __init__(self, path: str | Path, envelope):
         self.path = Path(path)
@@ -197,8 +204,12 @@ class Trace:
 
 
 def open_trace(path: str | Path, envelope=None) -> Trace:
-    """Open a trace; with an envelope, refuse a trace recorded under a different digest."""
+    """Open a trace; with an envelope, refuse a trace recorded under a different digest.
+    A path ending in .parquet opens a columnar trace (certexplain.fleet.columnar)."""
     path = Path(path)
+    if path.suffix.lower() == ".parquet":
+        from .fleet.columnar import open_parquet_trace
+        return open_parquet_trace(path, envelope)
     if not path.exists():
         raise TraceError(f"{path}: no such trace file")
     h = read_header(path)

@@ -88,6 +88,8 @@ class TraceTimeline(Timeline):
         return self.trace.last()
 
     def latest_with(self, behaviour, t):
+        if hasattr(self.trace, "latest_with"):          # a columnar trace answers by itself
+            return self.trace.latest_with(behaviour, t)
         n = 0
         for raw in _reverse_lines(self.trace.path):
             try:

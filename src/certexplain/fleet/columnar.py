@@ -1,0 +1,344 @@
+"""Columnar decision traces: the same records as the JSON Lines trace, in Parquet (pyarrow).
+
+One column per state variable (`state/<var>`: float64 for real, int64 for int, bool, and
+dictionary-encoded strings for enum; null when the reading is missing), `request`,
+`candidate`, `behaviour`, `active` and `binding` (lists of constraint ids), one column per
+margin (`margin/<id>`; null when not finite, as JSON Lines writes it), and `input_errors`
+(JSON text, null when there are none). A reading the column's type cannot hold (a string
+for a real variable, say) is kept exactly in `state_other` (JSON text). The header facts
+(format, envelope id, version, digest) are the file's key-value metadata under
+"certexplain", with the variable kinds and constraint ids.
+
+Parquet is written whole: rows are buffered and written in row groups to a temporary file
+that replaces the target when the writer closes, so a reader never sees half a file (a crash
+loses the unwritten rows, and the target stays as it was). Live recording on a robot stays
+JSON Lines, which loses at most one line; Parquet is for archives and fleets."""
+from __future__ import annotations
+
+import json
+import math
+import os
+from bisect import bisect_right
+from pathlib import Path
+
+import numpy as np
+
+from ..decision import Decision
+from ..state import jsonable
+from ..trace import FORMAT, TraceError, header
+
+LAYOUT = "certexplain-parquet/1"
+META = b"certexplain"
+ROW_GROUP = 131_072
+STATE, MARGIN = "state/", "margin/"
+
+
+def _pa():
+    try:
+        import pyarrow
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise TraceError("Parquet traces need pyarrow: pip install 'certexplain[fleet]'") from None
+    return pyarrow
+
+
+def is_parquet(path: str | Path) -> bool:
+    return str(path).lower().endswith(".parquet")
+
+
+def schema(env):
+    """The Arrow schema of a trace recorded under `env` (header facts in its metadata)."""
+    pa = _pa()
+    word = pa.dictionary(pa.int32(), pa.string())
+    types = {"real": pa.float64(), "int": pa.int64(), "bool": pa.bool_(), "enum": word}
+    fields = [pa.field("t", pa.float64(), nullable=False)]
+    fields += [pa.field(STATE + name, types[v.type.kind]) for name, v in env.spec.variables.items()]
+    fields += [pa.field("state_other", pa.string()), pa.field("request", word),
+               pa.field("candidate", word), pa.field("behaviour", word),
+               pa.field("active", pa.list_(pa.string())), pa.field("binding", pa.list_(pa.string()))]
+    fields += [pa.field(MARGIN + c, pa.float64()) for c in env.constraint_ids]
+    fields.append(pa.field("input_errors", pa.string()))
+    meta = dict(header(env), layout=LAYOUT,
+                variables={n: v.type.kind for n, v in env.spec.variables.items()},
+                constraints=list(env.constraint_ids))
+    return pa.schema(fields, metadata={META: json.dumps(meta).encode()})
+
+
+def _real(v):
+    if type(v) is float:
+        return v
+    if isinstance(v, (int, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)):
+        try:
+            return float(v)
+        except OverflowError:
+            return _OTHER
+    return _OTHER
+
+
+def _int(v):
+    if type(v) is int or isinstance(v, np.integer):
+        return int(v) if -2**63 <= v < 2**63 else _OTHER
+    if isinstance(v, (float, np.floating)) and math.isfinite(v) and float(v).is_integer() \
+            and abs(v) < 2**63:
+        return int(v)
+    return _OTHER
+
+
+def _bool(v):
+    return bool(v) if isinstance(v, (bool, np.bool_)) else _OTHER
+
+
+def _word(v):
+    return v if isinstance(v, str) else _OTHER
+
+
+_OTHER = object()
+_CONVERT = {"real": _real, "int": _int, "bool": _bool, "enum": _word}
+
+
+class ParquetTraceWriter:
+    """Writes decisions to a Parquet trace; same use as trace.TraceWriter (append, close).
+
+    An existing trace recorded under the same envelope is kept and appended to."""
+
+    def __init__(self, path: str | Path, envelope, row_group: int = ROW_GROUP):
+        pa = _pa()
+        import pyarrow.parquet as pq
+        self.path = Path(path)
+        self.envelope = envelope
+        self.schema = schema(envelope)
+        self.row_group = row_group
+        self._vars = [(n, _CONVERT[v.type.kind]) for n, v in envelope.spec.variables.items()]
+        self._cids = list(envelope.constraint_ids)
+        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        existing = None
+        if self.path.exists() and self.path.stat().st_size > 0:
+            existing = open_parquet_trace(self.path)
+            if existing.header.get("digest") != envelope.digest:
+                raise TraceError(f"{self.path}: recorded under envelope digest "
+                                 f"{str(existing.header.get('digest', '?'))[:12]}, not "
+                                 f"{envelope.digest[:12]}; write a new trace")
+        try:
+            self._w = pq.ParquetWriter(self._tmp, self.schema, **write_options(self.schema))
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e}") from None
+        if existing is not None:
+            f = existing.file()
+            for i in range(f.num_row_groups):
+                self._w.write_table(f.read_row_group(i).cast(self.schema))
+        self._pa = pa
+        self._reset()
+
+    def _reset(self) -> None:
+        self._cols: dict[str, list] = {f.name: [] for f in self.schema}
+
+    def append(self, decision: Decision, t: float) -> None:
+        """Buffer one tick (written at the next row group, and at close)."""
+        c = self._cols
+        c["t"].append(float(t))
+        state, other = decision.state, None
+        for name, conv in self._vars:
+            v = state.get(name)
+            if v is not None:
+                x = conv(v)
+                if x is _OTHER:
+                    other = other or {}
+                    other[name] = jsonable(v)
+                    x = None
+                v = x
+            c[STATE + name].append(v)
+        c["state_other"].append(json.dumps(other, allow_nan=False) if other else None)
+        c["request"].append(decision.request)
+        c["candidate"].append(decision.candidate)
+        c["behaviour"].append(decision.behaviour)
+        c["active"].append(list(decision.active))
+        c["binding"].append(list(decision.binding))
+        for cid, m in zip(decision.ids, decision.values):
+            c[MARGIN + cid].append(m if math.isfinite(m) else None)
+        c["input_errors"].append(json.dumps(decision.input_errors, default=str)
+                                 if decision.input_errors else None)
+        if len(c["t"]) >= self.row_group:
+            self.flush()
+
+    def write_table(self, table) -> None:
+        """Write rows already in this trace's schema (a converter's or a batch writer's)."""
+        self.flush()
+        self._w.write_table(table.select(self.schema.names).cast(self.schema))
+
+    def flush(self) -> None:
+        if not self._cols["t"]:
+            return
+        pa = self._pa
+        arrays = []
+        for f in self.schema:
+            vals = self._cols[f.name]
+            if pa.types.is_dictionary(f.type):
+                arrays.append(pa.array(vals, type=pa.string()).dictionary_encode())
+            else:
+                arrays.append(pa.array(vals, type=f.type))
+        self._w.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+        self._reset()
+
+    def fsync(self) -> None:
+        """Parquet has no durable partial state; the file is complete once closed."""
+
+    def close(self) -> None:
+        if self._w is None:
+            return
+        try:
+            self.flush()
+            self._w.close()
+            os.replace(self._tmp, self.path)
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e}") from None
+        finally:
+            self._w = None
+            if self._tmp.exists():
+                self._tmp.unlink()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def write_options(schema) -> dict:
+    """zstd; dictionaries for words; byte-stream split for floats (their bytes compress apart)."""
+    pa = _pa()
+    floats = [f.name for f in schema if pa.types.is_floating(f.type)]
+    words = [f.name for f in schema if not pa.types.is_floating(f.type)]
+    return {"compression": "zstd", "use_dictionary": words, "use_byte_stream_split": floats,
+            "write_statistics": ["t"]}
+
+
+class ParquetTrace:
+    """A Parquet trace opened for reading: the interface of trace.Trace (iteration in time
+    order, at(t), last()), records exactly as JSON Lines records, plus columnar access."""
+
+    SCAN_LIMIT = None
+
+    def __init__(self, path: Path, header_: dict, meta: dict):
+        self.path = path
+        self.header = header_
+        self.meta = meta
+        self.torn = None
+        self.warnings: list[str] = []
+        self._t = None
+        self._file = None
+
+    def file(self):
+        if self._file is None:
+            import pyarrow.parquet as pq
+            self._file = pq.ParquetFile(self.path)
+        return self._file
+
+    @property
+    def variables(self) -> dict[str, str]:
+        return dict(self.meta.get("variables", {}))
+
+    def __len__(self) -> int:
+        return self.file().metadata.num_rows
+
+    def __iter__(self):
+        f = self.file()
+        for i in range(f.num_row_groups):
+            yield from records_of(f.read_row_group(i))
+
+    def records(self) -> list[dict]:
+        return list(self)
+
+    def times(self) -> np.ndarray:
+        if self._t is None:
+            self._t = self.file().read(columns=["t"]).column("t").to_numpy()
+        return self._t
+
+    def _row(self, i: int) -> dict:
+        f = self.file()
+        start = 0
+        for g in range(f.num_row_groups):
+            n = f.metadata.row_group(g).num_rows
+            if i < start + n:
+                return records_of(f.read_row_group(g).slice(i - start, 1))[0]
+            start += n
+        raise IndexError(i)
+
+    def last(self) -> dict | None:
+        n = len(self)
+        return self._row(n - 1) if n else None
+
+    def at(self, t: float) -> dict | None:
+        """The record in force at time t: the last with record.t <= t."""
+        i = bisect_right(self.times(), t)
+        return self._row(i - 1) if i else None
+
+    def latest_with(self, behaviour: str, t: float) -> dict | None:
+        """The latest record at or before t whose decision was `behaviour`."""
+        table = self.file().read(columns=["t", "behaviour"])
+        ts = table.column("t").to_numpy()
+        b = table.column("behaviour").combine_chunks()
+        words = b.dictionary.to_pylist() if hasattr(b, "dictionary") else None
+        if words is None:
+            hit = np.array([x == behaviour for x in b.to_pylist()], dtype=bool)
+        elif behaviour not in words:
+            return None
+        else:
+            hit = b.indices.to_numpy(zero_copy_only=False) == words.index(behaviour)
+        rows = np.flatnonzero(hit & (ts <= t))
+        return self._row(int(rows[-1])) if len(rows) else None
+
+
+def records_of(table) -> list[dict]:
+    """Rows of a trace table as trace records ({t, state, request, ...})."""
+    names = table.column_names
+    cols = {n: table.column(n).to_pylist() for n in names}
+    svars = [(n[len(STATE):], cols[n]) for n in names if n.startswith(STATE)]
+    mids = [(n[len(MARGIN):], cols[n]) for n in names if n.startswith(MARGIN)]
+    other, errs = cols.get("state_other"), cols.get("input_errors")
+    out = []
+    for i, t in enumerate(cols["t"]):
+        state = {v: c[i] for v, c in svars if c[i] is not None}
+        if other is not None and other[i]:
+            state.update(json.loads(other[i]))
+        rec = {"t": t, "state": state, "request": cols["request"][i],
+               "candidate": cols["candidate"][i], "behaviour": cols["behaviour"][i],
+               "active": cols["active"][i] or [], "binding": cols["binding"][i] or [],
+               "margins": {c: m[i] for c, m in mids}}
+        if errs is not None and errs[i]:
+            rec["input_errors"] = json.loads(errs[i])
+        out.append(rec)
+    return out
+
+
+def read_meta(path: Path) -> dict:
+    _pa()
+    import pyarrow.parquet as pq
+    try:
+        md = pq.read_schema(path).metadata or {}
+    except Exception as e:                     # pyarrow raises ArrowInvalid/OSError variants
+        raise TraceError(f"{path}: not a certexplain trace (not a readable Parquet file: "
+                         f"{str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
+    raw = md.get(META)
+    try:
+        meta = json.loads(raw) if raw else None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        meta = None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise TraceError(f"{path}: a Parquet file but not a certexplain trace "
+                         "(no certexplain header in its metadata)")
+    return meta
+
+
+def open_parquet_trace(path: str | Path, envelope=None) -> ParquetTrace:
+    """Open a Parquet trace; with an envelope, refuse one recorded under a different digest."""
+    path = Path(path)
+    if not path.exists():
+        raise TraceError(f"{path}: no such trace file")
+    meta = read_meta(path)
+    h = {k: meta.get(k) for k in ("format", "envelope", "version", "digest")}
+    if envelope is not None and h.get("digest") != envelope.digest:
+        raise TraceError(f"{path}: recorded under envelope {h.get('envelope')!r} "
+                         f"{h.get('version')} (digest {str(h.get('digest'))[:12]}), but the loaded "
+                         f"envelope {envelope.id!r} {envelope.version} has digest "
+                         f"{envelope.digest[:12]}: explanations would not be grounded in the P it ran under")
+    return ParquetTrace(path, h, meta)
