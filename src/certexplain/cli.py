@@ -22,6 +22,8 @@ COMMANDS = {
     "chat": "dialogue_cmds",
     "demo": "dialogue_cmds",
     "plot": "dialogue_cmds",
+    "ingest": "fleet_cmds",
+    "replay": "fleet_cmds",
 }
 
 

@@ -113,7 +113,7 @@ class _Gen:
         self.lines.append("    " * self.depth + line)
 
     def unpack(self, fmt: str) -> str:
-        name = f"U_{fmt}"
+        name = f"U{ord(fmt)}"
         self.names.setdefault(name, struct.Struct(self.order + fmt).unpack_from)
         return name
 

@@ -1,0 +1,360 @@
+"""Recorded ticks as columns for `Envelope.decide_batch`: a slice of a trace (Parquet row
+groups, or a byte range of JSON Lines) read into one numpy array per variable of the
+envelope being replayed.
+
+Encoding (what `decide_batch` reads): real and int readings as float64, NaN where the
+reading is unusable (missing, not a number); enum readings as int8 codes of the replayed
+envelope's values, -1 where unusable; bool readings as bool arrays, with the rows where the
+reading is unusable kept aside (`bad_bool`), since a bool column has no spare value. A
+reading is judged exactly as `Envelope.decide` judges it: where the fast readers cannot be
+sure (a JSON Lines block with mixed types, nested state objects, a Parquet value kept in
+`state_other`), the rows are read one by one with `state.reading_problem`.
+
+JSON Lines is parsed by pyarrow's C++ reader when pyarrow is installed (blocks it cannot
+type fall back to `json.loads`), else line by line."""
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..state import flatten, reading_problem
+from ..trace import TraceError
+
+SLICE_ROWS = 262_144               # Parquet rows per task (whole row groups)
+SLICE_BYTES = 48 << 20             # JSON Lines bytes per task
+
+
+@dataclass(frozen=True)
+class Slice:
+    """A piece of one trace: Parquet row groups [start, stop), or JSON Lines bytes."""
+    trace: int
+    path: str
+    kind: str                       # "parquet" | "jsonl"
+    start: int
+    stop: int
+    last: bool = False              # the trace's final slice (a torn last line may end it)
+
+
+@dataclass
+class Columns:
+    n: int
+    t: np.ndarray
+    values: dict[str, np.ndarray]
+    bad_bool: dict[str, np.ndarray]
+    requests: list                   # distinct recorded requests (None = nominal)
+    request_code: np.ndarray         # index into requests, per row
+    words: list                      # distinct recorded behaviours
+    recorded: np.ndarray             # index into words, per row
+    ignored: set = field(default_factory=set)
+    warnings: list = field(default_factory=list)
+    state_of: object = None          # row -> recorded state (dict), for explanations
+
+
+def have_pyarrow() -> bool:
+    import importlib.util
+    return importlib.util.find_spec("pyarrow") is not None
+
+
+# planning -------------------------------------------------------------------------------
+def plan(paths: list[str], *, rows: int = SLICE_ROWS, size: int = SLICE_BYTES) -> list[Slice]:
+    """Slices of every trace, in trace order; opens each trace's header first (TraceError
+    for a file that is not a trace)."""
+    from ..trace import open_trace
+    out = []
+    for i, p in enumerate(paths):
+        tr = open_trace(p)
+        if str(p).lower().endswith(".parquet"):
+            f = tr.file()
+            groups = [f.metadata.row_group(g).num_rows for g in range(f.num_row_groups)]
+            a, acc = 0, 0
+            for g, n in enumerate(groups):
+                acc += n
+                if acc >= rows or g == len(groups) - 1:
+                    out.append(Slice(i, str(p), "parquet", a, g + 1, g == len(groups) - 1))
+                    a, acc = g + 1, 0
+            if not groups:
+                out.append(Slice(i, str(p), "parquet", 0, 0, True))
+        else:
+            with open(p, "rb") as fh:
+                fh.readline()
+                begin = fh.tell()
+            end = Path(p).stat().st_size
+            a = begin
+            while True:
+                b = min(end, a + size)
+                out.append(Slice(i, str(p), "jsonl", a, b, b >= end))
+                if b >= end:
+                    break
+                a = b
+    return out
+
+
+# reading --------------------------------------------------------------------------------
+def read_slice(s: Slice, spec) -> Columns:
+    if s.kind == "parquet":
+        return _parquet(s, spec)
+    return _jsonl(s, spec)
+
+
+def _parquet(s: Slice, spec) -> Columns:
+    import pyarrow.parquet as pq
+    from .columnar import STATE, read_meta
+    meta = read_meta(Path(s.path))
+    recorded_vars = set(meta.get("variables", {}))
+    f = pq.ParquetFile(s.path)
+    names = set(f.schema_arrow.names)
+    want = ["t", "request", "behaviour", "state_other"] + [
+        STATE + v for v in spec.variables if STATE + v in names]
+    if s.stop > s.start:
+        table = f.read_row_groups(list(range(s.start, s.stop)), columns=want, use_threads=False)
+    else:
+        table = f.schema_arrow.empty_table().select(want)
+    n = table.num_rows
+    cols = _Builder(spec, n)
+    for v in spec.variables:
+        if STATE + v in names:
+            cols.from_arrow(v, table.column(STATE + v))
+    other = table.column("state_other")
+    if other.null_count < n:
+        for i in np.flatnonzero(other.is_valid().to_numpy(zero_copy_only=False)):
+            for v, x in json.loads(other[int(i)].as_py()).items():
+                if v in spec.variables:
+                    cols.set(v, int(i), x)
+    reqs, code = _codes(table.column("request"))
+    out = cols.finish(table.column("t").to_numpy(), reqs, code, *_codes(table.column("behaviour")))
+    out.ignored = recorded_vars - set(spec.variables)
+
+    def state_of(i: int) -> dict:
+        row = table.slice(i, 1).to_pylist()[0]
+        st = {k[len(STATE):]: x for k, x in row.items() if k.startswith(STATE) and x is not None}
+        if row.get("state_other"):
+            st.update(json.loads(row["state_other"]))
+        return st
+    out.state_of = state_of
+    return out
+
+
+def _span(s: Slice) -> tuple[int, bytes]:
+    """(offset, bytes) of the lines whose first byte lies in [s.start, s.stop)."""
+    with open(s.path, "rb") as f:
+        a = s.start
+        if a > 0:
+            f.seek(a - 1)
+            if f.read(1) != b"\n":
+                f.readline()
+            a = f.tell()
+        if a >= s.stop:
+            return a, b""
+        buf = f.read(s.stop - a)
+        if not buf.endswith(b"\n"):
+            buf += f.readline()
+        return a, buf
+
+
+def _jsonl(s: Slice, spec) -> Columns:
+    offset, buf = _span(s)
+    warnings = []
+    if s.last and buf and not buf.endswith(b"\n"):
+        cut = buf.rfind(b"\n") + 1
+        try:
+            json.loads(buf[cut:])
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            warnings.append(f"{s.path}: torn last record ignored (the writer stopped mid-line)")
+            buf = buf[:cut]
+    out = None
+    if have_pyarrow() and buf.strip():
+        out = _jsonl_arrow(buf, spec)
+    if out is None:
+        out = _jsonl_lines(buf, spec, s.path, offset)
+    out.warnings += warnings
+    return out
+
+
+def _jsonl_arrow(buf: bytes, spec) -> Columns | None:
+    """pyarrow's JSON reader with the replayed envelope's state typed; None when the block
+    needs the exact line-by-line reading (mixed types, nested objects, odd records)."""
+    import pyarrow as pa
+    import pyarrow.json as pj
+    kinds = {"real": pa.float64(), "int": pa.float64(), "bool": pa.bool_(), "enum": pa.string()}
+    state = pa.struct([(n, kinds[v.type.kind]) for n, v in spec.variables.items()])
+    schema = pa.schema([("t", pa.float64()), ("state", state), ("request", pa.string()),
+                        ("behaviour", pa.string())])
+    try:
+        table = pj.read_json(io.BytesIO(buf), read_options=pj.ReadOptions(block_size=1 << 22),
+                             parse_options=pj.ParseOptions(explicit_schema=schema,
+                                                           unexpected_field_behavior="infer"))
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        return None
+    n = table.num_rows
+    st = table.column("state")
+    if st.null_count or table.column("t").null_count or table.column("behaviour").null_count:
+        return None                                 # a record without its state / t / decision
+    st = st.combine_chunks()
+    extra = [st.type.field(i) for i in range(st.type.num_fields) if st.type.field(i).name not in spec.variables]
+    if any(pa.types.is_struct(f.type) for f in extra):
+        return None                                 # nested state objects: flatten exactly
+    cols = _Builder(spec, n)
+    for v in spec.variables:
+        cols.from_arrow(v, st.field(v))
+    reqs, code = _codes(table.column("request"))
+    out = cols.finish(table.column("t").to_numpy(), reqs, code, *_codes(table.column("behaviour")))
+    out.ignored = {f.name for f in extra}
+
+    def state_of(i: int) -> dict:
+        return {k: x for k, x in st[i].as_py().items() if x is not None}
+    out.state_of = state_of
+    return out
+
+
+def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
+    recs = []
+    for k, line in enumerate(buf.splitlines()):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise TraceError(f"{path}:{_line_of(path, offset, k)}: corrupt record (not JSON)") from None
+        if not isinstance(rec, dict) or not isinstance(rec.get("state"), dict) \
+                or not isinstance(rec.get("behaviour"), str) or not _number(rec.get("t")):
+            raise TraceError(f"{path}:{_line_of(path, offset, k)}: not a trace record "
+                             "(needs t, state, behaviour)")
+        recs.append(rec)
+    n = len(recs)
+    cols = _Builder(spec, n)
+    states, ignored = [], set()
+    for i, rec in enumerate(recs):
+        st = rec["state"]
+        if any(isinstance(x, dict) for x in st.values()):
+            try:
+                st = flatten(st)
+            except Exception as e:                 # a reading given twice
+                raise TraceError(f"{path}: record at t = {rec['t']}: {e}") from None
+        states.append(st)
+        for v, x in st.items():
+            if v in spec.variables:
+                cols.set(v, i, x)
+            else:
+                ignored.add(v)
+    reqs, code = _index([r.get("request") for r in recs])
+    words, recorded = _index([r["behaviour"] for r in recs])
+    out = cols.finish(np.array([float(r["t"]) for r in recs], dtype=float), reqs, code,
+                      words, recorded)
+    out.ignored = ignored
+    out.state_of = lambda i: dict(states[i])
+    return out
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _line_of(path: str, offset: int, k: int) -> int:
+    """The 1-based line number, in the file, of line k of the lines starting at offset."""
+    with open(path, "rb") as f:
+        return f.read(offset).count(b"\n") + k + 1
+
+
+def _index(values: list) -> tuple[list, np.ndarray]:
+    """(distinct values, index of each value), first-seen order."""
+    words = list(dict.fromkeys(values))
+    if len(words) == 1:
+        return words, np.zeros(len(values), dtype=np.int32)
+    at = {w: j for j, w in enumerate(words)}
+    return words, np.array([at[v] for v in values], dtype=np.int32)
+
+
+def _codes(col) -> tuple[list, np.ndarray]:
+    """(distinct values, index per row) of an Arrow string column; a null is the value None."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    if isinstance(col, pa.ChunkedArray):
+        if pa.types.is_dictionary(col.type):
+            col = col.unify_dictionaries()
+        col = col.combine_chunks()
+    if pa.types.is_null(col.type):
+        return [None], np.zeros(len(col), dtype=np.int32)
+    if not pa.types.is_dictionary(col.type):
+        col = pc.dictionary_encode(col)
+    words = col.dictionary.to_pylist()
+    idx = pc.fill_null(col.indices, len(words)).to_numpy(zero_copy_only=False).astype(np.int32)
+    return words + [None], idx
+
+
+class _Builder:
+    """Fills the replayed envelope's columns (see the module docstring for the encoding)."""
+
+    def __init__(self, spec, n: int):
+        self.spec, self.n = spec, n
+        self.values: dict[str, np.ndarray] = {}
+        self.bad: dict[str, np.ndarray] = {}
+        for name, var in spec.variables.items():
+            kind = var.type.kind
+            if kind in ("real", "int"):
+                self.values[name] = np.full(n, np.nan)
+            elif kind == "bool":
+                self.values[name] = np.zeros(n, dtype=bool)
+                self.bad[name] = np.ones(n, dtype=bool)
+            else:
+                self.values[name] = np.full(n, -1, dtype=np.int8)
+
+    def from_arrow(self, name: str, col) -> None:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        var = self.spec.variables[name]
+        kind = var.type.kind
+        chunks = col.chunks if hasattr(col, "chunks") else [col]
+        parts, bads = [], []
+        for c in chunks:
+            typ = c.type
+            if kind in ("real", "int"):
+                if pa.types.is_integer(typ) or pa.types.is_floating(typ):
+                    parts.append(c.cast(pa.float64()).to_numpy(zero_copy_only=False))
+                else:
+                    parts.append(np.full(len(c), np.nan))
+            elif kind == "bool":
+                if pa.types.is_boolean(typ):
+                    parts.append(c.fill_null(False).to_numpy(zero_copy_only=False))
+                    bads.append(~c.is_valid().to_numpy(zero_copy_only=False))
+                else:
+                    parts.append(np.zeros(len(c), dtype=bool))
+                    bads.append(np.ones(len(c), dtype=bool))
+            else:
+                if pa.types.is_dictionary(typ) and pa.types.is_string(typ.value_type):
+                    words, idx = c.dictionary.to_pylist(), c.indices
+                elif pa.types.is_string(typ) or pa.types.is_large_string(typ):
+                    enc = c.dictionary_encode()
+                    words, idx = enc.dictionary.to_pylist(), enc.indices
+                else:
+                    parts.append(np.full(len(c), -1, dtype=np.int8))
+                    continue
+                lookup = np.array([var.type.values.index(w) if w in var.type.values else -1
+                                   for w in words] + [-1], dtype=np.int8)
+                ix = pc.fill_null(idx, len(words)).to_numpy(zero_copy_only=False)
+                parts.append(lookup[ix])
+        if parts:
+            self.values[name] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        if kind == "bool" and bads:
+            self.bad[name] = np.concatenate(bads) if len(bads) > 1 else bads[0]
+
+    def set(self, name: str, i: int, x) -> None:
+        """One reading, judged exactly as Envelope.decide judges it."""
+        var = self.spec.variables[name]
+        ok = reading_problem(var, x) is None
+        kind = var.type.kind
+        if kind in ("real", "int"):
+            self.values[name][i] = float(x) if ok else np.nan
+        elif kind == "bool":
+            self.values[name][i] = bool(x) if ok else False
+            self.bad[name][i] = not ok
+        else:
+            self.values[name][i] = var.type.values.index(x) if ok else -1
+
+    def finish(self, t, requests, code, words, recorded) -> Columns:
+        bad = {k: m for k, m in self.bad.items() if m.any()}
+        return Columns(self.n, np.asarray(t, dtype=float), self.values, bad, requests, code,
+                       words, recorded)
