@@ -60,7 +60,7 @@ def read_bag(path: str | Path, mapping: Mapping, spec) -> Recording:
     if not path.exists():
         raise BagError(f"{path}: no such bag")
     try:
-        reader = AnyReader([path], default_typestore=None)
+        reader = AnyReader([path], default_typestore=_default_store(path.suffix == ".bag"))
         reader.open()
     except Exception as e:                      # rosbags raises several kinds; all mean unreadable
         raise BagError(f"{path}: cannot read the bag: {_say(e)}") from None
