@@ -187,6 +187,7 @@ def run_dask(address: str, text: str, name: str, slices: list[Slice], explain: i
     from distributed import as_completed as dask_completed
     own = client is None
     if own:
+        _reachable(address)
         try:
             client = Client(address, timeout="10s")
         except (OSError, TimeoutError, ValueError) as e:
@@ -202,6 +203,19 @@ def run_dask(address: str, text: str, name: str, slices: list[Slice], explain: i
     finally:
         if own:
             client.close()
+
+
+def _reachable(address: str) -> None:
+    """Fail at once, not after the client's timeout, when nothing listens at a TCP address."""
+    import socket
+    from urllib.parse import urlsplit
+    url = urlsplit(address if "://" in address else f"tcp://{address}")
+    if url.scheme not in ("tcp", "tls") or url.hostname is None or url.port is None:
+        return
+    try:
+        socket.create_connection((url.hostname, url.port), timeout=5).close()
+    except OSError as e:
+        raise ReplayError(f"cannot reach the Dask scheduler at {address}: {e.strerror or e}") from None
 
 
 # the answer -------------------------------------------------------------------------------
