@@ -39,13 +39,13 @@ def brute_force(env, paths):
     best = {}
     ticks = 0
     for p in paths:
-        for rec in open_trace(p):
+        for tick, rec in enumerate(open_trace(p)):
             ticks += 1
             state = {k: v for k, v in rec["state"].items() if k in env.spec.variables}
             d = env.decide(state, request=rec["request"])
             if d.behaviour != rec["behaviour"]:
                 changes.append({"trace": p, "t": rec["t"], "recorded": rec["behaviour"], "now": d.behaviour,
-                                "binding": list(d.binding), "request": rec["request"]})
+                                "binding": list(d.binding), "request": rec["request"], "tick": tick})
             binding.update(d.binding)
             for c, m in d.margins.items():
                 if not math.isfinite(m):
@@ -91,6 +91,16 @@ def test_changed_envelope_matches_tick_by_tick(fleet):
     assert 100 < want["changed"] < 2000
     same(r, want)
     assert {c["request"] for c in r["changes"]} == {None, "assist", "slow"}
+
+
+def test_episodes_are_runs_of_one_change(construction, tmp_path):
+    vis = [0.9] * 5 + [0.65] * 4 + [0.9] * 3 + [0.65] * 2 + [0.3] * 2
+    p = record(construction, tmp_path / "t.jsonl",
+               [(dict(CONSTRUCTION_BASE, **{"env.visibility": v}), None) for v in vis])
+    r = replay(changed_construction(tmp_path), [p]).to_json()
+    assert [c["tick"] for c in r["changes"]] == [5, 6, 7, 8, 12, 13]
+    assert [(e["from"], e["to"], e["ticks"], e["recorded"], e["now"], e["binding"]) for e in r["episodes"]] == [
+        (0.5, 0.8, 4, "continue", "slow", ["visibility"]), (1.2, 1.3, 2, "continue", "slow", ["visibility"])]
 
 
 def test_slices_do_not_change_the_answer(fleet):

@@ -58,7 +58,7 @@ def _ingest_text(args, mapping, r) -> str:
     stale = {v: n for v, n in r.stale.items() if n}
     if stale:
         lines.append("stale or absent readings, missing (fail-safe) at: "
-                     + ", ".join(f"{v} {n} ticks" for v, n in stale.items()))
+                     + ", ".join(f"{v} {n} tick{'s' if n != 1 else ''}" for v, n in stale.items()))
     if r.unmapped:
         lines.append("not mapped, missing (fail-safe) at every tick: " + ", ".join(r.unmapped))
     lines.append(f"trace: {r.trace}")
@@ -117,11 +117,13 @@ def _replay_text(env, r) -> str:
     lines = [f"replayed {r.ticks:,} ticks of {len(r.traces)} trace(s) under {env.id} {env.version} "
              f"(digest {env.digest[:12]}): {len(r.changes):,} decision(s) change"]
     if r.changes:
-        rows = [[Path(c["trace"]).name, fmt(c["t"]), f"{c['recorded']} -> {c['now']}",
-                 ", ".join(c["binding"]) or "-"] for c in r.changes[:SHOWN]]
-        lines += ["", table(rows, ["trace", "t", "recorded -> now", "binding"])]
-        if len(r.changes) > SHOWN:
-            lines.append(f"... and {len(r.changes) - SHOWN:,} more (--json lists them all)")
+        eps = r.episodes()
+        rows = [[Path(e["trace"]).name, fmt(e["from"]) if e["ticks"] == 1 else f"{fmt(e['from'])} - {fmt(e['to'])}",
+                 f"{e['ticks']:,}", f"{e['recorded']} -> {e['now']}", ", ".join(e["binding"]) or "-"]
+                for e in eps[:SHOWN]]
+        lines += ["", table(rows, ["trace", "t", "ticks", "recorded -> now", "binding"])]
+        if len(eps) > SHOWN:
+            lines.append(f"... and {len(eps) - SHOWN:,} more runs of changes (--json lists every tick)")
         for c in r.changes:
             if "why" in c:
                 lines.append(f"\nwhy {c['now']} at t = {fmt(c['t'])} ({Path(c['trace']).name}): {c['why']['text']}")

@@ -45,9 +45,24 @@ def _fits(kind: str, base: str) -> bool:
     return base == "string"
 
 
-def _default_store(ros1: bool):
-    from rosbags.typesys import Stores, get_typestore
-    return get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.LATEST)
+class _StandardTypes:
+    """rosbags' store of the standard ROS message types, built only if a bag lacks definitions
+    (AnyReader reads only `fielddefs` of its default store)."""
+
+    def __init__(self, ros1: bool):
+        self.ros1 = ros1
+        self._store = None
+
+    @property
+    def store(self):
+        if self._store is None:
+            from rosbags.typesys import Stores, get_typestore
+            self._store = get_typestore(Stores.ROS1_NOETIC if self.ros1 else Stores.LATEST)
+        return self._store
+
+    @property
+    def fielddefs(self):
+        return self.store.fielddefs
 
 
 def read_bag(path: str | Path, mapping: Mapping, spec) -> Recording:
@@ -60,7 +75,8 @@ def read_bag(path: str | Path, mapping: Mapping, spec) -> Recording:
     if not path.exists():
         raise BagError(f"{path}: no such bag")
     try:
-        reader = AnyReader([path], default_typestore=_default_store(path.suffix == ".bag"))
+        standard = _StandardTypes(path.suffix == ".bag")
+        reader = AnyReader([path], default_typestore=standard)
         reader.open()
     except Exception as e:                      # rosbags raises several kinds; all mean unreadable
         raise BagError(f"{path}: cannot read the bag: {_say(e)}") from None
@@ -69,7 +85,6 @@ def read_bag(path: str | Path, mapping: Mapping, spec) -> Recording:
         topics = reader.topics
         if reader.message_count == 0:
             raise BagError(f"{path}: the bag has no messages")
-        fallback = None
         plan = []
         for topic, sources in mapping.topics().items():
             where = sources[0].where
@@ -81,8 +96,7 @@ def read_bag(path: str | Path, mapping: Mapping, spec) -> Recording:
                 raise MappingError(f"{where}: topic {topic!r} carries more than one message type in {path}")
             ts = reader.typestore
             if info.msgtype not in ts.fielddefs:
-                fallback = fallback or _default_store(ros1)
-                ts = fallback
+                ts = standard.store
                 if info.msgtype not in ts.fielddefs:
                     raise MappingError(f"{where}: topic {topic!r} has type {info.msgtype!r}, which "
                                        "the bag does not define and is not a standard ROS type")
@@ -113,7 +127,7 @@ def _collect(reader, plan, rec: Recording) -> int:
     slot_of, times, rows, fns, bad = {}, [], [], [], []
     for i, (topic, info, sources, fn) in enumerate(plan):
         for c in info.connections:
-            slot_of[c.id, id(c.owner)] = i
+            slot_of[c.id] = i                    # ids are unique within the one bag read
         times.append([])
         rows.append([])
         fns.append(fn)
@@ -121,8 +135,10 @@ def _collect(reader, plan, rec: Recording) -> int:
     conns = [c for _, info, _, _ in plan for c in info.connections]
     n = 0
     if conns:
-        for conn, stamp, raw in reader.messages(connections=conns):
-            i = slot_of[conn.id, id(conn.owner)]
+        every = len(conns) == len(reader.connections)
+        [bag] = reader.readers                  # one path: read it directly, no merge of readers
+        for conn, stamp, raw in bag.messages(connections=() if every else conns):
+            i = slot_of[conn.id]
             times[i].append(stamp)
             try:
                 rows[i].append(fns[i](raw))

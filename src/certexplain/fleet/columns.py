@@ -14,8 +14,8 @@ JSON Lines is parsed by pyarrow's C++ reader when pyarrow is installed (blocks i
 type fall back to `json.loads`), else line by line."""
 from __future__ import annotations
 
-import io
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -166,7 +166,7 @@ def _jsonl(s: Slice, spec) -> Columns:
             warnings.append(f"{s.path}: torn last record ignored (the writer stopped mid-line)")
             buf = buf[:cut]
     out = None
-    if have_pyarrow() and buf.strip():
+    if have_pyarrow() and re.search(rb"\S", buf):
         out = _jsonl_arrow(buf, spec)
     if out is None:
         out = _jsonl_lines(buf, spec, s.path, offset)
@@ -184,7 +184,7 @@ def _jsonl_arrow(buf: bytes, spec) -> Columns | None:
     schema = pa.schema([("t", pa.float64()), ("state", state), ("request", pa.string()),
                         ("behaviour", pa.string())])
     try:
-        table = pj.read_json(io.BytesIO(buf), read_options=pj.ReadOptions(block_size=1 << 22),
+        table = pj.read_json(pa.BufferReader(buf), read_options=pj.ReadOptions(block_size=1 << 22),
                              parse_options=pj.ParseOptions(explicit_schema=schema,
                                                            unexpected_field_behavior="infer"))
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
@@ -227,7 +227,7 @@ def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
     n = len(recs)
     cols = _Builder(spec, n)
     states, ignored = [], set()
-    for i, rec in enumerate(recs):
+    for rec in recs:
         st = rec["state"]
         if any(isinstance(x, dict) for x in st.values()):
             try:
@@ -235,11 +235,9 @@ def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
             except Exception as e:                 # a reading given twice
                 raise TraceError(f"{path}: record at t = {rec['t']}: {e}") from None
         states.append(st)
-        for v, x in st.items():
-            if v in spec.variables:
-                cols.set(v, i, x)
-            else:
-                ignored.add(v)
+        ignored.update(k for k in st if k not in spec.variables)
+    for name in spec.variables:
+        cols.column(name, [st.get(name) for st in states])
     reqs, code = _index([r.get("request") for r in recs])
     words, recorded = _index([r["behaviour"] for r in recs])
     out = cols.finish(np.array([float(r["t"]) for r in recs], dtype=float), reqs, code,
@@ -340,6 +338,30 @@ class _Builder:
             self.values[name] = np.concatenate(parts) if len(parts) > 1 else parts[0]
         if kind == "bool" and bads:
             self.bad[name] = np.concatenate(bads) if len(bads) > 1 else bads[0]
+
+    def column(self, name: str, xs: list) -> None:
+        """Readings of one variable, judged exactly as Envelope.decide judges them (a quick
+        test passes the plainly good ones; every other goes to state.reading_problem)."""
+        var = self.spec.variables[name]
+        kind = var.type.kind
+        if kind in ("real", "int"):
+            lo, hi = var.range
+            plain = float if kind == "real" else int
+            out = self.values[name]
+            for i, x in enumerate(xs):
+                if x.__class__ is plain and lo <= x <= hi or reading_problem(var, x) is None:
+                    out[i] = x
+        elif kind == "bool":
+            vals, bad = self.values[name], self.bad[name]
+            for i, x in enumerate(xs):
+                if x is True or x is False:
+                    vals[i], bad[i] = x, False
+        else:
+            code = {w: j for j, w in enumerate(var.type.values)}
+            out = self.values[name]
+            for i, x in enumerate(xs):
+                if x.__class__ is str and x in code:
+                    out[i] = code[x]
 
     def set(self, name: str, i: int, x) -> None:
         """One reading, judged exactly as Envelope.decide judges it."""

@@ -43,16 +43,24 @@ def decide_columns(env, cols: Columns, path: str = "") -> tuple[np.ndarray, dict
     n = cols.n
     names = list(spec.behaviours)
     bindex = {b: i for i, b in enumerate(names)}
-    now = np.zeros(n, dtype=np.int16)
-    margins = {c: np.empty(n) for c in env.constraint_ids}
-    binding = {c: np.zeros(n, dtype=bool) for c in env.constraint_ids}
     badvars = list(cols.bad_bool)
-    key = cols.request_code.astype(np.int64)
-    for v in badvars:
-        key = key * 2 + cols.bad_bool[v]
-    keys, inverse = (np.unique(key, return_inverse=True) if n else (np.array([], np.int64), key))
+    code = cols.request_code
+    if n == 0:
+        return (np.zeros(0, dtype=np.int16), {c: np.zeros(0) for c in env.constraint_ids},
+                {c: np.zeros(0, dtype=bool) for c in env.constraint_ids})
+    if not badvars and (len(cols.requests) == 1 or code.min() == code.max()):
+        keys, inverse = np.array([int(code[0])]), None
+    else:
+        key = code.astype(np.int64)
+        for v in badvars:
+            key = key * 2 + cols.bad_bool[v]
+        keys, inverse = np.unique(key, return_inverse=True)
+    whole = len(keys) == 1
+    now = None if whole else np.zeros(n, dtype=np.int16)
+    margins = {} if whole else {c: np.empty(n) for c in env.constraint_ids}
+    binding = {c: np.zeros(n, dtype=bool) for c in env.constraint_ids}
     for g, k in enumerate(keys.tolist()):
-        rows = None if len(keys) == 1 else np.flatnonzero(inverse == g)
+        rows = None if whole else np.flatnonzero(inverse == g)
         pattern = k & ((1 << len(badvars)) - 1) if badvars else 0
         request = cols.requests[k >> len(badvars)]
         if request is not None and request not in spec.behaviours:
@@ -66,16 +74,12 @@ def decide_columns(env, cols: Columns, path: str = "") -> tuple[np.ndarray, dict
         pos = np.full(m, len(chain), dtype=np.intp)
         for i in range(len(chain) - 1, -1, -1):
             pos[bd.permitted[chain[i]]] = i
-        lookup = np.array([bindex[b] for b in chain + [spec.terminal]], dtype=np.int16)
-        here = lookup[pos]
-        if rows is None:
-            now[:] = here
+        here = np.array([bindex[b] for b in chain + [spec.terminal]], dtype=np.int16)[pos]
+        if whole:
+            now, margins = here, dict(bd.margins)
         else:
             now[rows] = here
-        for c in env.constraint_ids:
-            if rows is None:
-                margins[c][:] = bd.margins[c]
-            else:
+            for c in env.constraint_ids:
                 margins[c][rows] = bd.margins[c]
         for i in range(1, len(chain) + 1):
             at = pos == i
@@ -83,7 +87,7 @@ def decide_columns(env, cols: Columns, path: str = "") -> tuple[np.ndarray, dict
                 continue
             for c in spec.behaviours[chain[i - 1]].requires:
                 b = at & ~bd.holds[c]
-                if rows is None:
+                if whole:
                     binding[c] |= b
                 else:
                     binding[c][rows] |= b
@@ -232,9 +236,25 @@ class ReplayResult:
     ignored: list[str]
     warnings: list[str]
 
+    def episodes(self) -> list[dict]:
+        """Runs of consecutive changed ticks of one trace with the same change and binding."""
+        out: list[dict] = []
+        for c in self.changes:
+            e = out[-1] if out else None
+            if (e is not None and e["trace"] == c["trace"] and e["last_tick"] + 1 == c["tick"]
+                    and (e["recorded"], e["now"], e["binding"]) == (c["recorded"], c["now"], c["binding"])):
+                e.update(to=c["t"], last_tick=c["tick"], ticks=e["ticks"] + 1)
+            else:
+                out.append({"trace": c["trace"], "from": c["t"], "to": c["t"], "ticks": 1,
+                            "recorded": c["recorded"], "now": c["now"], "binding": c["binding"],
+                            "last_tick": c["tick"]})
+        for e in out:
+            del e["last_tick"]
+        return out
+
     def to_json(self) -> dict:
         return {"envelope": self.envelope, "ticks": self.ticks, "traces": len(self.traces),
-                "changed": len(self.changes), "changes": self.changes,
+                "changed": len(self.changes), "changes": self.changes, "episodes": self.episodes(),
                 "binding_counts": self.binding_counts, "min_margins": self.min_margins,
                 "undefined_margins": self.undefined, "recordings": self.recordings,
                 "ignored_variables": self.ignored, "warnings": self.warnings}
@@ -251,10 +271,12 @@ def merge(env, paths: list[str], parts: list[Partial], headers: list[dict]) -> R
     per = [{"trace": p, "ticks": 0, "changed": 0, "envelope": h.get("envelope"),
             "version": h.get("version"), "digest": h.get("digest")} for p, h in zip(paths, headers)]
     for p in parts:
+        before = per[p.trace]["ticks"]
         per[p.trace]["ticks"] += p.ticks
         per[p.trace]["changed"] += len(p.changes)
         for ch in p.changes:
-            c = {"trace": paths[p.trace], **{k: v for k, v in ch.items() if k != "row"}}
+            c = {"trace": paths[p.trace], **{k: v for k, v in ch.items() if k != "row"},
+                 "tick": before + ch["row"]}
             changes.append(c)
         binding += p.binding
         undefined += p.undefined
