@@ -3,7 +3,7 @@
     python benchmarks/bench_fleet.py [--ticks 1000000] [--traces 4] [--bag-seconds 2000]
                                      [--data DIR] [--no-dask]
 
-1. replay of a fleet's traces under a changed construction envelope, from Parquet and from
+1. replay of a fleet's traces under specs/construction-v2.toml, from Parquet and from
    JSON Lines, beside the naive replay (json.loads per line, Envelope.decide per tick) and
    our own exact line-by-line reader; targets: >= 1,000,000 ticks/s from Parquet and
    >= 200,000 ticks/s from JSON Lines (this 2-core machine).
@@ -39,19 +39,7 @@ from certexplain.fleet.replay import replay                        # noqa: E402
 from certexplain.trace import TraceWriter                          # noqa: E402
 
 SPEC = ROOT / "specs" / "construction.toml"
-CHANGED = {"d_min         = { value = 1.5,": "d_min         = { value = 2.0,",
-           "v_min         = { value = 0.6,": "v_min         = { value = 0.7,"}
-
-
-def changed_spec(d: Path) -> Path:
-    """The construction envelope with a larger clearance and a stricter visibility."""
-    text = SPEC.read_text()
-    for old, new in CHANGED.items():
-        assert old in text
-        text = text.replace(old, new)
-    p = d / "construction-changed.toml"
-    p.write_text(text)
-    return p
+CHANGED = ROOT / "specs" / "construction-v2.toml"          # a 2.0 m zone, visibility 0.7
 
 
 def site(n: int, seed: int) -> list[dict]:
@@ -329,7 +317,7 @@ def main() -> None:
     print(f"bench_fleet: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start; data in {d}")
     try:
         env = certexplain.load(SPEC)
-        spec2 = changed_spec(d)
+        spec2 = CHANGED
         env2 = certexplain.load(spec2)
         jl, pq = fleet(env, d, args.ticks, args.traces)
         local = bench_replay(env2, jl, pq, args.ticks)
