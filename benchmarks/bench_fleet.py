@@ -213,7 +213,7 @@ def baseline_ingest(env, bag: Path, mapping, out: Path) -> int:
 
     from rosbags.highlevel import AnyReader
 
-    from certexplain.fleet.ingest import tick_times
+    from certexplain.fleet.ingest import tick_count, tick_time
     series = {}
     with AnyReader([P(bag)]) as r:
         start, end = r.start_time, r.end_time - 1
@@ -221,12 +221,9 @@ def baseline_ingest(env, bag: Path, mapping, out: Path) -> int:
             msg = r.deserialize(raw, conn.msgtype)
             series.setdefault(conn.topic, []).append((stamp, msg))
     n = sum(len(v) for v in series.values())
-
-    class Rec:
-        pass
-    rec = Rec()
-    rec.start, rec.end = start, end
-    t, ns = tick_times(rec, mapping.rate)
+    ticks = [tick_time(start, k, mapping.rate) for k in range(tick_count(start, end, mapping.rate))]
+    t = np.array([x for x, _ in ticks])
+    ns = np.array([y for _, y in ticks])
     held = {}
     for var, src in mapping.sources.items():
         msgs = series[src.topic]

@@ -304,7 +304,8 @@ def compile_reader(ts, msgtype: str, paths: list[str], *, ros1: bool = False):
     """A function raw -> tuple of the paths' values (None where a sequence is too short).
 
     Raises FieldError for a path that names no readable field. The function raises
-    struct.error or ValueError on a message too short for its own length prefixes."""
+    struct.error, IndexError or ValueError on a message too short for its own length
+    prefixes or with an unknown CDR encapsulation."""
     root = _Node()
     for slot, path in enumerate(paths):
         leaf_type(ts, msgtype, path)
@@ -316,24 +317,26 @@ def compile_reader(ts, msgtype: str, paths: list[str], *, ros1: bool = False):
                 node = node.items.setdefault(int(index), _Node())
         node.targets.append(slot)
     outs = ", ".join(f"v{i}" for i in range(len(paths))) + ("," if len(paths) == 1 else "")
-    funcs = {}
-    for order in ("<",) if ros1 else ("<", ">"):
+    funcs: dict[str, object] = {}
+    for order in (">", "<") if not ros1 else ("<",):
         g = _Gen(ts, ros1, order)
         g.struct(msgtype, root.children, to_end=False)
-        head = ["def read(raw):", "    p = 0"]
+        head = ["def read(raw):"]
+        if order == "<" and not ros1:               # the encapsulation: little-endian, or else
+            head.append("    if raw[1] != 1 or raw[0]: return other(raw)")
+        head.append("    p = 0")
         if paths:
             head.append("    " + " = ".join(f"v{i}" for i in range(len(paths))) + " = None")
         src = "\n".join(head + g.lines + [f"    return ({outs})"])
-        ns = dict(g.names)
+        ns = dict(g.names, other=funcs.get(">"))
         exec(compile(src, f"<certexplain reader {msgtype}>", "exec"), ns)   # noqa: S102
-        funcs[order] = ns["read"]
-    if ros1:
-        return funcs["<"]
-    le, be = funcs["<"], funcs[">"]
+        fn = ns["read"]
+        if order == ">":
+            be = fn
 
-    def read_cdr(raw):
-        if len(raw) < 4 or raw[0] != 0 or raw[1] > 1:
-            raise ValueError("not a CDR message (unknown encapsulation)")
-        return le(raw) if raw[1] else be(raw)
-    read_cdr.le, read_cdr.be = le, be
-    return read_cdr
+            def fn(raw, be=be):
+                if raw[0] != 0 or raw[1] != 0:
+                    raise ValueError("not a CDR message (unknown encapsulation)")
+                return be(raw)
+        funcs[order] = fn
+    return funcs["<"]

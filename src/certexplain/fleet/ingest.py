@@ -1,21 +1,21 @@
 """`ingest`: a ROS bag to a decision trace, by sample-and-hold at a fixed tick rate.
 
-Tick k is at t = k / rate seconds after the bag's first message (on the recording clock).
-At each tick every mapped variable holds the value of the latest message of its topic at or
-before the tick; if there is none yet, or it is older than max_age, or it could not be read,
-the reading is missing, so every constraint that reads it is violated (fail-safe) and the
-trace records why under input_errors. Each tick is decided by the envelope's own runtime
-(`Envelope.decide`, nominal candidate), exactly as the robot's controller would."""
+Tick k is at t = k / rate seconds after the bag's first message (on the recording clock),
+up to the last message. At each tick every mapped variable holds the value in the latest
+message of its topic at or before the tick; if there is none yet, or it is older than
+max_age, or it could not be read, or it lacks the indexed element, the reading is missing,
+so every constraint that reads it is violated (fail-safe) and the trace records why under
+input_errors. Each tick is decided by the envelope's own runtime (`Envelope.decide`,
+nominal candidate), exactly as the robot's controller would. The bag is streamed in time
+order: memory does not grow with its length."""
 from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from ..trace import TraceError, TraceWriter
-from .bag import Recording, read_bag
+from .bag import open_bag
 from .mapping import Mapping
 
 
@@ -38,56 +38,27 @@ class IngestResult:
                 "unreadable": self.unreadable}
 
 
-@dataclass
-class _Held:
-    """One mapped variable's reading at every tick, with what made it missing."""
-    var: str
-    topic: str
-    values: list                         # Python values, None where missing
-    have: np.ndarray                     # a message at or before the tick
-    age: np.ndarray                      # seconds since that message
-    fresh: np.ndarray
-    unreadable: np.ndarray               # that message could not be read
-    max_age: float
-
-    def why_missing(self, i: int) -> str:
-        if not self.have[i]:
-            return f"missing: no {self.topic} message yet"
-        if not self.fresh[i]:
-            return (f"missing: stale, the last {self.topic} message is {self.age[i]:.3g} s old "
-                    f"(max_age {self.max_age:g} s)")
-        if self.unreadable[i]:
-            return f"missing: the last {self.topic} message could not be read"
-        return f"missing: the last {self.topic} message has no such element"
+def tick_count(start: int, end: int, rate: float) -> int:
+    """How many ticks from the first message (tick 0) to the last."""
+    return int((end - start) / 1e9 * rate + 1e-9) + 1
 
 
-def tick_times(rec: Recording, rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """(t in seconds, recording time in ns) of every tick from the first message to the last."""
-    n = int((rec.end - rec.start) / 1e9 * rate + 1e-9) + 1
-    k = np.arange(n)
-    ns = rec.start + np.rint(k * (1e9 / rate)).astype(np.int64)
-    t = np.round(k / rate, 9)
-    return t, ns
+def tick_time(start: int, k: int, rate: float) -> tuple[float, int]:
+    """(t in seconds, recording time in ns) of tick k."""
+    return round(k / rate, 9), start + round(k * (1e9 / rate))
 
 
-def hold(rec: Recording, mapping: Mapping, ticks_ns: np.ndarray) -> list[_Held]:
-    """Sample-and-hold every mapped variable at the ticks."""
-    out = []
-    max_age_ns = round(mapping.max_age * 1e9)
-    for topic, series in rec.series.items():
-        idx = np.searchsorted(series.times, ticks_ns, side="right") - 1
-        have = idx >= 0
-        safe = np.maximum(idx, 0)
-        age_ns = ticks_ns - (series.times[safe] if len(series.times) else ticks_ns)
-        fresh = have & (age_ns <= max_age_ns)
-        empty = len(series.times) == 0
-        unreadable = np.zeros(len(ticks_ns), bool) if empty else series.bad[safe] & have
-        for src, col in zip(series.sources, series.values):
-            vals = np.full(len(ticks_ns), None, dtype=object) if empty else col[safe]
-            vals[~fresh] = None
-            out.append(_Held(src.var, topic, vals.tolist(), have, age_ns / 1e9, fresh,
-                             unreadable, mapping.max_age))
-    return out
+def why_missing(topic: str, held, tick_ns: int, max_age: float, max_age_ns: int) -> str | None:
+    """Why a held message gives no reading at this tick (None: it is fresh and readable)."""
+    if held is None:
+        return f"missing: no {topic} message yet"
+    stamp, values = held
+    if tick_ns - stamp > max_age_ns:
+        return (f"missing: stale, the last {topic} message is {(tick_ns - stamp) / 1e9:.3g} s old "
+                f"(max_age {max_age:g} s)")
+    if values is None:
+        return f"missing: the last {topic} message could not be read"
+    return None
 
 
 def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestResult:
@@ -96,32 +67,57 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
     if trace.exists():
         raise TraceError(f"{trace}: exists already; ingest writes a new trace (remove it or "
                          "choose another name)")
-    rec = read_bag(bag, mapping, env.spec)
-    t, ns = tick_times(rec, mapping.rate)
-    held = hold(rec, mapping, ns)
-    stale = {h.var: int((~h.fresh).sum()) for h in held}
-    unmapped = [v for v in env.spec.variables if v not in mapping.sources and v not in mapping.constants]
-    res = IngestResult(len(t), {k: len(s.times) for k, s in rec.series.items()}, stale, str(trace),
-                       unmapped=unmapped, duration=(rec.end - rec.start) / 1e9, messages=rec.messages,
-                       unreadable={k: s.unreadable for k, s in rec.series.items() if s.unreadable})
-    by_var = {h.var: h for h in held}
-    cols = [(h.var, h.values) for h in held]
-    consts = dict(mapping.constants)
-    counts = res.decisions
-    decide = env.decide
-    with TraceWriter(trace, env) as w:
-        for i, ti in enumerate(t.tolist()):
-            state = dict(consts)
-            for v, col in cols:
-                x = col[i]
-                if x is not None:
-                    state[v] = x
-            d = decide(state)
-            if d.input_errors:
-                for e in d.input_errors:
-                    h = by_var.get(e.get("variable"))
-                    if h is not None and e["problem"] == "missing":
-                        e["problem"] = h.why_missing(i)
-            w.append(d, ti)
-            counts[d.behaviour] += 1
-    return res
+    rate, max_age = mapping.rate, mapping.max_age
+    max_age_ns = round(max_age * 1e9)
+    with open_bag(bag, mapping, env.spec) as b:
+        n = tick_count(b.start, b.end, rate)
+        slots = [(i, j, s.var, t.name) for i, t in enumerate(b.topics) for j, s in enumerate(t.sources)]
+        stale = {var: 0 for _, _, var, _ in slots}
+        latest: list = [None] * len(b.topics)
+        counts: Counter = Counter()
+        consts = dict(mapping.constants)
+        decide = env.decide
+        k = 0
+        t, tick_ns = tick_time(b.start, 0, rate)
+        with TraceWriter(trace, env) as w:
+
+            def emit() -> None:
+                state = dict(consts)
+                reasons = None
+                for i, j, var, topic in slots:
+                    held = latest[i]
+                    if held is not None and held[1] is not None and tick_ns - held[0] <= max_age_ns:
+                        x = held[1][j]
+                        if x is not None:
+                            state[var] = x
+                            continue
+                        why = "missing: the last {} message has no such element".format(topic)
+                    else:
+                        why = why_missing(topic, held, tick_ns, max_age, max_age_ns)
+                        if held is None or tick_ns - held[0] > max_age_ns:
+                            stale[var] += 1
+                    reasons = reasons or {}
+                    reasons[var] = why
+                d = decide(state)
+                if reasons:
+                    for e in d.input_errors:
+                        why = reasons.get(e.get("variable"))
+                        if why is not None and e["problem"] == "missing":
+                            e["problem"] = why
+                w.append(d, t)
+                counts[d.behaviour] += 1
+
+            for slot, stamp, values in b.stream():
+                while stamp > tick_ns and k < n:   # every message up to the tick is in
+                    emit()
+                    k += 1
+                    t, tick_ns = tick_time(b.start, k, rate)
+                latest[slot] = (stamp, values)
+            while k < n:
+                emit()
+                k += 1
+                t, tick_ns = tick_time(b.start, k, rate)
+        unmapped = [v for v in env.spec.variables if v not in mapping.sources and v not in mapping.constants]
+        return IngestResult(n, {tp.name: tp.messages for tp in b.topics}, stale, str(trace), counts,
+                            unmapped, {tp.name: tp.unreadable for tp in b.topics if tp.unreadable},
+                            (b.end - b.start) / 1e9, sum(tp.messages for tp in b.topics))

@@ -38,59 +38,70 @@ class Partial:
 
 def decide_columns(env, cols: Columns, path: str = "") -> tuple[np.ndarray, dict, dict]:
     """Decide every row: (behaviour index into spec.behaviours, margins{c: array},
-    binding{c: bool array}). One decide_batch per (request, unusable-bool pattern)."""
+    binding{c: bool array}).
+
+    The constraints are evaluated once by `decide_batch` for all rows (once per pattern of
+    unusable bool readings, which must be left out of the columns); the recorded request
+    only picks the fallback chain, which is walked over `permitted` exactly as
+    `decide_batch(request=...)` walks it."""
     spec = env.spec
     n = cols.n
     names = list(spec.behaviours)
     bindex = {b: i for i, b in enumerate(names)}
-    badvars = list(cols.bad_bool)
-    code = cols.request_code
+    cids = list(env.constraint_ids)
+    for r in cols.requests:
+        if r is not None and r not in spec.behaviours:
+            if (cols.request_code == cols.requests.index(r)).any():
+                raise ReplayError(f"{path}: the trace records requests for {r!r}, which envelope "
+                                  f"{env.id!r} does not have (behaviours: {', '.join(names)})")
     if n == 0:
-        return (np.zeros(0, dtype=np.int16), {c: np.zeros(0) for c in env.constraint_ids},
-                {c: np.zeros(0, dtype=bool) for c in env.constraint_ids})
-    if not badvars and (len(cols.requests) == 1 or code.min() == code.max()):
-        keys, inverse = np.array([int(code[0])]), None
-    else:
-        key = code.astype(np.int64)
+        return (np.zeros(0, dtype=np.int16), {c: np.zeros(0) for c in cids},
+                {c: np.zeros(0, dtype=bool) for c in cids})
+    badvars = list(cols.bad_bool)
+    if badvars:
+        key = np.zeros(n, dtype=np.int64)
         for v in badvars:
             key = key * 2 + cols.bad_bool[v]
-        keys, inverse = np.unique(key, return_inverse=True)
-    whole = len(keys) == 1
-    now = None if whole else np.zeros(n, dtype=np.int16)
-    margins = {} if whole else {c: np.empty(n) for c in env.constraint_ids}
-    binding = {c: np.zeros(n, dtype=bool) for c in env.constraint_ids}
-    for g, k in enumerate(keys.tolist()):
+        patterns, inverse = np.unique(key, return_inverse=True)
+    else:
+        patterns, inverse = np.zeros(1, dtype=np.int64), None
+    whole = len(patterns) == 1
+    now = np.zeros(n, dtype=np.int16)
+    margins = {} if whole else {c: np.empty(n) for c in cids}
+    binding = {c: np.zeros(n, dtype=bool) for c in cids}
+    for g, pattern in enumerate(patterns.tolist()):
         rows = None if whole else np.flatnonzero(inverse == g)
-        pattern = k & ((1 << len(badvars)) - 1) if badvars else 0
-        request = cols.requests[k >> len(badvars)]
-        if request is not None and request not in spec.behaviours:
-            raise ReplayError(f"{path}: the trace records requests for {request!r}, which envelope "
-                              f"{env.id!r} does not have (behaviours: {', '.join(names)})")
         dropped = {badvars[len(badvars) - 1 - j] for j in range(len(badvars)) if pattern >> j & 1}
         sub = {v: (a if rows is None else a[rows]) for v, a in cols.values.items() if v not in dropped}
-        bd = env.decide_batch(sub, request=request)
-        m = len(bd)
-        chain = spec.chain(bd.candidate)
-        pos = np.full(m, len(chain), dtype=np.intp)
-        for i in range(len(chain) - 1, -1, -1):
-            pos[bd.permitted[chain[i]]] = i
-        here = np.array([bindex[b] for b in chain + [spec.terminal]], dtype=np.int16)[pos]
+        bd = env.decide_batch(sub)
+        code = cols.request_code if rows is None else cols.request_code[rows]
+        here = np.zeros(len(bd), dtype=np.int16)
+        bind = {c: np.zeros(len(bd), dtype=bool) for c in cids}
+        present = np.unique(code) if len(cols.requests) > 1 else np.zeros(1, dtype=np.int64)
+        for rc in present.tolist():
+            request = cols.requests[rc]
+            sel = None if len(present) == 1 else code == rc
+            chain = spec.chain(spec.nominal if request is None else request)
+            pos = np.full(len(bd), len(chain), dtype=np.intp)
+            for i in range(len(chain) - 1, -1, -1):
+                pos[bd.permitted[chain[i]]] = i
+            if sel is not None:
+                pos = np.where(sel, pos, -1)
+            lookup = np.array([bindex[b] for b in chain + [spec.terminal]] + [0], dtype=np.int16)
+            here = lookup[pos] if sel is None else np.where(sel, lookup[pos], here)
+            for i in range(1, len(chain) + 1):
+                at = pos == i
+                if not at.any():
+                    continue
+                for c in spec.behaviours[chain[i - 1]].requires:
+                    bind[c] |= at & ~bd.holds[c]
         if whole:
-            now, margins = here, dict(bd.margins)
+            now, margins, binding = here, dict(bd.margins), bind
         else:
             now[rows] = here
-            for c in env.constraint_ids:
+            for c in cids:
                 margins[c][rows] = bd.margins[c]
-        for i in range(1, len(chain) + 1):
-            at = pos == i
-            if not at.any():
-                continue
-            for c in spec.behaviours[chain[i - 1]].requires:
-                b = at & ~bd.holds[c]
-                if whole:
-                    binding[c] |= b
-                else:
-                    binding[c][rows] |= b
+                binding[c][rows] = bind[c]
     return now, margins, binding
 
 
