@@ -56,7 +56,8 @@ def _describe(ts, desc) -> str:
 
 def leaf_type(ts, msgtype: str, path: str) -> str:
     """The base type ('float64', 'bool', 'string', ...) at the end of `path`; FieldError
-    names the first segment that does not fit."""
+    names the first segment that does not fit. A whole array is refused for now: once
+    collections exist (issue 7), an array field will map to a collection's members."""
     desc = (Nodetype.NAME, msgtype)
     seen = []
     for seg in path.split("."):
@@ -92,7 +93,6 @@ def leaf_type(ts, msgtype: str, path: str) -> str:
         raise FieldError(f"{path} is {_describe(ts, desc)}, not a number, bool or string: "
                          f"name one of its fields ({names})")
     raise FieldError(f"{path} is {_describe(ts, desc)}: name one element, as {path}[0]")
-    # Collections (issue 7): an array field will map to the members of a collection.
 
 
 class _Gen:

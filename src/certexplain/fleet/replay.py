@@ -317,7 +317,10 @@ def replay(env, paths: list[str], *, scheduler: str | None = None, explain: int 
            workers: int | None = None, client=None, slices: list[Slice] | None = None) -> ReplayResult:
     """Replay the traces under `env`; on the Dask cluster at `scheduler` when given (the
     workers load the spec from `spec_text`). The first `explain` changes get a why."""
-    from ..trace import open_trace
+    from ..trace import TraceError, open_trace
+    for p in paths:
+        if Path(p).exists() and not Path(p).is_file():
+            raise TraceError(f"{p}: not a trace file")
     paths = [str(Path(p).resolve()) if scheduler or client else str(p) for p in paths]
     headers = [open_trace(p).header for p in paths]
     slices = slices if slices is not None else plan(paths)
