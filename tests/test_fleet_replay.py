@@ -7,6 +7,7 @@ import json
 import math
 import os
 import subprocess
+from pathlib import Path
 import sys
 from collections import Counter
 
@@ -225,6 +226,9 @@ def test_dask_gives_the_same_answer(fleet, cluster):
                         slices=plan(paths, rows=200, size=20_000)).to_json()
     assert basenames(remote) == basenames(local)
     assert local["changed"] > 100 and "why" in local["changes"][1]
+    with Client(cluster.scheduler_address) as client:                 # workers load another spec
+        with pytest.raises(ReplayError, match="a Dask worker loads this spec with digest"):
+            replay(env2, paths[:1], client=client, spec_text=open(cell(Path(paths[0]).parent)).read())
 
 
 def cli(*args):

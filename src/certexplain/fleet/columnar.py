@@ -216,8 +216,6 @@ class ParquetTrace:
     """A Parquet trace opened for reading: the interface of trace.Trace (iteration in time
     order, at(t), last()), records exactly as JSON Lines records, plus columnar access."""
 
-    SCAN_LIMIT = None
-
     def __init__(self, path: Path, header_: dict, meta: dict):
         self.path = path
         self.header = header_

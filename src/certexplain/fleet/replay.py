@@ -170,9 +170,13 @@ def _envelope_from(text: str, name: str):
     return env
 
 
-def dask_task(text: str, name: str, s: Slice, explain: int) -> Partial:
-    """One slice on a Dask worker."""
-    return replay_slice(_envelope_from(text, name), s, explain)
+def dask_task(text: str, name: str, digest: str, s: Slice, explain: int) -> Partial:
+    """One slice on a Dask worker, under the envelope the client loaded (same digest)."""
+    env = _envelope_from(text, name)
+    if env.digest != digest:
+        raise ReplayError(f"{name}: a Dask worker loads this spec with digest {env.digest[:12]}, "
+                          f"not {digest[:12]} as here: are the workers' certexplain the same?")
+    return replay_slice(env, s, explain)
 
 
 def run_local(env, slices: list[Slice], explain: int = 0, workers: int | None = None,
@@ -194,8 +198,8 @@ def run_local(env, slices: list[Slice], explain: int = 0, workers: int | None = 
     return out
 
 
-def run_dask(address: str, text: str, name: str, slices: list[Slice], explain: int = 0,
-             progress=None, client=None) -> list[Partial]:
+def run_dask(address: str, text: str, name: str, digest: str, slices: list[Slice],
+             explain: int = 0, progress=None, client=None) -> list[Partial]:
     from .errors import need
     need("distributed", "fleet", "replay on a Dask cluster")
     from distributed import Client
@@ -208,7 +212,7 @@ def run_dask(address: str, text: str, name: str, slices: list[Slice], explain: i
         except (OSError, TimeoutError, ValueError) as e:
             raise ReplayError(f"cannot reach the Dask scheduler at {address}: {e}") from None
     try:
-        futures = [client.submit(dask_task, text, name, s, explain, pure=False) for s in slices]
+        futures = [client.submit(dask_task, text, name, digest, s, explain, pure=False) for s in slices]
         out = []
         for f in dask_completed(futures):
             out.append(f.result())
@@ -329,7 +333,7 @@ def replay(env, paths: list[str], *, scheduler: str | None = None, explain: int 
     if scheduler or client:
         if spec_text is None:
             raise ReplayError("a Dask replay needs the spec's text")
-        parts = run_dask(scheduler, spec_text, spec_name, slices, explain, progress, client)
+        parts = run_dask(scheduler, spec_text, spec_name, env.digest, slices, explain, progress, client)
     else:
         parts = run_local(env, slices, explain, workers, progress)
     result = merge(env, paths, parts, headers)
