@@ -259,6 +259,44 @@ def test_cli(fleet, cluster, tmp_path):
     assert rc == 2 and "cannot reach the Dask scheduler" in err and "Traceback" not in err
 
 
+def on_a_terminal(args: list) -> tuple[int, str]:
+    """Run the CLI with stderr on an 80-column pseudo-terminal; (exit code, what it showed)."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+    import threading
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
+    shown = []
+
+    def read():
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:
+                return
+            if not chunk:
+                return
+            shown.append(chunk)
+    reader = threading.Thread(target=read)
+    reader.start()
+    p = subprocess.run([sys.executable, "-m", "certexplain.cli", *map(str, args)],
+                       stdout=subprocess.PIPE, stderr=slave, text=True)
+    os.close(slave)
+    reader.join(10)
+    os.close(master)
+    return p.returncode, b"".join(shown).decode(errors="replace")
+
+
+def test_progress_bar_on_a_terminal_not_under_json(fleet):
+    _, _, paths = fleet
+    rc, shown = on_a_terminal(["replay", changed_spec(paths), *paths])
+    assert rc == 0 and "replay" in shown and "4/4" in shown, shown
+    rc, shown = on_a_terminal(["replay", changed_spec(paths), *paths, "--json"])
+    assert rc == 0 and shown == ""
+
+
 def test_progress_bar_only_on_a_terminal(capsys):
     from certexplain.commands.fleet_cmds import _Bar
     bar = _Bar(enabled=True)
