@@ -83,3 +83,15 @@ def states(spec, n: int, seed: int = 0, bad: float = 0.15):
                     st[name] = float(st[name])          # 3.0 is a good int reading
         out.append((st, r.choice([None, None, None, "assist", "slow"])))
     return out
+
+
+def run_cli(capsys, *args) -> tuple[int, str, str]:
+    """certexplain's main() in this process: (exit code, stdout, stderr)."""
+    from certexplain.cli import main
+    capsys.readouterr()
+    try:
+        rc = main([str(a) for a in args])
+    except SystemExit as e:                  # argparse's own usage errors
+        rc = e.code
+    out, err = capsys.readouterr()
+    return rc, out, err

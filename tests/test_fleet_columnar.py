@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -15,7 +13,7 @@ import certexplain  # noqa: E402
 from certexplain.trace import TraceError, TraceWriter, open_trace  # noqa: E402
 
 from conftest import CONSTRUCTION, CONSTRUCTION_BASE  # noqa: E402
-from fleetspec import cell, states  # noqa: E402
+from fleetspec import cell, run_cli, states  # noqa: E402
 
 
 def write_both(env, tmp_path, pairs, name="t"):
@@ -117,22 +115,19 @@ def test_row_groups_and_lookup_by_time(construction, tmp_path):
             assert ta.latest_with(beh, t) == tb.latest_with(beh, t), (beh, t)
 
 
-def cli(*args):
-    p = subprocess.run([sys.executable, "-m", "certexplain.cli", *map(str, args)], capture_output=True, text=True)
-    return p.returncode, p.stdout, p.stderr
 
 
-def test_every_command_reads_and_writes_parquet(tmp_path):
+def test_every_command_reads_and_writes_parquet(tmp_path, capsys):
     """simulate writes it; ask and plot read it, with the same answers as from JSON Lines."""
     scenario = CONSTRUCTION.parent.parent / "scenarios" / "forklift_occlusion.toml"
     for out in ("t.jsonl", "t.parquet"):
-        rc, _, err = cli("simulate", CONSTRUCTION, scenario, "--trace", tmp_path / out, "--json")
+        rc, _, err = run_cli(capsys, "simulate", CONSTRUCTION, scenario, "--trace", tmp_path / out, "--json")
         assert rc == 0, err
     answers = []
     for out in ("t.jsonl", "t.parquet"):
-        rc, o, err = cli("ask", CONSTRUCTION, "--trace", tmp_path / out, "--at", "15", "why did you slow down?", "--json")
+        rc, o, err = run_cli(capsys, "ask", CONSTRUCTION, "--trace", tmp_path / out, "--at", "15", "why did you slow down?", "--json")
         assert rc == 0, err
         answers.append(json.loads(o))
     assert answers[0] == answers[1] and answers[0]["intent"] == "why"
-    rc, o, err = cli("plot", tmp_path / "t.parquet", "--out", tmp_path / "p.png", "--json")
+    rc, o, err = run_cli(capsys, "plot", tmp_path / "t.parquet", "--out", tmp_path / "p.png", "--json")
     assert rc == 0 and (tmp_path / "p.png").stat().st_size > 0, err

@@ -4,8 +4,6 @@ mapping mistakes are exit 2 naming the mapping's line."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -18,6 +16,7 @@ from certexplain.trace import open_trace  # noqa: E402
 
 from conftest import CONSTRUCTION  # noqa: E402
 from fleetbags import MS, odometry, point_stamped, scalar, store, write  # noqa: E402
+from fleetspec import run_cli  # noqa: E402
 
 MAPPING = """\
 # the worker, the robot and perception
@@ -129,23 +128,19 @@ def test_missing_readings_are_recorded_with_why(construction, tmp_path):
     assert stop["behaviour"] == "stop" and stop["margins"]["proximity"] is None
 
 
-def cli(*args):
-    p = subprocess.run([sys.executable, "-m", "certexplain.cli", *map(str, args)],
-                       capture_output=True, text=True)
-    return p.returncode, p.stdout, p.stderr
 
 
-def test_cli_json(tmp_path):
+def test_cli_json(tmp_path, capsys):
     bag = write(tmp_path / "bag", "sqlite3", messages(False))
     (tmp_path / "map.toml").write_text(MAPPING)
-    rc, out, err = cli("ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml",
+    rc, out, err = run_cli(capsys, "ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml",
                        "--trace", tmp_path / "t.parquet", "--json")
     assert rc == 0, err
     j = json.loads(out)
     assert {"ticks", "topics", "stale", "trace"} <= set(j)
     assert j["ticks"] == 60 and j["topics"]["/robot/odom"] == 300 and j["trace"].endswith("t.parquet")
     assert j["stale"]["human.x"] == 5 and j["stale"]["env.visibility"] == 0
-    rc, out, err = cli("ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml",
+    rc, out, err = run_cli(capsys, "ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml",
                        "--trace", tmp_path / "t.parquet")
     assert rc == 2 and "exists already" in err
 
@@ -172,12 +167,12 @@ def _line(text: str, needle: str) -> int:
     ("max_age = 0.5      # seconds", "max_age = -1", "max_age", "must be a positive number"),
     ("max_age = 0.5      # seconds\n", "", "[ingest]", "needs max_age"),
 ])
-def test_mapping_mistakes_name_the_line(tmp_path, old, new, needle, message):
+def test_mapping_mistakes_name_the_line(tmp_path, capsys, old, new, needle, message):
     bag = write(tmp_path / "bag", "mcap", messages(False))
     text = MAPPING.replace(old, new)
     assert text != MAPPING
     (tmp_path / "map.toml").write_text(text)
-    rc, out, err = cli("ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
+    rc, out, err = run_cli(capsys, "ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
     assert rc == 2, (out, err)
     assert "Traceback" not in err
     assert f"map.toml:{_line(text, needle)}:" in err and message in err, err
@@ -203,7 +198,7 @@ def test_bag_without_definitions_uses_the_standard_types(construction, tmp_path)
     assert r.ticks == 60 and [x["state"] for x in recs] == [s for _, s, _ in brute_force(construction, topics)]
 
 
-def test_unknown_message_type(tmp_path):
+def test_unknown_message_type(tmp_path, capsys):
     """A topic whose type the bag does not define (and ROS does not ship) is bad input."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import get_types_from_msg
@@ -216,19 +211,19 @@ def test_unknown_message_type(tmp_path):
     _strip_definitions(bag)
     text = MAPPING.split("[ingest.map]")[0] + '[ingest.map]\n"human.x" = { topic = "/worker/pose", field = "x" }\n'
     (tmp_path / "map.toml").write_text(text)
-    rc, _, err = cli("ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
+    rc, _, err = run_cli(capsys, "ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
     assert rc == 2 and "Traceback" not in err, err
     assert f"map.toml:{_line(text, 'human.x')}:" in err and "'my_msgs/msg/Secret', which the bag does not define" in err
 
 
-def test_bad_bags(tmp_path):
+def test_bad_bags(tmp_path, capsys):
     (tmp_path / "map.toml").write_text(MAPPING)
-    rc, _, err = cli("ingest", CONSTRUCTION, tmp_path / "none", "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
+    rc, _, err = run_cli(capsys, "ingest", CONSTRUCTION, tmp_path / "none", "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
     assert rc == 2 and "no such bag" in err
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"not a bag at all")
-    rc, _, err = cli("ingest", CONSTRUCTION, junk, "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
+    rc, _, err = run_cli(capsys, "ingest", CONSTRUCTION, junk, "--map", tmp_path / "map.toml", "--trace", tmp_path / "t.jsonl")
     assert rc == 2 and "cannot read the bag" in err and "Traceback" not in err
     (tmp_path / "bad.toml").write_text("[ingest\nrate = 1")
-    rc, _, err = cli("ingest", CONSTRUCTION, junk, "--map", tmp_path / "bad.toml", "--trace", tmp_path / "t.jsonl")
+    rc, _, err = run_cli(capsys, "ingest", CONSTRUCTION, junk, "--map", tmp_path / "bad.toml", "--trace", tmp_path / "t.jsonl")
     assert rc == 2 and "bad.toml:1:" in err and "TOML syntax" in err

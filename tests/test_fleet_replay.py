@@ -7,16 +7,15 @@ import json
 import math
 import os
 import subprocess
-from pathlib import Path
 import sys
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("pyarrow")
 
 import certexplain  # noqa: E402
-from certexplain.decision import margin_json  # noqa: E402
 from certexplain.fleet import columns as columns_mod  # noqa: E402
 from certexplain.fleet.columns import plan  # noqa: E402
 from certexplain.fleet.errors import ReplayError  # noqa: E402
@@ -24,7 +23,7 @@ from certexplain.fleet.replay import replay  # noqa: E402
 from certexplain.trace import TraceError, TraceWriter, open_trace  # noqa: E402
 
 from conftest import CONSTRUCTION, CONSTRUCTION_BASE  # noqa: E402
-from fleetspec import cell, states  # noqa: E402
+from fleetspec import cell, run_cli, states  # noqa: E402
 
 
 def record(env, path, pairs, t0=0.0):
@@ -231,31 +230,28 @@ def test_dask_gives_the_same_answer(fleet, cluster):
             replay(env2, paths[:1], client=client, spec_text=open(cell(Path(paths[0]).parent)).read())
 
 
-def cli(*args):
-    p = subprocess.run([sys.executable, "-m", "certexplain.cli", *map(str, args)], capture_output=True, text=True)
-    return p.returncode, p.stdout, p.stderr
 
 
-def test_cli(fleet, cluster, tmp_path):
+def test_cli(fleet, cluster, tmp_path, capsys):
     _, env2, paths = fleet
     spec = changed_spec(paths)
-    rc, out, err = cli("replay", spec, *paths[:2], "--json", "--explain", "2")
+    rc, out, err = run_cli(capsys, "replay", spec, *paths[:2], "--json", "--explain", "2")
     assert rc == 0 and err == "", err
     j = json.loads(out)
     assert {"ticks", "traces", "changed", "changes", "binding_counts", "min_margins"} <= set(j)
     assert set(j["changes"][0]) >= {"trace", "t", "recorded", "now", "binding"}
     assert "why" in j["changes"][0] and "why" in j["changes"][1] and "why" not in j["changes"][2]
     assert j["changes"][0]["why"]["behaviour"] == j["changes"][0]["now"]
-    rc, out2, err = cli("replay", spec, *paths[:2], "--json", "--explain", "2", "--scheduler", cluster.scheduler_address)
+    rc, out2, err = run_cli(capsys, "replay", spec, *paths[:2], "--json", "--explain", "2", "--scheduler", cluster.scheduler_address)
     assert rc == 0, err
     assert basenames(json.loads(out2)) == basenames(j)
-    rc, out, err = cli("replay", spec, *paths[:2])
+    rc, out, err = run_cli(capsys, "replay", spec, *paths[:2])
     assert rc == 0 and "decision(s) change" in out and "recorded -> now" in out
-    rc, _, err = cli("replay", spec, tmp_path / "none.jsonl")
+    rc, _, err = run_cli(capsys, "replay", spec, tmp_path / "none.jsonl")
     assert rc == 2 and "no such trace" in err
-    rc, _, err = cli("replay", spec, paths[0], "--explain", "-1")
+    rc, _, err = run_cli(capsys, "replay", spec, paths[0], "--explain", "-1")
     assert rc == 2 and "expected 0 or more" in err
-    rc, _, err = cli("replay", spec, paths[0], "--scheduler", "tcp://127.0.0.1:1")
+    rc, _, err = run_cli(capsys, "replay", spec, paths[0], "--scheduler", "tcp://127.0.0.1:1")
     assert rc == 2 and "cannot reach the Dask scheduler" in err and "Traceback" not in err
 
 
