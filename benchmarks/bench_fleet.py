@@ -118,7 +118,7 @@ def stems(r: dict) -> dict:
     """An answer with each trace named by its stem (robot0), whatever its format or folder."""
     name = lambda p: p and Path(p).stem
     r = json.loads(json.dumps(r))
-    for c in r["changes"]:
+    for c in r["changes"] + r["episodes"]:
         c["trace"] = name(c["trace"])
     for m in r["min_margins"].values():
         m["trace"] = name(m["trace"])

@@ -20,6 +20,7 @@ from certexplain.fleet import columns as columns_mod  # noqa: E402
 from certexplain.fleet.columns import plan  # noqa: E402
 from certexplain.fleet.errors import ReplayError  # noqa: E402
 from certexplain.fleet.replay import replay  # noqa: E402
+from certexplain.state import flatten  # noqa: E402
 from certexplain.trace import TraceError, TraceWriter, open_trace  # noqa: E402
 
 from conftest import CONSTRUCTION, CONSTRUCTION_BASE  # noqa: E402
@@ -41,7 +42,7 @@ def brute_force(env, paths):
     for p in paths:
         for tick, rec in enumerate(open_trace(p)):
             ticks += 1
-            state = {k: v for k, v in rec["state"].items() if k in env.spec.variables}
+            state = {k: v for k, v in flatten(rec["state"]).items() if k in env.spec.variables}
             d = env.decide(state, request=rec["request"])
             if d.behaviour != rec["behaviour"]:
                 changes.append({"trace": p, "t": rec["t"], "recorded": rec["behaviour"], "now": d.behaviour,
@@ -157,6 +158,27 @@ def test_json_lines_fast_and_exact_readers_agree(clean, fleet, monkeypatch, tmp_
     same(fast, brute_force(env2, [path]))
 
 
+def test_nested_states_and_unknown_keys_in_json_lines(clean, tmp_path):
+    """A hand-written trace may nest state objects or carry keys no variable has."""
+    env, path = clean
+    lines = open(path).read().splitlines()
+    first = json.loads(lines[1])
+    first["state"]["human.height"] = 1.8
+    lines[1] = json.dumps(first)
+    rec = json.loads(lines[50])
+    flat = rec["state"]
+    rec["state"] = {"human": {k.split(".")[1]: v for k, v in flat.items() if k.startswith("human.")},
+                    **{k: v for k, v in flat.items() if not k.startswith("human.")}}
+    lines[50] = json.dumps(rec)
+    p = tmp_path / "hand.jsonl"
+    p.write_text("\n".join(lines) + "\n")
+    env2 = changed_construction(tmp_path)
+    r = replay(env2, [str(p)]).to_json()
+    same(r, brute_force(env2, [str(p)]))
+    assert r["ignored_variables"] == ["human.height"]
+    assert replay(env, [str(p)]).to_json()["changed"] == 0
+
+
 def test_torn_last_line_and_corrupt_lines(construction, tmp_path):
     p = record(construction, tmp_path / "t.jsonl", [(CONSTRUCTION_BASE, None)] * 10)
     with open(p, "a") as f:
@@ -207,7 +229,7 @@ def changed_spec(paths):
 def basenames(r: dict) -> dict:
     """The answer with trace paths as file names (a Dask replay resolves them)."""
     r = json.loads(json.dumps(r))
-    for c in r["changes"]:
+    for c in r["changes"] + r["episodes"]:
         c["trace"] = os.path.basename(c["trace"])
     for m in r["min_margins"].values():
         m["trace"] = m["trace"] and os.path.basename(m["trace"])

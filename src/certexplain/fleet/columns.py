@@ -15,7 +15,6 @@ type fall back to `json.loads`), else line by line."""
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -138,74 +137,98 @@ def _parquet(s: Slice, spec) -> Columns:
     return out
 
 
-def _span(s: Slice) -> tuple[int, bytes]:
-    """(offset, bytes) of the lines whose first byte lies in [s.start, s.stop)."""
+def _bounds(s: Slice) -> tuple[int, int]:
+    """[a, b): the bytes of the lines whose first byte lies in [s.start, s.stop)."""
     with open(s.path, "rb") as f:
-        a = s.start
-        if a > 0:
-            f.seek(a - 1)
+        def line_start(pos: int) -> int:
+            if pos <= 0:
+                return 0
+            f.seek(pos - 1)
             if f.read(1) != b"\n":
                 f.readline()
-            a = f.tell()
+            return f.tell()
+        a = line_start(s.start)
         if a >= s.stop:
-            return a, b""
-        buf = f.read(s.stop - a)
-        if not buf.endswith(b"\n"):
-            buf += f.readline()
-        return a, buf
+            return a, a
+        return a, max(a, line_start(s.stop))
+
+
+def _span(s: Slice) -> tuple[int, bytes]:
+    """(offset, bytes) of the slice's lines."""
+    a, b = _bounds(s)
+    with open(s.path, "rb") as f:
+        f.seek(a)
+        return a, f.read(b - a)
 
 
 def _jsonl(s: Slice, spec) -> Columns:
-    offset, buf = _span(s)
+    if have_pyarrow():
+        import pyarrow as pa
+        a, b = _bounds(s)
+        mm = pa.memory_map(s.path)
+        mm.seek(a)
+        buf = mm.read_buffer(b - a)                 # a view of the mapped file, no copy
+    else:
+        a, buf = _span(s)
     warnings = []
-    if s.last and buf and not buf.endswith(b"\n"):
-        cut = buf.rfind(b"\n") + 1
+    if s.last and len(buf) and bytes(buf[len(buf) - 1:]) != b"\n":
+        whole = bytes(buf)
+        cut = whole.rfind(b"\n") + 1
         try:
-            json.loads(buf[cut:])
+            json.loads(whole[cut:])
         except (json.JSONDecodeError, UnicodeDecodeError):
             warnings.append(f"{s.path}: torn last record ignored (the writer stopped mid-line)")
             buf = buf[:cut]
-    out = None
-    if have_pyarrow() and re.search(rb"\S", buf):
-        out = _jsonl_arrow(buf, spec)
+    out = _jsonl_arrow(buf, spec) if have_pyarrow() and len(buf) else None
     if out is None:
-        out = _jsonl_lines(buf, spec, s.path, offset)
+        out = _jsonl_lines(bytes(buf), spec, s.path, a)
     out.warnings += warnings
     return out
 
 
-def _jsonl_arrow(buf: bytes, spec) -> Columns | None:
+def _jsonl_arrow(buf, spec) -> Columns | None:
     """pyarrow's JSON reader with the replayed envelope's state typed; None when the block
-    needs the exact line-by-line reading (mixed types, nested objects, odd records)."""
+    needs the exact line-by-line reading (mixed types, nested objects, odd records).
+
+    Only t, state, request and behaviour are built (the rest of each record is skipped).
+    Each group name (`human` of `human.x`) is declared a string, so that a nested state
+    object fails the typed reading and goes to the exact one, which flattens it. State keys
+    that name no variable are skipped; `ignored` lists those of the slice's first record."""
     import pyarrow as pa
     import pyarrow.json as pj
     kinds = {"real": pa.float64(), "int": pa.float64(), "bool": pa.bool_(), "enum": pa.string()}
-    state = pa.struct([(n, kinds[v.type.kind]) for n, v in spec.variables.items()])
+    groups = dict.fromkeys(v.split(".", 1)[0] for v in spec.variables)
+    state = pa.struct([(n, kinds[v.type.kind]) for n, v in spec.variables.items()]
+                      + [(g, pa.string()) for g in groups if g not in spec.variables])
     schema = pa.schema([("t", pa.float64()), ("state", state), ("request", pa.string()),
                         ("behaviour", pa.string())])
     try:
         table = pj.read_json(pa.BufferReader(buf), read_options=pj.ReadOptions(block_size=1 << 22),
                              parse_options=pj.ParseOptions(explicit_schema=schema,
-                                                           unexpected_field_behavior="infer"))
+                                                           unexpected_field_behavior="ignore"))
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         return None
     n = table.num_rows
+    if n == 0:
+        return None
     st = table.column("state")
     if st.null_count or table.column("t").null_count or table.column("behaviour").null_count:
         return None                                 # a record without its state / t / decision
     st = st.combine_chunks()
-    extra = [st.type.field(i) for i in range(st.type.num_fields) if st.type.field(i).name not in spec.variables]
-    if any(pa.types.is_struct(f.type) for f in extra):
-        return None                                 # nested state objects: flatten exactly
     cols = _Builder(spec, n)
     for v in spec.variables:
         cols.from_arrow(v, st.field(v))
     reqs, code = _codes(table.column("request"))
     out = cols.finish(table.column("t").to_numpy(), reqs, code, *_codes(table.column("behaviour")))
-    out.ignored = {f.name for f in extra}
+    first = bytes(buf[:4096])
+    line = first.split(b"\n", 1)[0] if b"\n" in first else bytes(buf).split(b"\n", 1)[0]
+    try:
+        out.ignored = {k for k in json.loads(line)["state"] if k not in spec.variables}
+    except (ValueError, KeyError, TypeError):
+        out.ignored = set()
 
     def state_of(i: int) -> dict:
-        return {k: x for k, x in st[i].as_py().items() if x is not None}
+        return {k: x for k, x in st[i].as_py().items() if x is not None and k in spec.variables}
     out.state_of = state_of
     return out
 
@@ -290,15 +313,27 @@ class _Builder:
         self.spec, self.n = spec, n
         self.values: dict[str, np.ndarray] = {}
         self.bad: dict[str, np.ndarray] = {}
-        for name, var in spec.variables.items():
-            kind = var.type.kind
-            if kind in ("real", "int"):
-                self.values[name] = np.full(n, np.nan)
-            elif kind == "bool":
-                self.values[name] = np.zeros(n, dtype=bool)
-                self.bad[name] = np.ones(n, dtype=bool)
-            else:
-                self.values[name] = np.full(n, -1, dtype=np.int8)
+
+    def _unusable(self, name: str) -> None:
+        """The column of a variable with no usable reading yet (every row unusable)."""
+        kind = self.spec.variables[name].type.kind
+        if kind in ("real", "int"):
+            self.values[name] = np.full(self.n, np.nan)
+        elif kind == "bool":
+            self.values[name] = np.zeros(self.n, dtype=bool)
+            self.bad[name] = np.ones(self.n, dtype=bool)
+        else:
+            self.values[name] = np.full(self.n, -1, dtype=np.int8)
+
+    def _writable(self, name: str) -> np.ndarray:
+        if name not in self.values:
+            self._unusable(name)
+        arr = self.values[name]
+        if not arr.flags.writeable:                 # a zero-copy view of an Arrow column
+            arr = self.values[name] = arr.copy()
+        if name in self.bad and not self.bad[name].flags.writeable:
+            self.bad[name] = self.bad[name].copy()
+        return arr
 
     def from_arrow(self, name: str, col) -> None:
         import pyarrow as pa
@@ -334,9 +369,11 @@ class _Builder:
                                    for w in words] + [-1], dtype=np.int8)
                 ix = pc.fill_null(idx, len(words)).to_numpy(zero_copy_only=False)
                 parts.append(lookup[ix])
-        if parts:
-            self.values[name] = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        if kind == "bool" and bads:
+        if not parts:
+            self._unusable(name)
+            return
+        self.values[name] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        if kind == "bool":
             self.bad[name] = np.concatenate(bads) if len(bads) > 1 else bads[0]
 
     def column(self, name: str, xs: list) -> None:
@@ -344,21 +381,20 @@ class _Builder:
         test passes the plainly good ones; every other goes to state.reading_problem)."""
         var = self.spec.variables[name]
         kind = var.type.kind
+        out = self._writable(name)
         if kind in ("real", "int"):
             lo, hi = var.range
             plain = float if kind == "real" else int
-            out = self.values[name]
             for i, x in enumerate(xs):
                 if x.__class__ is plain and lo <= x <= hi or reading_problem(var, x) is None:
                     out[i] = x
         elif kind == "bool":
-            vals, bad = self.values[name], self.bad[name]
+            vals, bad = out, self.bad[name]
             for i, x in enumerate(xs):
                 if x is True or x is False:
                     vals[i], bad[i] = x, False
         else:
             code = {w: j for j, w in enumerate(var.type.values)}
-            out = self.values[name]
             for i, x in enumerate(xs):
                 if x.__class__ is str and x in code:
                     out[i] = code[x]
@@ -368,6 +404,7 @@ class _Builder:
         var = self.spec.variables[name]
         ok = reading_problem(var, x) is None
         kind = var.type.kind
+        self._writable(name)
         if kind in ("real", "int"):
             self.values[name][i] = float(x) if ok else np.nan
         elif kind == "bool":
@@ -377,6 +414,9 @@ class _Builder:
             self.values[name][i] = var.type.values.index(x) if ok else -1
 
     def finish(self, t, requests, code, words, recorded) -> Columns:
+        for name in self.spec.variables:
+            if name not in self.values:
+                self._unusable(name)
         bad = {k: m for k, m in self.bad.items() if m.any()}
         return Columns(self.n, np.asarray(t, dtype=float), self.values, bad, requests, code,
                        words, recorded)

@@ -129,25 +129,28 @@ def replay_columns(env, cols: Columns, trace: int, start: int, path: str, explai
                 ids = lists[b] = [c for j, c in enumerate(cids) if b >> j & 1]
         else:
             ids = [c for c in cids if binding[c][r]]
-        changes.append({"t": float(t[r]), "recorded": cols.words[cols.recorded[r]],
+        changes.append({"trace": path, "t": float(t[r]), "recorded": cols.words[cols.recorded[r]],
                         "now": names[now[r]], "binding": list(ids),
-                        "request": cols.requests[cols.request_code[r]], "row": r})
+                        "request": cols.requests[cols.request_code[r]], "tick": r})
     mins, undefined = [], np.zeros(len(cids), dtype=np.int64)
     for j, c in enumerate(cids):
         m = margins[c]
-        finite = np.isfinite(m)
-        undefined[j] = cols.n - int(finite.sum())
-        if finite.any():
-            r = int(np.argmin(np.where(finite, m, np.inf)))
-            mins.append((float(m[r]), r, float(t[r])))
+        if cols.n and np.isfinite(m.min()) and np.isfinite(m.max()):
+            r = int(np.argmin(m))                   # every margin finite: the common case
         else:
-            mins.append(None)
+            finite = np.isfinite(m)
+            undefined[j] = cols.n - int(finite.sum())
+            if not finite.any():
+                mins.append(None)
+                continue
+            r = int(np.argmin(np.where(finite, m, np.inf)))
+        mins.append((float(m[r]), r, float(t[r])))
     part = Partial(trace, start, cols.n, changes,
                    np.array([int(binding[c].sum()) for c in cids], dtype=np.int64), mins, undefined,
                    set(cols.ignored), list(cols.warnings))
     for ch in changes[:explain]:
-        st = {k: v for k, v in cols.state_of(ch["row"]).items() if k in spec.variables}
-        part.explain.append((ch["row"], st, ch["request"]))
+        st = {k: v for k, v in cols.state_of(ch["tick"]).items() if k in spec.variables}
+        part.explain.append((ch["tick"], st, ch["request"]))
     return part
 
 
@@ -289,10 +292,10 @@ def merge(env, paths: list[str], parts: list[Partial], headers: list[dict]) -> R
         before = per[p.trace]["ticks"]
         per[p.trace]["ticks"] += p.ticks
         per[p.trace]["changed"] += len(p.changes)
-        for ch in p.changes:
-            c = {"trace": paths[p.trace], **{k: v for k, v in ch.items() if k != "row"},
-                 "tick": before + ch["row"]}
-            changes.append(c)
+        for ch in p.changes:                       # tick: from the slice's row to the trace's
+            ch["trace"] = paths[p.trace]
+            ch["tick"] += before
+        changes += p.changes
         binding += p.binding
         undefined += p.undefined
         ignored |= p.ignored
