@@ -23,7 +23,7 @@ import numpy as np
 from ..state import flatten, reading_problem
 from ..trace import TraceError
 
-SLICE_ROWS = 262_144               # Parquet rows per task (whole row groups)
+SLICE_ROWS = 131_072               # Parquet rows per task (whole row groups)
 SLICE_BYTES = 48 << 20             # JSON Lines bytes per task
 
 
