@@ -68,8 +68,9 @@ def messages(ros1: bool) -> dict:
             "/camera/unmapped": ("std_msgs/msg/String", [(7, scalar(ts, "std_msgs/msg/String", "x"))])}
 
 
-def brute_force(env, topics: dict, rate=10.0, max_age=0.5):
-    """Sample-and-hold by scanning every message at every tick."""
+def brute_force(env, topics: dict, rate=10.0, max_age=0.5, own=None):
+    """Sample-and-hold by scanning every message at every tick (own: {var: max_age})."""
+    own = own or {}
     last = max(t for _, msgs in topics.values() for t, _ in msgs)
     first = min(t for _, msgs in topics.values() for t, _ in msgs)
     out, k = [], 0
@@ -78,7 +79,7 @@ def brute_force(env, topics: dict, rate=10.0, max_age=0.5):
         state = dict(CONSTANTS)
         for var, (topic, get) in SOURCES.items():
             seen = [(t, m) for t, m in topics[topic][1] if t <= tick]
-            if seen and tick - seen[-1][0] <= max_age * 1e9 and not isinstance(seen[-1][1], bytes):
+            if seen and tick - seen[-1][0] <= own.get(var, max_age) * 1e9 and not isinstance(seen[-1][1], bytes):
                 state[var] = get(seen[-1][1])
         out.append((round(k / rate, 9), state, env.decide(state)))
         k += 1
@@ -109,6 +110,24 @@ def test_every_tick_is_the_brute_force_sample_and_hold(construction, tmp_path, k
         # truncated message at 4.0 s leaves t = 4.0 missing too (not held over from 3.9)
         assert r.stale["human.x"] == 5
         assert "human.x" not in recs[40]["state"] and recs[41]["state"]["human.x"] == pytest.approx(3.0 - 41 * 0.04)
+
+
+def test_a_variable_may_have_its_own_max_age(construction, tmp_path):
+    """Visibility comes at 2 Hz: never stale under the mapping's 0.5 s; under its own 0.1 s
+    only the ticks at most 0.1 s after a message hold it (24 of 60)."""
+    topics = messages(False)
+    bag = write(tmp_path / "bag", "mcap", topics)
+    text = MAPPING.replace('field = "data" }\n"env.occluder"', 'field = "data", max_age = 0.1 }\n"env.occluder"')
+    assert text != MAPPING
+    for k, (mapping_text, own, stale) in enumerate(((MAPPING, {}, 0), (text, {"env.visibility": 0.1}, 36))):
+        (tmp_path / "map.toml").write_text(mapping_text)
+        out = tmp_path / f"t{k}.jsonl"
+        r = ingest(construction, bag, load_mapping(tmp_path / "map.toml", construction.spec), out)
+        recs = list(open_trace(out))
+        assert [x["state"] for x in recs] == [s for _, s, _ in brute_force(construction, topics, own=own)]
+        assert r.stale["env.visibility"] == stale
+    assert [e["problem"] for e in recs[2]["input_errors"] if e.get("variable") == "env.visibility"] == [
+        "missing: stale, the last /perception/visibility message is 0.2 s old (max_age 0.1 s)"]
 
 
 def test_missing_readings_are_recorded_with_why(construction, tmp_path):
@@ -166,6 +185,8 @@ def _line(text: str, needle: str) -> int:
     ('field = "pose.pose.position.x"', 'field = "pose..x"', '"robot.x"', "must be a field path"),
     ("max_age = 0.5      # seconds", "max_age = -1", "max_age", "must be a positive number"),
     ("max_age = 0.5      # seconds\n", "", "[ingest]", "needs max_age"),
+    ('field = "data" }\n"env.occluder"', 'field = "data", max_age = 0 }\n"env.occluder"', '"env.visibility"',
+     "max_age must be a positive number of seconds"),
 ])
 def test_mapping_mistakes_name_the_line(tmp_path, capsys, old, new, needle, message):
     bag = write(tmp_path / "bag", "mcap", messages(False))

@@ -3,11 +3,11 @@
 Tick k is at t = k / rate seconds after the bag's first message (on the recording clock),
 up to the last message. At each tick every mapped variable holds the value in the latest
 message of its topic at or before the tick; if there is none yet, or it is older than
-max_age, or it could not be read, or it lacks the indexed element, the reading is missing,
-so every constraint that reads it is violated (fail-safe) and the trace records why under
-input_errors. Each tick is decided by the envelope's own runtime (`Envelope.decide`,
-nominal candidate), exactly as the robot's controller would. The bag is streamed in time
-order: memory does not grow with its length."""
+max_age (the variable's own, else the mapping's), or it could not be read, or it lacks the
+indexed element, the reading is missing, so every constraint that reads it is violated
+(fail-safe) and the trace records why under input_errors. Each tick is decided by the
+envelope's own runtime (`Envelope.decide`, nominal candidate), exactly as the robot's
+controller would. The bag is streamed in time order: memory does not grow with its length."""
 from __future__ import annotations
 
 from collections import Counter
@@ -48,12 +48,12 @@ def tick_time(start: int, k: int, rate: float) -> tuple[float, int]:
     return round(k / rate, 9), start + round(k * (1e9 / rate))
 
 
-def why_missing(topic: str, held, tick_ns: int, max_age: float, max_age_ns: int) -> str | None:
+def why_missing(topic: str, held, tick_ns: int, max_age: float) -> str | None:
     """Why a held message gives no reading at this tick (None: it is fresh and readable)."""
     if held is None:
         return f"missing: no {topic} message yet"
     stamp, values = held
-    if tick_ns - stamp > max_age_ns:
+    if tick_ns - stamp > round(max_age * 1e9):
         return (f"missing: stale, the last {topic} message is {(tick_ns - stamp) / 1e9:.3g} s old "
                 f"(max_age {max_age:g} s)")
     if values is None:
@@ -67,12 +67,12 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
     if trace.exists():
         raise TraceError(f"{trace}: exists already; ingest writes a new trace (remove it or "
                          "choose another name)")
-    rate, max_age = mapping.rate, mapping.max_age
-    max_age_ns = round(max_age * 1e9)
+    rate = mapping.rate
     with open_bag(bag, mapping, env.spec) as b:
         n = tick_count(b.start, b.end, rate)
-        slots = [(i, j, s.var, t.name) for i, t in enumerate(b.topics) for j, s in enumerate(t.sources)]
-        stale = {var: 0 for _, _, var, _ in slots}
+        slots = [(i, j, s.var, t.name, s.max_age, round(s.max_age * 1e9))
+                 for i, t in enumerate(b.topics) for j, s in enumerate(t.sources)]
+        stale = {slot[2]: 0 for slot in slots}
         latest: list = [None] * len(b.topics)
         counts: Counter = Counter()
         consts = dict(mapping.constants)
@@ -84,7 +84,7 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
             def emit() -> None:
                 state = dict(consts)
                 reasons = None
-                for i, j, var, topic in slots:
+                for i, j, var, topic, max_age, max_age_ns in slots:
                     held = latest[i]
                     if held is not None and held[1] is not None and tick_ns - held[0] <= max_age_ns:
                         x = held[1][j]
@@ -93,7 +93,7 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
                             continue
                         why = "missing: the last {} message has no such element".format(topic)
                     else:
-                        why = why_missing(topic, held, tick_ns, max_age, max_age_ns)
+                        why = why_missing(topic, held, tick_ns, max_age)
                         if held is None or tick_ns - held[0] > max_age_ns:
                             stale[var] += 1
                     reasons = reasons or {}

@@ -6,8 +6,9 @@ rate = 10.0        # ticks per second, from the first message's time (t = 0 ther
 max_age = 0.5      # a reading older than this (s) is missing -> fail-safe
 [ingest.map]
 "human.x" = { topic = "/worker/pose", field = "point.x" }
+"env.occluder" = { topic = "/perception/occluder", field = "data", max_age = 1.5 }   # its own
 [ingest.constant]
-"env.occluder" = "none"
+"robot.load" = 300.0
 ```
 
 Every problem is a MappingError naming the file and line of the entry at fault."""
@@ -24,7 +25,7 @@ from .errors import MappingError
 
 FIELD_PATH = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)*$")
 INGEST_KEYS = {"rate", "max_age", "map", "constant"}
-SOURCE_KEYS = {"topic", "field"}
+SOURCE_KEYS = {"topic", "field", "max_age"}
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,7 @@ class Source:
     topic: str
     field: str
     where: str                      # "mapping.toml:7", for error messages
+    max_age: float                  # seconds; the entry's own, else [ingest] max_age
 
 
 @dataclass
@@ -129,14 +131,17 @@ def load_mapping(path: str | Path, spec) -> Mapping:
                                f"got {entry!r}")
         unknown = sorted(set(entry) - SOURCE_KEYS)
         if unknown:
-            raise MappingError(f"{where}: {var!r}: unknown key {unknown[0]!r} (keys: topic, field)")
+            raise MappingError(f"{where}: {var!r}: unknown key {unknown[0]!r} (keys: topic, field, max_age)")
         topic, fpath = entry.get("topic"), entry.get("field")
         if not isinstance(topic, str) or not topic:
             raise MappingError(f"{where}: {var!r}: topic must be a topic name such as \"/robot/odom\"")
         if not isinstance(fpath, str) or not FIELD_PATH.match(fpath):
             raise MappingError(f"{where}: {var!r}: field must be a field path such as "
                                f"\"twist.twist.linear.x\" or \"ranges[0]\", got {fpath!r}")
-        mapping.sources[var] = Source(var, topic, fpath, where)
+        age = entry.get("max_age", max_age)
+        if isinstance(age, bool) or not isinstance(age, (int, float)) or not math.isfinite(age) or age <= 0:
+            raise MappingError(f"{where}: {var!r}: max_age must be a positive number of seconds, got {age!r}")
+        mapping.sources[var] = Source(var, topic, fpath, where, float(age))
 
     consts = ingest.get("constant", {})
     if not isinstance(consts, dict):
