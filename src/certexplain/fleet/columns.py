@@ -14,6 +14,7 @@ JSON Lines is parsed by pyarrow's C++ reader when pyarrow is installed (blocks i
 type fall back to `json.loads`), else line by line."""
 from __future__ import annotations
 
+import gc
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -234,37 +235,46 @@ def _jsonl_arrow(buf, spec) -> Columns | None:
 
 
 def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
-    recs = []
-    for k, line in enumerate(buf.splitlines()):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise TraceError(f"{path}:{_line_of(path, offset, k)}: corrupt record (not JSON)") from None
-        if not isinstance(rec, dict) or not isinstance(rec.get("state"), dict) \
-                or not isinstance(rec.get("behaviour"), str) or not _number(rec.get("t")):
-            raise TraceError(f"{path}:{_line_of(path, offset, k)}: not a trace record "
-                             "(needs t, state, behaviour)")
-        recs.append(rec)
-    n = len(recs)
-    cols = _Builder(spec, n)
-    states, ignored = [], set()
-    for rec in recs:
-        st = rec["state"]
-        if any(isinstance(x, dict) for x in st.values()):
+    """The exact reader: json.loads a line, each reading judged as Envelope.decide judges it."""
+    ts, states, requests, behaviours = [], [], [], []
+    ignored = set()
+    variables = spec.variables
+    paused = gc.isenabled()
+    gc.disable()                     # many small dicts kept alive: no collections meanwhile
+    try:
+        for k, line in enumerate(buf.splitlines()):
+            if not line.strip():
+                continue
             try:
-                st = flatten(st)
-            except Exception as e:                 # a reading given twice
-                raise TraceError(f"{path}: record at t = {rec['t']}: {e}") from None
-        states.append(st)
-        ignored.update(k for k in st if k not in spec.variables)
-    for name in spec.variables:
+                rec = json.loads(line)
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                raise TraceError(f"{path}:{_line_of(path, offset, k)}: corrupt record (not JSON)") from None
+            if not isinstance(rec, dict) or not isinstance(rec.get("state"), dict) \
+                    or not isinstance(rec.get("behaviour"), str) or not _number(rec.get("t")):
+                raise TraceError(f"{path}:{_line_of(path, offset, k)}: not a trace record "
+                                 "(needs t, state, behaviour)")
+            st = rec["state"]
+            if dict in map(type, st.values()):
+                try:
+                    st = flatten(st)
+                except Exception as e:                 # a reading given twice
+                    raise TraceError(f"{path}:{_line_of(path, offset, k)}: {e}") from None
+            for key in st:
+                if key not in variables:
+                    ignored.add(key)
+            ts.append(float(rec["t"]))
+            states.append(st)
+            requests.append(rec.get("request"))
+            behaviours.append(rec["behaviour"])
+    finally:
+        if paused:
+            gc.enable()
+    cols = _Builder(spec, len(states))
+    for name in variables:
         cols.column(name, [st.get(name) for st in states])
-    reqs, code = _index([r.get("request") for r in recs])
-    words, recorded = _index([r["behaviour"] for r in recs])
-    out = cols.finish(np.array([float(r["t"]) for r in recs], dtype=float), reqs, code,
-                      words, recorded)
+    reqs, code = _index(requests)
+    words, recorded = _index(behaviours)
+    out = cols.finish(np.array(ts, dtype=float), reqs, code, words, recorded)
     out.ignored = ignored
     out.state_of = lambda i: dict(states[i])
     return out
