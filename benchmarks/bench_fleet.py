@@ -90,11 +90,13 @@ def fleet(env, d: Path, ticks: int, traces: int) -> tuple[list[str], list[str]]:
 
 
 def timed(fn, repeat: int = 2):
-    best, out = float("inf"), None
+    """((wall s, CPU s of this process) of the fastest of `repeat` runs, its result)."""
+    best, out = (float("inf"), 0.0), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        took = (time.perf_counter() - t0, time.process_time() - c0)
+        best = min(best, took)
     return best, out
 
 
@@ -127,17 +129,21 @@ def stems(r: dict) -> dict:
     return r
 
 
-def row(name: str, ticks: int, secs: float, base: float | None = None, unit: str = "ticks/s") -> str:
-    rate = ticks / secs
-    ratio = f"{rate / base:8.1f}x" if base else " " * 9
-    return f"  {name:<44} {rate:>13,.0f} {unit}  {ratio}"
+def row(name: str, n: int, took: tuple[float, float], base: float | None = None,
+        unit: str = "ticks") -> str:
+    """n per second of wall time (the target's measure), n per CPU second of this process
+    (what the code costs, whatever else the shared machine runs), ratio of wall rates."""
+    wall, cpu = took
+    rate = n / wall
+    ratio = f"{rate / base:7.1f}x" if base else " " * 8
+    return f"  {name:<46} {rate:>11,.0f} {unit}/s  {n / cpu:>11,.0f} /CPU-s {ratio}"
 
 
 def bench_replay(env2, jl, pq, ticks):
     print("\n1. replay under the changed envelope (all cores, best of 2)")
     limit = min(ticks, 100_000)
     t_naive, (n_naive, _) = timed(lambda: naive_replay(env2, jl, limit), 1)
-    base = n_naive / t_naive
+    base = n_naive / t_naive[0]
     t_pq, r_pq = timed(lambda: replay(env2, pq))
     t_jl, r_jl = timed(lambda: replay(env2, jl))
     real = columns_mod.have_pyarrow
@@ -149,8 +155,8 @@ def bench_replay(env2, jl, pq, ticks):
     same = stems(r_pq.to_json()) == stems(r_jl.to_json()) == stems(r_ex.to_json())
     print(row(f"naive: json.loads + decide per tick ({n_naive:,})", n_naive, t_naive))
     print(row("JSON Lines, json.loads per line + decide_batch", r_ex.ticks, t_ex, base))
-    print(row("JSON Lines, pyarrow reader + decide_batch", r_jl.ticks, t_jl, base) + "   target >= 200,000")
-    print(row("Parquet + decide_batch", r_pq.ticks, t_pq, base) + "   target >= 1,000,000")
+    print(row("JSON Lines, pyarrow reader + decide_batch", r_jl.ticks, t_jl, base) + "  target >= 200,000")
+    print(row("Parquet + decide_batch", r_pq.ticks, t_pq, base) + "  target >= 1,000,000")
     print(f"  {r_pq.ticks:,} ticks, {len(r_pq.changes):,} decisions change; "
           f"the three answers identical: {same}")
     return r_pq
@@ -270,10 +276,10 @@ def bench_ingest(env, d: Path, seconds: int):
         t_j, _ = timed(lambda: run("jsonl"))
         t_p, _ = timed(lambda: run("parquet"))
         same = _records(outs["base"]) == _records(outs["jsonl"]) == _records(outs["parquet"])
-        print(row(f"{kind}: rosbags deserialize every message", n, t_b, unit="msgs/s"))
-        print(row(f"{kind}: compiled field readers -> JSON Lines", n, t_j, n / t_b, unit="msgs/s")
-              + "   target >= 100,000")
-        print(row(f"{kind}: compiled field readers -> Parquet", n, t_p, n / t_b, unit="msgs/s"))
+        print(row(f"{kind}: rosbags deserialize every message", n, t_b, unit="msgs"))
+        print(row(f"{kind}: compiled field readers -> JSON Lines", n, t_j, n / t_b[0], unit="msgs")
+              + "  target >= 100,000")
+        print(row(f"{kind}: compiled field readers -> Parquet", n, t_p, n / t_b[0], unit="msgs"))
         print(f"  {n:,} messages; the three traces' decisions identical: {same}")
 
 
@@ -286,8 +292,8 @@ def bench_dask(env2, spec2: Path, pq, local):
     from distributed import Client, LocalCluster
     print("\n4. Dask LocalCluster (worker processes, 1 thread each), Parquet traces")
     want = local.to_json()
-    t_local, _ = timed(lambda: replay(env2, pq))
-    print(f"  {'local threads':<24} {t_local:7.3f} s")
+    (t_local, _), _ = timed(lambda: replay(env2, pq))
+    print(f"  {'local threads, all cores':<24} {t_local:7.3f} s")
     text = spec2.read_text()
     for n in (1, 2, 4):
         t0 = time.perf_counter()
@@ -295,7 +301,7 @@ def bench_dask(env2, spec2: Path, pq, local):
                           dashboard_address=None) as cluster, Client(cluster) as client:
             up = time.perf_counter() - t0
             replay(env2, pq, client=client, spec_text=text, spec_name=str(spec2))        # workers load the spec
-            t, got = timed(lambda: replay(env2, pq, client=client, spec_text=text, spec_name=str(spec2)))
+            (t, _), got = timed(lambda: replay(env2, pq, client=client, spec_text=text, spec_name=str(spec2)))
         same = stems(got.to_json()) == stems(want)
         print(f"  {n} worker(s): {t:7.3f} s ({t / t_local:4.2f}x local; cluster start {up:.1f} s); "
               f"answer identical to local: {same}")
