@@ -72,6 +72,22 @@ class TraceWriter:
     A file at `path` that is not a trace (nor empty) is refused unless `force`; a
     directory, device, FIFO or socket is always refused."""
 
+    def __new__(cls, path, envelope, *args, force: bool = False, **kwargs):
+        """A path ending in .parquet gets the columnar writer (certexplain.fleet.columnar),
+        under the same rule: a file that is not a trace is never overwritten unless force."""
+        if cls is TraceWriter and str(path).lower().endswith(".parquet"):
+            from .fleet.columnar import ParquetTraceWriter, open_parquet_trace
+
+            def ours(p: Path) -> bool:
+                try:
+                    open_parquet_trace(p)
+                except (TraceError, OSError, ValueError):
+                    return False
+                return True
+            check_target(Path(path), what="trace", force=force, ours=ours)
+            return ParquetTraceWriter(path, envelope)
+        return super().__new__(cls)
+
     def __init__(self, path: str | Path, envelope, *, replace: bool = False, force: bool = False):
         self.path = Path(path)
         self.envelope = envelope
@@ -513,6 +529,9 @@ def open_trace(path: str | Path, envelope=None) -> Trace:
     """Open a trace; with an envelope, refuse a trace recorded under a different digest and
     re-decide the records served for explanation."""
     path = Path(path)
+    if path.suffix.lower() == ".parquet":             # a columnar trace (certexplain.fleet)
+        from .fleet.columnar import open_parquet_trace
+        return open_parquet_trace(path, envelope)
     try:
         st = os.stat(path)
     except FileNotFoundError:
