@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from certexplain.loader import load_text
-from certexplain.verify.units import DIMENSIONLESS, parse_unit, unit_mismatches
+from certexplain.units import DIMENSIONLESS, parse_unit, unit_mismatches
 
 SPEC = """
 [envelope]

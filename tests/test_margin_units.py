@@ -9,7 +9,7 @@ import pytest
 from certexplain.cli import main
 from certexplain.envelope import Envelope
 from certexplain.loader import load_text
-from certexplain.verify.units import DIMENSIONLESS, margin_units, parse_unit, unit_mismatches
+from certexplain.units import DIMENSIONLESS, margin_units, parse_unit, unit_mismatches
 from conftest import CONSTRUCTION, CONSTRUCTION_BASE
 
 SPEC = """

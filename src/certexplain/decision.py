@@ -34,7 +34,7 @@ class Decision:
         return {c: m >= 0 for c, m in zip(self.ids, self.values)}
 
     def unit(self, constraint: str) -> str | None:
-        """The unit of a constraint's margin (verify/units.py), None if it has none."""
+        """The unit of a constraint's margin (units.py), None if it has none."""
         return self.units[self.ids.index(constraint)] if self.units else None
 
     def to_json(self) -> dict:

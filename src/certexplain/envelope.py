@@ -14,7 +14,7 @@ from .ir.passes import Lowering
 from .loader import load_spec
 from .spec import Spec
 from .state import input_errors, normalize, plain, reading_problem
-from .verify.units import margin_units
+from .units import margin_units
 
 
 _NINF = float("-inf")

@@ -82,7 +82,7 @@ class Voice:
 
     @cached_property
     def _define_units(self) -> dict[str, str]:
-        from ..verify.units import LITERAL, UnitWalker
+        from ..units import LITERAL, UnitWalker
         out = {}
         for name, node in self.spec.defines.items():
             try:

@@ -15,7 +15,7 @@ from ..backends.runtime import EVAL_ERRORS, compile_expr
 from ..ir import Node, cmp, conj, neg_bool
 from ..solve import SAT, UNKNOWN, UNSAT, Deadline, Session
 from .locate import locate_findings
-from .units import unit_mismatches
+from ..units import unit_mismatches
 
 ERROR, WARNING, INFO = "error", "warning", "info"
 SEVERITY = {

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 import re
 
-from ..ir import Node, Walker, iter_nodes
+from .ir import Node, Walker, iter_nodes
 
 _TOKEN = re.compile(r"\s*([*/])?\s*([A-Za-z_%°][A-Za-z0-9_%°]*|1)\s*(?:(?:\^|\*\*)\s*(-?\d+))?\s*")
 
