@@ -144,12 +144,14 @@ class Session:
         if self.deadline.expired():
             self.model, self.core_ids = None, set()
             return UNKNOWN
-        with limit(self.deadline.end):
+        with limit(self.deadline.end) as armed:
             r = answer(self.solver.check(*assumptions))
-            try:
-                self.model = self.solver.model() if r == SAT else None
-            except z3.Z3Exception:           # interrupted at the deadline: no model, no verdict
-                self.model, r = None, UNKNOWN
+        if armed is not None and armed.fired:    # interrupted at the deadline: no verdict
+            r = UNKNOWN
+        try:
+            self.model = self.solver.model() if r == SAT else None
+        except z3.Z3Exception:
+            self.model, r = None, UNKNOWN
         self.core_ids = {c.get_id() for c in self.solver.unsat_core()} if r == UNSAT else set()
         return r
 
