@@ -141,7 +141,6 @@ NO_LINE = {
 }
 
 
-@pytest.mark.xfail(strict=True, reason="issue 8: every spec error names a line")
 @pytest.mark.parametrize("name", NO_LINE)
 def test_spec_errors_name_a_line(name):
     with pytest.raises(SpecError) as e:

@@ -69,11 +69,15 @@ def test_boundary_states_find_cases_random_sampling_misses(cobot):
 
 
 def test_decisions_are_the_controllers(construction):
+    """Drawn decisions agree with a controller written by hand (tests/hand_construction.py),
+    which shares no code with the generated one."""
+    from hand_construction import hand_decide
+
     @FAST
     @given(decisions(construction, requests=[None, "manual_follow"]))
     def run(d):
         assert d.candidate in ("continue", "manual_follow")
-        assert construction.decide(d.state, request=d.request).behaviour == d.behaviour
+        assert hand_decide(d.state, d.request)[0] == d.behaviour
 
     run()
 

@@ -18,8 +18,24 @@ def test_a_worker_at_the_safety_zone_edge_stops_the_robot_or_not(state):
         assert d.binding == ("proximity",)
 
 
-@settings(max_examples=50, deadline=None)
-@given(decisions(env))
-def test_manual_follow_only_with_a_guide_on_the_right(d):
-    if d.behaviour == "manual_follow":
-        assert d.state["human.guiding"] and d.state["human.side"] == "right"
+def test_manual_follow_only_with_a_guide_on_the_right():
+    """Requested manual follow, with the robot slow, the site visible and the worker within
+    reach, so that manual follow is chosen often enough for the claim to be tested (and the
+    test says so if it never is)."""
+    from hypothesis import strategies as st
+    from certexplain.testing import states
+    near = states(env, fixed={"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.1,
+                              "env.visibility": 0.9}).flatmap(
+        lambda s: st.tuples(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2)).map(
+            lambda xy: {**s, "human.x": xy[0], "human.y": xy[1]}))
+    followed = []
+
+    @settings(max_examples=120, deadline=None)
+    @given(decisions(env, states=near, requests=["manual_follow"]))
+    def run(d):
+        if d.behaviour == "manual_follow":
+            followed.append(d)
+            assert d.state["human.guiding"] and d.state["human.side"] == "right"
+
+    run()
+    assert followed, "manual follow was never chosen: the claim was not tested"

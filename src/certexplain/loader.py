@@ -83,6 +83,8 @@ class _Loader:
     def error(self, message: str, where: str, header: str | None = None, key: str | None = None,
               nth: int = 0, expr: str | None = None, needle: str | None = None) -> SpecError:
         line, col = self.loc.find(header, key, nth, needle or expr)
+        if line is None:                        # nothing to point at: where it belongs, the end
+            line, col = max(len(self.loc.lines), 1), 1
         return SpecError(message, file=self.file, where=where, line=line, col=col, expr=expr)
 
     def structural(self, check: str, subject: str, message: str, where: str, header=None, key=None):
@@ -573,8 +575,9 @@ def load_text(text: str, file: str = "<spec>", *, lenient: bool = False) -> Spec
                          if re.search(r"[0-9a-fA-F_]{1000}", raw)), None)
             raise SpecError(f"TOML: {str(e)[:200]}", file=file, line=line) from None
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(e))
-        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(e))
+        msg = re.sub(r"\s*\(at (line \d+, column \d+|end of document)\)", "", str(e))
+        end = max(len(text.splitlines()), 1)      # "at end of document": the last line
         raise SpecError(f"TOML syntax: {msg}", file=file,
-                        line=int(m.group(1)) if m else None,
+                        line=int(m.group(1)) if m else end,
                         col=int(m.group(2)) if m else None) from None
     return _Loader(text, file, lenient).load(data)
