@@ -18,6 +18,7 @@ COMMANDS = {
     "check": "verify_cmds",
     "prove": "verify_cmds",
     "schema": "schema_cmd",
+    "export": "export_cmd",
     "simulate": "dialogue_cmds",
     "ask": "dialogue_cmds",
     "chat": "dialogue_cmds",

@@ -67,7 +67,8 @@ class Script:
         self.spec, self.logic, self.comment = spec, logic, comment
         self.sorts: dict[tuple, str] = {}
         self.asserts: list[Node] = []
-        self.extra_decls: list[str] = []
+        self.named: list[tuple[str, Node]] = []
+        self.declared: dict[str, str] = {}
         self.definitions: list[str] = []
 
     def sort_of(self, t) -> str:
@@ -90,25 +91,32 @@ class Script:
             else:
                 self.asserts.append(it)
 
+    def name(self, symbol: str, item: Lowered) -> None:
+        """A named definition `(define-fun |symbol| () Sort body)`; its auxiliaries' side
+        conditions are asserted (they constrain only the auxiliaries)."""
+        self.asserts += list(item.side)
+        self.named.append((symbol, item.body))
+
     def define(self, text: str) -> None:
         """A hand-written definition (e.g. a function over behaviours) placed before the
         assertions."""
         self.definitions.append(text)
 
     def declare(self, name: str, t) -> None:
-        self.extra_decls.append(f"(declare-const {sym(name)} {self.sort_of(t)})")
+        """Declare a constant even if no assertion mentions it."""
+        self.declared[sym(name)] = f"(declare-const {sym(name)} {self.sort_of(t)})"
 
     def text(self) -> str:
         asserts = list(dict.fromkeys(self.asserts))
-        order = post_order(asserts)
+        order = post_order(asserts + [n for _, n in self.named])
         parents: dict[Node, int] = {}
         for n in order:
             for a in dict.fromkeys(n.args):
                 parents[a] = parents.get(a, 0) + 1
-        roots = set(asserts)
+        roots = set(asserts) | {n for _, n in self.named}
         names: dict[Node, str] = {}
         defs: list[str] = []
-        decls: dict[str, str] = {}
+        decls: dict[str, str] = dict(self.declared)
         for n in order:
             if not n.args:
                 names[n] = self.leaf(n, decls)
@@ -136,7 +144,8 @@ class Script:
             ctors = " ".join(f"({sym(f'{tname}!{i}')})" for i in range(len(values)))
             lines.append(f"(declare-datatypes (({sname} 0)) (({ctors})))")
         lines += [decls[k] for k in sorted(decls, key=self._decl_order)]
-        lines += self.extra_decls + self.definitions + defs
+        lines += self.definitions + defs
+        lines += [f"(define-fun {sym(k)} () {self.sort_of(n.type)} {names[n]})" for k, n in self.named]
         lines += [f"(assert {names[a]})" for a in asserts]
         lines.append("(check-sat)")
         return "\n".join(lines) + "\n"
