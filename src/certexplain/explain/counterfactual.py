@@ -260,13 +260,22 @@ def _grid(prob, search, moved, limit, count, deadline):
         return None
     held = [v for v in prob.free if v not in moved]
     inside = _interior(prob, Fraction(1, 10 ** 9))
-    for d in GRID:
+    from .milp import milp_grid
+    for d in GRID:                                # HiGHS first: a small MILP per grid
+        if deadline.expired():
+            return None
+        vals = milp_grid(prob, search, moved, held, limit, d, inside, deadline)
+        if vals is not None:
+            got = printable(prob, vals, limit, count=count, max_digits=d)
+            if got is not None:
+                return got
+    for d in GRID:                                # else z3, with integer grid steps
         if deadline.expired():
             return None
         scale = const(float(10 ** d))
         grid = [cmp("eq", Node("mul", (prob.low.var(v), scale), None, REAL),
                     Node("to_real", (aux(f"cf.grid.{v}", INT),), None, REAL)) for v in moved]
-        s = Search(prob, deadline, held=held, extra=inside + grid)
+        s = Search(prob, deadline.part(0.25), held=held, extra=inside + grid)
         r = s.check(objective_at_most=limit, count_at_most=count)
         search.checks += s.checks
         if r == SAT:

@@ -62,3 +62,50 @@ def milp_candidate(prob, search, free, held, deadline):
         else:
             out[v] = vals[v]
     return "optimal", out
+
+
+def milp_grid(prob, search, moved, held, limit, digits, inside, deadline):
+    """A state whose `moved` numbers are multiples of 10^-digits, strictly inside the
+    requirements (the `inside` IR conditions), with cost <= limit: one MILP with an integer
+    column per moved number (HiGHS). {var: value} with exact decimals, or None."""
+    if not HAVE_HIGHS or deadline.expired():
+        return None
+    from ..backends.highs import Infeasible, MilpTranslator, NotLinear
+    spec = prob.spec
+    free = [v for v in prob.free if v not in held]
+    fixed = {v: prob.state[v] for v in (*prob.pinned, *held)}
+    ranges = {v: spec.variables[v].range for v in free if spec.variables[v].range is not None}
+    try:
+        t = MilpTranslator(spec, free, ranges)
+        t.require(nnf(search.body))
+        for cond in inside:
+            t.require(nnf(prob.fix(cond, fixed)))
+        lin = prob.cost.linear()
+        for side in lin.side:
+            t.require(nnf(prob.fix(side, {v: prob.state[v] for v in held})))
+        objective = t.objective(prob.fix(lin.body, {v: prob.state[v] for v in held}))
+        scale = 10 ** digits
+        for v in moved:
+            lo, hi = spec.variables[v].range
+            n = t.m.col(math.ceil(lo * scale) - 1, math.floor(hi * scale) + 1, True)
+            t.m.row({t.cols[v]: float(scale), n: -1.0}, 0.0, 0.0)
+    except Infeasible:
+        return None
+    except (NotLinear, KeyError, ValueError, ZeroDivisionError):
+        return None
+    left = deadline.left()
+    status, vals, _ = t.solve(({}, 0.0), None if left == math.inf else left,
+                              bound=objective, upper=float(limit))
+    if status != "optimal":
+        return None
+    out = {}
+    for v in prob.free:
+        if v in held:
+            out[v] = prob.state[v]
+        elif v in moved:
+            out[v] = Fraction(round(vals[v] * 10 ** digits), 10 ** digits)
+        elif spec.variables[v].type.numeric:
+            out[v] = Fraction(prob.state[v]) if abs(vals[v] - prob.state[v]) <= 1e-9 else Fraction(vals[v])
+        else:
+            out[v] = vals[v]
+    return out

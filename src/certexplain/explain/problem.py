@@ -72,6 +72,21 @@ class Problem:
         tie-break; for l2 an upper bound within 2^-128 relative)."""
         return exact_value(self.cost.objective, self._values(vals))[1]
 
+    @property
+    def float_cost(self):
+        """The cost in float64 (the runtime's code generator), to discard candidates that
+        are far over a limit before computing their exact cost; None if it cannot run."""
+        if not hasattr(self, "_float_cost"):
+            from ..backends.runtime import compile_expr
+            try:
+                f = compile_expr(self.cost.objective, self.spec, lowering=self.low)
+            except Exception:                 # an optimisation only: exact costs still decide
+                f = None
+            self._float_cost = None if f is None else \
+                (lambda vals, f=f: f({v: (float(x) if isinstance(x, Fraction) else x)
+                                      for v, x in self._values(vals).items()}))
+        return self._float_cost
+
     def count_of(self, vals: dict) -> int:
         return sum(1 for v in self.free if _differs(vals[v], self.state[v]))
 

@@ -102,7 +102,11 @@ def printable(prob, values: dict, limit, *, count: int | None = None,
               max_digits: int = 16) -> tuple[dict, Fraction] | None:
     """The shortest rounded full state whose cost stays <= limit (and, for l0, changes at
     most `count` variables) and which re-checks."""
+    quick = prob.float_cost
+    rough = float(limit) * (1 + 1e-9) + 1e-300 if limit != float("inf") else None
     for vals in candidates(values, prob.state, prob.spec, prob.numeric, max_digits):
+        if rough is not None and quick is not None and quick(vals) > rough:
+            continue                       # clearly over the limit: no exact arithmetic needed
         c = prob.cost_of(vals)
         if c > limit:
             continue
