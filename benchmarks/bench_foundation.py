@@ -9,7 +9,6 @@ Run: python benchmarks/bench_foundation.py
 """
 from __future__ import annotations
 
-import math
 import sys
 import tempfile
 import time

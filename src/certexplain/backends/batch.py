@@ -25,7 +25,6 @@ from ..ir.passes.intervals import may_overflow
 from ..ir.walk import post_order
 from ..state import as_float, is_number
 
-TINY = -5e-324
 
 # operator -> numpy expression template over operand names (this backend's table)
 TABLE = {

@@ -23,7 +23,6 @@ from ..ir.passes.intervals import may_overflow
 from ..state import is_integral, is_number
 
 NEG_INF = float("-inf")
-TINY = -5e-324                      # the margin of a strict comparison at equality
 
 
 class Undefined(ArithmeticError):

@@ -8,7 +8,6 @@ from pathlib import Path
 
 from ..cli import emit
 from ..errors import QueryError
-from ..trace import TraceError
 from .common import add_spec, envelope, state as read_state
 
 

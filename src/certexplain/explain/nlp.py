@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..backends.casadi_backend import CasadiTranslator
-from ..ir import Node, atoms
+from ..ir import atoms
 from .rounding import printable
 
 MAX_COMBOS = 64

@@ -10,7 +10,6 @@ printed floats (backends.exact; z3 only when a square root is too close to call)
 from __future__ import annotations
 
 import itertools
-import math
 from fractions import Fraction
 
 import z3

@@ -35,7 +35,7 @@ def sufficient_reason(env, state: dict, candidate: str, behaviour: str, *,
     s = Session(env.encoding("exact"), Deadline(timeout))
     goal = s.not_decision(candidate, behaviour)
     facts = {v: s.fact(v, state[v]) for v in names}
-    r = s.check(goal, *facts.values())
+    r = s.check(goal, *facts.values(), model=False)
     if r != UNSAT:
         why = "timed out" if r != SAT else "z3 does not confirm the decision"
         return SufficientReason(None, False, f"not computed: {why}")
@@ -43,7 +43,7 @@ def sufficient_reason(env, state: dict, candidate: str, behaviour: str, *,
     minimal, i = True, 0
     while i < len(keep):
         trial = keep[:i] + keep[i + 1:]
-        r = s.check(goal, *(facts[v] for v in trial))
+        r = s.check(goal, *(facts[v] for v in trial), model=False)
         if r == UNSAT:
             keep = [v for v in trial if facts[v].get_id() in s.core_ids]
         else:

@@ -42,10 +42,6 @@ def _pa():
     return pyarrow
 
 
-def is_parquet(path: str | Path) -> bool:
-    return str(path).lower().endswith(".parquet")
-
-
 def schema(env):
     """The Arrow schema of a trace recorded under `env` (header facts in its metadata)."""
     pa = _pa()

@@ -35,7 +35,7 @@ class Session:
     """One incremental solver for one question (see module doc)."""
 
     def __init__(self, encoding: Encoding, deadline: Deadline | None = None, *,
-                 solver: z3.Solver | None = None, names=None):
+                 solver: z3.Solver | None = None, names=None, scoped: bool = False):
         self.enc, self.spec = encoding, encoding.spec
         self.deadline = deadline or Deadline(None)
         self.solver = solver if solver is not None else z3.Solver()
@@ -44,6 +44,8 @@ class Session:
         self._level: list[dict[int, object]] = [{}]  # terms asserted at each push level
         self._lits: dict[tuple, z3.BoolRef] = {}
         self._defined: dict[int, int] = {}           # literal id -> level of its definition
+        self._define: dict[int, Callable[[], list]] = {}
+        self.scoped, self._defining = scoped, False  # scoped: definitions per question
         self.model: z3.ModelRef | None = None
         self.core_ids: set[int] = set()
         self.add(*(encoding.domain if names is None else encoding.domain_of(names)))
@@ -89,10 +91,24 @@ class Session:
         lit = self._lits.get(key)
         if lit is None:
             lit = self._lits[key] = z3.Bool("!".join(("L",) + tuple(str(k) for k in key)))
-        if lit.get_id() not in self._defined:
+        self._define[lit.get_id()] = define
+        if lit.get_id() not in self._defined and (not self.scoped or self._defining):
             self._defined[lit.get_id()] = len(self._level) - 1
             self.solver.add(*define())
         return lit
+
+    def _define_for(self, assumptions) -> None:
+        """(scoped sessions) the definitions the assumption literals need, in this scope."""
+        self._defining = True
+        try:
+            for a in assumptions:
+                lit = a.arg(0) if z3.is_not(a) else a
+                k = lit.get_id()
+                if k in self._define and k not in self._defined:
+                    self._defined[k] = len(self._level) - 1
+                    self.solver.add(*self._define[k]())
+        finally:
+            self._defining = False
 
     def holds(self, cid: str) -> z3.BoolRef:
         return self._lit(("h", cid), lambda: [z3.Implies(self._lits[("h", cid)],
@@ -133,13 +149,26 @@ class Session:
         return self._lit(("x",) + key, lambda: [z3.Implies(self._lits[("x",) + key], formula)])
 
     # checks ----------------------------------------------------------------------------
-    def check(self, *assumptions, facts: Iterable = ()) -> str:
-        """sat / unsat / unknown under the assumptions (and facts asserted in a scope)."""
+    def check(self, *assumptions, facts: Iterable = (), model: bool = True) -> str:
+        """sat / unsat / unknown under the assumptions (and facts asserted in a scope);
+        `model=False` when the answer alone is wanted (reading a model costs time)."""
         facts = list(facts)
+        if self.scoped and not self._defining and len(self._level) == 1:
+            with self.scope():                   # a question's literals live in its scope
+                self._define_for(assumptions)
+                self.add(*facts)
+                self._defining = True            # nested uses define at once, in scope
+                try:
+                    return self._check(assumptions, model)
+                finally:
+                    self._defining = False
         if facts:
             with self.scope():
                 self.add(*facts)
-                return self.check(*assumptions)
+                return self.check(*assumptions, model=model)
+        return self._check(assumptions, model)
+
+    def _check(self, assumptions, model: bool) -> str:
         self.checks += 1
         if self.deadline.expired():
             self.model, self.core_ids = None, set()
@@ -149,7 +178,7 @@ class Session:
         if armed is not None and armed.fired:    # interrupted at the deadline: no verdict
             r = UNKNOWN
         try:
-            self.model = self.solver.model() if r == SAT else None
+            self.model = self.solver.model() if r == SAT and model else None
         except z3.Z3Exception:
             self.model, r = None, UNKNOWN
         self.core_ids = {c.get_id() for c in self.solver.unsat_core()} if r == UNSAT else set()
@@ -161,13 +190,13 @@ class Session:
     def minimal_core(self, lits: list, *, fixed: tuple = ()) -> tuple[list, bool]:
         """A subset-minimal unsat subset of `lits` (with `fixed` always assumed), and
         whether minimality is proved (False if some removal test came back unknown)."""
-        if self.check(*fixed, *lits) != UNSAT:
+        if self.check(*fixed, *lits, model=False) != UNSAT:
             return [], False
         keep = self.in_core(lits) or list(lits)
         proved, i = True, 0
         while i < len(keep):
             trial = keep[:i] + keep[i + 1:]
-            r = self.check(*fixed, *trial)
+            r = self.check(*fixed, *trial, model=False)
             if r == UNSAT:
                 keep = self.in_core(trial) or trial
             else:
@@ -182,7 +211,7 @@ class Session:
         Returns (cores, complete): complete is False on timeout."""
         if not lits:
             return [], True
-        r = self.check(*lits)
+        r = self.check(*lits, model=False)
         if r == SAT:
             return [], True
         if r == UNKNOWN:
@@ -200,7 +229,7 @@ class Session:
                 seed = [x for x in lits if not z3.is_false(model.eval(pick[x.get_id()]))]
                 unsat = None
             if unsat is None:
-                r = self.check(*seed)
+                r = self.check(*seed, model=False)
                 if r == UNKNOWN:
                     return cores, False
                 if r == SAT:
@@ -224,7 +253,7 @@ class Session:
         for x in lits:
             if any(x.eq(y) for y in out):
                 continue
-            r = self.check(*out, x)
+            r = self.check(*out, x, model=False)
             if r == UNKNOWN:
                 return None
             if r == SAT:

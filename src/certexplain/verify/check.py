@@ -9,8 +9,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import z3
-
 from ..backends.runtime import EVAL_ERRORS, compile_expr
 from ..ir import Node, cmp, conj, neg_bool
 from ..solve import SAT, UNKNOWN, UNSAT, Deadline, Session
@@ -111,7 +109,7 @@ class _Questions:
         self.s = self._session() if incremental else None
 
     def _session(self) -> Session:
-        return Session(self.env.encoding(self.mode), Deadline(None))
+        return Session(self.env.encoding(self.mode), Deadline(None), scoped=True)
 
     def session(self) -> Session:
         s = self.s if self.incremental else self._session()
@@ -126,14 +124,15 @@ class _Questions:
         """sat / unsat / unknown; `facts` is a function of the session giving z3 facts."""
         self.questions += 1
         s = self.session()
-        return s.check(*self.lits(s, keys), facts=facts(s) if facts else ())
+        return s.check(*self.lits(s, keys), facts=facts(s) if facts else (), model=False)
 
     def core(self, keys, fixed=()) -> tuple[list, bool]:
         """A minimal unsat subset of keys (with `fixed` keys assumed), and whether proved."""
         s = self.session()
         lits = self.lits(s, keys)
+        before = s.checks
         core, proved = s.minimal_core(lits, fixed=tuple(self.lits(s, fixed)))
-        self.questions += s.checks
+        self.questions += s.checks - before
         ids = {x.get_id() for x in core}
         return [k for k, x in zip(keys, lits) if x.get_id() in ids], proved
 

@@ -205,9 +205,3 @@ def run_z3(text: str, timeout_ms: int = 10000) -> SolverResult:
 def run_cvc5(text: str, timeout_ms: int = 10000) -> SolverResult:
     """Parse the script with cvc5's own SMT-LIB parser and run its commands."""
     return run(("cvc5",), text, timeout_ms)["cvc5"]
-
-
-def run_both(text: str, timeout_ms: int = 10000) -> tuple[SolverResult, SolverResult]:
-    """z3 and cvc5 on the same script, side by side."""
-    r = run(("z3", "cvc5"), text, timeout_ms)
-    return r["z3"], r["cvc5"]

@@ -37,10 +37,6 @@ class Lowered:
     body: Node
     side: tuple[Node, ...] = ()
 
-    @property
-    def auxiliaries(self) -> frozenset[Node]:
-        return frozenset(n for r in (self.body, *self.side) for n in iter_nodes(r) if n.op == "aux")
-
 
 class Lowering:
     """The passes for one envelope in one mode: `exact` (reals, as the solvers reason) or
@@ -141,9 +137,6 @@ class Lowering:
         sides = [self.sqrt.apply(s) for s in sides]
         sides += self.sqrt.sides([b, *sides])
         return Lowered(b, tuple(dict.fromkeys(sides)))
-
-    def lower_all(self, bodies) -> list[Lowered]:
-        return [self.lower(b) for b in bodies]
 
 
 __all__ = ["Lowering", "Lowered", "MODES", "BOOL"]

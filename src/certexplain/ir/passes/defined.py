@@ -12,7 +12,7 @@ Python's short-circuit evaluates them: `a and b` needs b defined only where a ho
 """
 from __future__ import annotations
 
-from ..nodes import BOOL, TRUE, Node, cmp, conj, const, implies, neg_bool
+from ..nodes import BOOL, Node, cmp, conj, const, implies, neg_bool
 from ..walk import post_order
 
 def _zero(n: Node) -> Node:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 
-from ..nodes import Node
 from ..walk import Walker
 
 INF = math.inf
