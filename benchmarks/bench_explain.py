@@ -46,14 +46,53 @@ def random_state(rnd: random.Random, close: bool) -> dict:
 
 
 # -- the naive baseline: a fresh solver per check ---------------------------------------
+class _Terms:
+    """The envelope's z3 terms (the engines' own encoding), with the side conditions of the
+    terms taken so far, for baselines that build their own solvers."""
+
+    def __init__(self, env):
+        self.e = env.encoding("exact")
+        self.axioms: list = []
+        self.behaviour_consts = {b: self.e.behaviour(b) for b in env.behaviours}
+        self.vars = {v: self.e.var(v) for v in env.spec.variables}
+
+    def _t(self, t):
+        self.axioms += [x for x in t.sides if not any(x.eq(y) for y in self.axioms)]
+        return t.term
+
+    def holds(self, c):
+        return self._t(self.e.holds(c))
+
+    def decision_of(self, c):
+        return self._t(self.e.decision_of(c))
+
+    def value(self, v, x):
+        return self.e.value(v, x)
+
+    def pin(self, state, names=None):
+        return self.e.pin(state, list(state) if names is None else names)
+
+    def domain(self):
+        return list(self.e.domain)
+
+
+_TERMS: dict = {}
+
+
+def terms(env) -> _Terms:
+    if id(env) not in _TERMS:
+        _TERMS[id(env)] = _Terms(env)
+    return _TERMS[id(env)]
+
+
 def fresh_check(env, formulas) -> z3.CheckSatResult:
     s = z3.Solver()
-    s.add(*env.z3.axioms, *env.z3.domain(), *formulas)
+    s.add(*terms(env).axioms, *terms(env).domain(), *formulas)
     return s.check()
 
 
 def naive_sufficient(env, state, candidate, behaviour) -> dict:
-    enc = env.z3
+    enc = terms(env)
     goal = enc.decision_of(candidate) != enc.behaviour_consts[behaviour]
     keep = list(env.spec.variables)
     i = 0
@@ -67,7 +106,7 @@ def naive_sufficient(env, state, candidate, behaviour) -> dict:
 
 
 def naive_cores(env, state, behaviour) -> list:
-    enc = env.z3
+    enc = terms(env)
     reqs = list(env.spec.behaviours[behaviour].requires)
     fixed = [v for v, var in env.spec.variables.items() if not var.actionable]
     pins = enc.pin(state, fixed)
@@ -83,33 +122,40 @@ def naive_cores(env, state, behaviour) -> list:
 
 def naive_why(env, state) -> str:
     """The decision from z3 with every reading pinned, in a fresh solver."""
-    enc = env.z3
+    enc = terms(env)
+    decision = enc.decision_of(env.spec.nominal)
     s = z3.Solver()
     s.add(*enc.axioms, *enc.pin(state))
     s.check()
-    return str(s.model().eval(enc.decision_of(env.spec.nominal), model_completion=True))
+    return str(s.model().eval(decision, model_completion=True))
 
 
 def naive_why_not(env, state, behaviour) -> list:
     """Each requirement's truth from z3 in a fresh solver (no cores)."""
-    from certexplain.backends.z3backend import evaluate_holds
-    return [c for c in env.spec.behaviours[behaviour].requires
-            if not evaluate_holds(env.spec, env.z3, state, c)]
+    enc = terms(env)
+    out = []
+    for c in env.spec.behaviours[behaviour].requires:
+        f = enc.holds(c)
+        s = z3.Solver()
+        s.add(*enc.axioms, *enc.pin(state, sorted(env.spec.constraints[c].variables)), z3.Not(f))
+        if s.check() != z3.unsat:
+            out.append(c)
+    return out
 
 
 def naive_counterfactual(env, state, target):
     """Distance bisection with a fresh solver per step (MACE-style), l1 metric."""
-    enc = env.z3
+    enc = terms(env)
     free = [v for v, var in env.spec.variables.items() if var.actionable]
     fixed = [v for v in env.spec.variables if v not in free]
     base = [*enc.pin(state, fixed), *(enc.holds(c) for c in env.spec.behaviours[target].requires)]
-    terms = []
+    parts = []
     for v in free:
         var = env.spec.variables[v]
         x, x0 = enc.vars[v], enc.value(v, state[v])
         w = z3.RealVal(str(Fraction(var.cost)))
-        terms.append(w * z3.If(x >= x0, x - x0, x0 - x) if var.type.numeric else z3.If(x != x0, w, 0))
-    cost = z3.Sum(terms)
+        parts.append(w * z3.If(x >= x0, x - x0, x0 - x) if var.type.numeric else z3.If(x != x0, w, 0))
+    cost = z3.Sum(parts)
     if fresh_check(env, base) != z3.sat:
         return "infeasible", None
     lo, hi = Fraction(0), Fraction(sum(2 * (env.spec.variables[v].range[1] - env.spec.variables[v].range[0])

@@ -135,6 +135,10 @@ class Search:
         self.free = [v for v in prob.free if v not in self.held]
         self._body = None
         self._bounds = 0
+        # per case and side question (count bound, facts): the largest objective value X
+        # with "no state of this case has objective < X" proved; a later, lower bound on
+        # the same case is then unsatisfiable without asking the solver again
+        self._refuted: dict[tuple, Fraction] = {}
         if prob.linear or not prob.discrete:
             self.cases = [({}, None)]
         else:
@@ -171,11 +175,27 @@ class Search:
             for x in self.extra:
                 s.add(s.prepared(x))
         else:
-            s = Session(self.enc, self.deadline, names=free)
+            reals = all(prob.spec.variables[v].type.kind == "real" for v in free)
+            s = Session(self.enc, self.deadline, names=free,
+                        solver=z3.SolverFor("QF_NRA") if reals else None)
             s.add(s.prepared(prob.fix(self.body, vals)))
         for side in self._objective_side:
             s.add(s.prepared(prob.fix(side, {v: prob.state[v] for v in self.held})))
         return s
+
+    def _below(self, s: Session, vals: dict, c, strict: bool):
+        """objective < c (or <= c) in the session.  For l2 the root is squared away:
+        sqrt(q) + D < c  iff  c - D > 0 and q < (c - D)^2, a polynomial question with no
+        auxiliary, which z3's nonlinear engine decides far faster."""
+        import z3
+        if self.prob.metric != "l2":
+            t = self._term(s, self._objective_node, vals)
+            return t < c if strict else t <= c
+        q = self._term(s, self.prob.cost.squares, vals)
+        room = c - self._term(s, self.prob.cost.discrete_sum, vals)
+        if strict:
+            return z3.And(room > 0, q < room * room)
+        return z3.And(room >= 0, q <= room * room)
 
     def _term(self, s: Session, node: Node, vals: dict):
         return s.prepared(self.prob.fix(node, {**vals, **{v: self.prob.state[v] for v in self.held}}))
@@ -185,24 +205,42 @@ class Search:
         """Is there a state meeting the requirements with the given bounds on the cost (and
         the extra IR facts)?"""
         unknown = False
+        below = None
+        if objective_below is not None:
+            below = Fraction(objective_below)
+        if objective_at_most is not None:
+            at_most = Fraction(objective_at_most)
+            below = at_most if below is None else min(below, at_most)
         for i, (vals, s) in enumerate(self.cases):
             if self.deadline.expired():
                 return UNKNOWN
-            if s is None:
+            key = (i, count_at_most, tuple(facts))
+            known = self._refuted.get(key)
+            if known is not None and below is not None and (
+                    below < known or (below == known and objective_at_most is None)):
+                continue
+            if s is None or not self.prob.linear:
+                # nonlinear: a fresh solver per check, everything asserted (no assumptions,
+                # no push), so that z3 runs its nonlinear engine (nlsat): milliseconds
+                # where its incremental core takes seconds
                 s = self._session(vals)
-                self.cases[i] = (vals, s)
+                if self.prob.linear:
+                    self.cases[i] = (vals, s)
             bounds = []
-            if objective_below is not None:
-                bounds.append(self._term(s, self._objective_node, vals) < _rv(objective_below))
-            if objective_at_most is not None:
-                bounds.append(self._term(s, self._objective_node, vals) <= _rv(objective_at_most))
+            for bound, strict in ((objective_below, True), (objective_at_most, False)):
+                if bound is not None:
+                    bounds.append(self._below(s, vals, _rv(bound), strict))
             if count_at_most is not None:
                 bounds.append(self._term(s, self.prob.cost.count, vals) <= count_at_most)
             bounds += [self._term(s, f, vals) for f in facts]
             self.checks += 1
-            self._bounds += 1
-            lits = [s.literal(("bound", self._bounds, k), b) for k, b in enumerate(bounds)]
-            r = s.check(*lits)
+            if self.prob.linear:
+                self._bounds += 1
+                lits = [s.literal(("bound", self._bounds, k), b) for k, b in enumerate(bounds)]
+                r = s.check(*lits)
+            else:
+                s.add(*bounds)
+                r = s.check()
             if r == SAT:
                 got = s.values(self.free)
                 got.update(vals)
@@ -210,6 +248,11 @@ class Search:
                 self.model_vals = got
                 return SAT
             unknown |= r == UNKNOWN
+            if r == UNSAT and below is not None and (objective_at_most is None
+                                                    or objective_below is not None):
+                # "nothing below `below`" (strict) proved for this case
+                if known is None or below > known:
+                    self._refuted[key] = below
         self.model_vals = None
         return UNKNOWN if unknown else UNSAT
 

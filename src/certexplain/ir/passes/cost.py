@@ -63,6 +63,8 @@ class Cost:
         elif metric == "l2":
             sq = _sum([Node("mul", (m, m), None, REAL) for m in
                        (Node("mul", (w[v], self.delta[v]), None, REAL) for v in self.numeric)])
+            # the pieces a bound on the objective is decided with, the root squared away
+            self.squares, self.discrete_sum = sq, _sum(disc)
             self.objective = _sum([Node("sqrt", (sq,), None, REAL)] + disc)
         else:
             self.objective = self.l1
