@@ -169,13 +169,15 @@ class _Loader:
         items += [(f"[[properties]] ({p.id}) claim", "properties", "claim", p.claim)
                   for p in properties]
         degree: dict = {}
+        counted: set = set()
+        seen: set = set()
         for where, header, key, node in items:
-            d = _degree(node, degree)
+            d = _degree(node, degree, counted)
             if d > MAX_DEGREE:
                 raise self.error(f"this expression has polynomial degree {d} in the state "
                                  f"variables; the limit is {MAX_DEGREE} (higher degrees defeat "
                                  "the solvers; docs/limits.md)", where, header, key)
-            for n in iter_nodes(node):
+            for n in iter_nodes(node, seen):      # each shared subterm checked once
                 if n.type.kind == "int" and n.op not in ("const", "var"):
                     r = iv.walk(n)
                     if r is not None and max(abs(r[0]), abs(r[1])) > 2 ** 53:
@@ -515,14 +517,13 @@ class _Loader:
 MAX_DEGREE = 32
 
 
-def _degree(root: Node, memo: dict) -> int:
+def _degree(root: Node, memo: dict, done: set) -> int:
     """The polynomial degree of an expression in the state variables (a quotient counts
-    both parts, a square root its argument), iteratively over the shared DAG; it stops
+    both parts, a square root its argument), iteratively over the shared DAG; `memo` and
+    `done` are shared across calls, so each node is counted once per spec; it stops
     counting far above MAX_DEGREE."""
     from .ir import post_order
-    for n in post_order([root]):
-        if n in memo:
-            continue
+    for n in post_order([root], done):
         a = [memo[x] for x in n.args]
         if n.op == "var":
             d = 1 if n.type.numeric else 0

@@ -67,9 +67,10 @@ class Walker:
         return memo[root]
 
 
-def iter_nodes(root: Node) -> Iterator[Node]:
-    """Every distinct node under root (pre-order, each once)."""
-    seen: set[Node] = set()
+def iter_nodes(root: Node, seen: set[Node] | None = None) -> Iterator[Node]:
+    """Every distinct node under root (pre-order, each once); nodes already in `seen` (a set
+    shared across calls) and what lies under them are skipped."""
+    seen = set() if seen is None else seen
     stack = [root]
     while stack:
         n = stack.pop()
@@ -80,10 +81,11 @@ def iter_nodes(root: Node) -> Iterator[Node]:
         stack.extend(n.args)
 
 
-def post_order(roots) -> list[Node]:
-    """Every distinct node under the roots, children before parents."""
+def post_order(roots, done: set[Node] | None = None) -> list[Node]:
+    """Every distinct node under the roots, children before parents; nodes already in
+    `done` (a set shared across calls) and what lies under them are left out."""
     out: list[Node] = []
-    done: set[Node] = set()
+    done = set() if done is None else done
     stack = [(r, False) for r in reversed(list(roots))]
     while stack:
         n, ready = stack.pop()
