@@ -65,3 +65,25 @@ def test_every_float_execution_is_a_behaviour_of_the_model(construction):
         solver = z3.Solver()
         solver.from_string(text)
         assert solver.check() == z3.sat, (s, margins)
+
+
+def test_iso15066_prefix_claim_proved_and_a_false_one_refuted():
+    """Monotone rounding is what proves 'inside the human's share of the protective distance
+    means stop' (a float64 sum of non-negative terms is no smaller than its prefix); a claim
+    that is false (reduced speed keeps the full-speed distance) is refuted, with a
+    counterexample the runtime confirms, on every run."""
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "specs" / "ssm_iso15066.toml"
+    text = path.read_text() + """
+[[properties]]
+id = "reduced-keeps-the-full-speed-distance"
+claim = "implies(decision == 'reduced_speed', separation >= protective)"
+"""
+    env = Envelope(load_text(text, "ssm.toml"))
+    obs = {o["id"]: o for o in prove(env, timeout_ms=10000).to_json()["obligations"]}
+    assert obs["inside-the-human-margin-means-stop"]["status"] == "proved"
+    bad = obs["reduced-keeps-the-full-speed-distance"]
+    assert bad["status"] == "refuted", bad
+    cx = bad["counterexample"]
+    d = env.decide(cx["state"])
+    assert d.behaviour == "reduced_speed"

@@ -260,7 +260,18 @@ def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: i
     if {"sat", "unsat"} <= vals:
         error = "solvers disagree: " + ", ".join(f"{k} says {v}" for k, v in answers.items())
     if "sat" not in vals:
-        return Outcome(ob, UNKNOWN, results)
+        # no model from either solver (a timeout in the float model, whose rounding
+        # auxiliaries make satisfiable questions hard): look for a counterexample in exact
+        # arithmetic, kept away from every boundary, and let the runtime confirm it
+        ce = _search(env, ob, timeout_ms)
+        if ce is None:
+            return Outcome(ob, UNKNOWN, results)
+        if "unsat" in vals:
+            return Outcome(ob, UNKNOWN, results, ce, True, "a solver says unsat, but the "
+                           "runtime evaluator confirms this counterexample")
+        return Outcome(ob, REFUTED, results, ce, True, note="counterexample found in exact "
+                       "arithmetic and confirmed by the runtime evaluator (the solvers gave no "
+                       "verdict in the float model)")
     confirm = _Confirm(env, ob)
     ce = None
     for r in results.values():
