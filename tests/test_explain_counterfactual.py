@@ -50,7 +50,7 @@ def assert_certified(env, base, ans, target):
     for v, ch in ans.changes.items():
         assert env.spec.variables[v].actionable
         assert ch["from"] == base[v] and ch["to"] == st_[v] != base[v]
-    assert ans.lower_bound <= ans.cost + 1e-12
+    assert ans.lower_bound is None or ans.lower_bound <= ans.cost + 1e-12
     if ans.status == "optimal":
         assert ans.cost - ans.lower_bound <= 1e-6 + 1e-4 * ans.cost + 1e-12
 
@@ -379,3 +379,41 @@ def test_disc_l2_no_costlier_than_grid(disc, x, y, cx):
             best = c if best is None else min(best, c)
     assert ans.cost <= best + 1e-6 + 1e-4 * best
     assert ans.cost >= best - 3 * step
+
+
+SSM_STATE = {"human.x": 0.5, "human.y": 0.3, "robot.x": 0.0, "robot.y": 0.0, "robot.speed": 1.0}
+
+
+@pytest.mark.parametrize("metric", ["l0", "linf", "l2"])
+def test_euclidean_separation_counterfactuals_are_proved_optimal(metric):
+    """ISO/TS 15066 speed and separation (a Euclidean distance against a quadratic in the
+    speed): comparisons of the root are squared away before z3 sees them, so the optimum
+    is proved, not only found."""
+    import math
+    from pathlib import Path
+    env = Envelope(load_text((Path(__file__).resolve().parent.parent / "specs" /
+                              "ssm_iso15066.toml").read_text(), "ssm.toml"))
+    ans = env.counterfactual(SSM_STATE, "full_speed", metric=metric)
+    assert ans.status == "optimal", ans.reason
+    assert_certified(env, SSM_STATE, ans, "full_speed")
+    assert ans.lower_bound <= ans.cost <= ans.lower_bound + 1e-4 * ans.cost + 1e-6
+    # closed form: at 1.0 m/s the protective distance is 1.198 m; moving the human along x
+    # alone needs x = sqrt(1.198^2 - 0.3^2), a cost of 0.65983 in l1 (and one change, l0)
+    alone = math.sqrt(1.198 ** 2 - 0.3 ** 2) - 0.5
+    if metric == "l0":
+        assert ans.cost == 1 and len(ans.changes) == 1
+    else:
+        assert ans.cost <= alone + 1e-4               # never worse than that move
+
+
+def test_euclidean_l1_counterfactual_is_never_coarser_than_what_was_found():
+    """When the nonlinear lower-bound proof times out the answer is `feasible`, but printed
+    at the precision of the optimum found (it once printed a one-digit state, cost 2.2)."""
+    import math
+    from pathlib import Path
+    env = Envelope(load_text((Path(__file__).resolve().parent.parent / "specs" /
+                              "ssm_iso15066.toml").read_text(), "ssm.toml"))
+    ans = env.counterfactual(SSM_STATE, "full_speed", metric="l1", timeout=2)
+    assert ans.status in ("optimal", "feasible")
+    assert_certified(env, SSM_STATE, ans, "full_speed")
+    assert ans.cost <= math.sqrt(1.198 ** 2 - 0.3 ** 2) - 0.5 + 1e-3

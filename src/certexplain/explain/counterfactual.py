@@ -180,7 +180,12 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
         else:
             proven = False
     limit = (lower + tolerance(best_cost)) if proven else math.inf
-    printed = _print(prob, search, best, best_cost, limit, count, deadline)
+    printed = None
+    if not proven:                       # unproved: still print what was found, not coarser
+        printed = printable(prob, _undust(prob, best, 0), best_cost + tolerance(best_cost),
+                            count=count)
+    if printed is None:
+        printed = _print(prob, search, best, best_cost, limit, count, deadline)
     if printed is None:
         return _Result("unknown", reason="the solver timed out before a state that re-checks "
                                          "was printed")

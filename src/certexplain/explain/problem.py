@@ -129,7 +129,7 @@ class Search:
         self.model_vals: dict | None = None
         self.checks = 0
         cost = prob.cost
-        objective = cost.linear() if prob.linear else None
+        objective = cost.linear() if prob.metric != "l2" else None   # |.| and max as slacks
         self._objective_node = objective.body if objective is not None else cost.objective
         self._objective_side = objective.side if objective is not None else ()
         self.free = [v for v in prob.free if v not in self.held]
@@ -180,7 +180,7 @@ class Search:
                         solver=z3.SolverFor("QF_NRA") if reals else None)
             s.add(s.prepared(prob.fix(self.body, vals)))
         for side in self._objective_side:
-            s.add(s.prepared(prob.fix(side, {v: prob.state[v] for v in self.held})))
+            s.add(s.prepared(prob.fix(side, {**vals, **{v: prob.state[v] for v in self.held}})))
         return s
 
     def _below(self, s: Session, vals: dict, c, strict: bool):

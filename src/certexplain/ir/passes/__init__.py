@@ -25,7 +25,7 @@ from .defined import defined, defined_lazy
 from .float_model import ROUNDING, FloatModel
 from .intervals import Intervals, may_overflow
 from .prepare import Prepare
-from .sqrt import SqrtAux
+from .sqrt import SqrtAux, square_away
 
 MODES = ("exact", "float")
 
@@ -52,6 +52,7 @@ class Lowering:
                                     if v.range is not None}, self.params)
         self.float = FloatModel() if mode == "float" else None
         self.sqrt = SqrtAux()
+        self._squared: dict[Node, Node] = {}
         self._holds: dict[str, Node] = {}
 
     # the state ----------------------------------------------------------------
@@ -131,7 +132,7 @@ class Lowering:
     # to the solvers ---------------------------------------------------------------
     def lower(self, body: Node) -> Lowered:
         """Auxiliaries for rounding (float mode) and sqrt, with all their side conditions."""
-        b = self.float.apply(body) if self.float is not None else body
+        b = self.float.apply(body) if self.float is not None else square_away(body, self._squared)
         sides = self.float.sides([b]) if self.float is not None else []
         b = self.sqrt.apply(b)
         sides = [self.sqrt.apply(s) for s in sides]
