@@ -69,6 +69,20 @@ def split(data: dict) -> tuple[dict, dict]:
                     s, r = _split(var, _SAFE_VARIABLE)
                     put(safe, [section, group, name], s)
                     put(rest, [section, group, name], r)
+        elif section == "collections" and isinstance(body, dict):
+            for name, coll in body.items():
+                if not isinstance(coll, dict):
+                    put(safe, [section, name], coll)
+                    continue
+                s, r = _split(coll, {"max", "define", "absent"})
+                put(safe, [section, name], s)
+                put(rest, [section, name], r if r is None else {k: v for k, v in r.items() if k != "vars"} or None)
+                for f, var in (coll.get("vars") or {}).items() if isinstance(coll.get("vars"), dict) else ():
+                    s, r = _split(var, _SAFE_VARIABLE)
+                    put(safe, [section, name, "vars", f], s)
+                    put(rest, [section, name, "vars", f], r)
+                if "vars" in coll and not isinstance(coll["vars"], dict):
+                    put(safe, [section, name, "vars"], coll["vars"])
         elif section in _SAFE_ITEM and isinstance(body, list):
             pairs = [_split(item, _SAFE_ITEM[section]) for item in body]
             safe[section] = [s for s, _ in pairs]

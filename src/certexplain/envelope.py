@@ -30,6 +30,10 @@ class Envelope:
         self._evaluate, self.constraint_ids, self.source = compile_envelope(spec, self._lowerings["exact"])
         self._index = {c: i for i, c in enumerate(self.constraint_ids)}
         self._varset = frozenset(spec.variables)
+        self._plain = plain
+        if spec.collections and spec.layout is None:     # member lists go to the runtime
+            self._varset |= frozenset(spec.collections)
+            self._plain = _plain_or_members
         self._chains: dict[str, tuple] = {}
         units = margin_units(spec)
         self.margin_units = tuple(units[c] for c in self.constraint_ids)
@@ -70,6 +74,10 @@ class Envelope:
             return state
         return normalize(self.spec, state)
 
+    @property
+    def collections(self) -> list[str]:
+        return list(self.spec.collections)
+
     def check_behaviour(self, name: str, what: str = "behaviour") -> str:
         if name not in self.spec.behaviours:
             raise QueryError(f"{what} {name!r} is not a behaviour of {self.id} "
@@ -78,7 +86,7 @@ class Envelope:
 
     def decide(self, state: dict, request: str | None = None) -> Decision:
         """u_t: the first permitted behaviour along the candidate's fallback chain."""
-        if state.__class__ is not dict or not self._varset.issuperset(state) or not plain(state):
+        if state.__class__ is not dict or not self._varset.issuperset(state) or not self._plain(state):
             state = normalize(self.spec, state)
         candidate = self.spec.nominal if request is None else request
         choose = self._chains.get(candidate) or self._chain(candidate)
@@ -118,6 +126,9 @@ class Envelope:
     def _errors(self, state, bad, m) -> list[dict]:
         out = input_errors(self.spec, state, bad or [])
         blamed = {c for e in out for c in e["constraints"]}
+        if self.spec.collections and self.spec.layout is None:
+            from .members import empty_any
+            blamed |= empty_any(self.spec, state)
         for cid, v in zip(self.constraint_ids, m):
             if v == float("-inf") and cid not in blamed:
                 out.append({"constraint": cid, "problem": "undefined here (division by zero, square "
@@ -208,8 +219,12 @@ class Envelope:
         state = self.state(state)
         out: dict[str, object] = {f"P.{p.name}": p.value for p in self.spec.parameters.values()}
         variables = self.spec.variables
-        good = {k: v for k, v in state.items() if not reading_problem(variables[k], v)}
+        good = {k: v for k, v in state.items() if k in variables and not reading_problem(variables[k], v)}
         out.update(good)
+        if self.spec.collections and self.spec.layout is None:
+            from .members import usable
+            good.update(usable(self.spec, state))
+            out.update(usable(self.spec, state))          # C: the member list (all usable)
         for name, fn in self._define_fns.items():
             try:
                 v = fn(good)
@@ -217,6 +232,9 @@ class Envelope:
                 continue
             if not (isinstance(v, float) and v - v != 0):
                 out[name] = v
+        if self.spec.collections and self.spec.layout is None:
+            from .members import member_values
+            out.update(member_values(self, state, out))
         return out
 
     def says(self, cid: str, state: dict, values: dict | None = None) -> str:
@@ -228,7 +246,21 @@ class Envelope:
         c = self.spec.constraints[cid]
         if not c.says:
             return c.text
-        return render(c.says, values if values is not None else self.values(state))
+        values = values if values is not None else self.values(state)
+        if c.binders and self.spec.layout is None:
+            from .members import say_values
+            values = say_values(self, cid, values)
+        return render(c.says, values)
+
+
+def _plain_or_members(state: dict) -> bool:
+    """plain(), with member lists left to the runtime's reader (it checks them)."""
+    for v in state.values():
+        c = v.__class__
+        if c is not float and c is not int and c is not str and c is not bool and c is not list \
+                and v is not None:
+            return False
+    return True
 
 
 def load(path: str | Path, *, lenient: bool = False) -> Envelope:

@@ -8,14 +8,17 @@ from pathlib import Path
 
 from .digest import digests
 from .errors import SpecError
-from .ir import BOOL, INT, REAL, ExprError, Node, Scope, enum, parameters, parse, variables
-from .ir.parse import names_used
-from .spec import (Assumption, Behaviour, Constraint, Parameter, Problem, Property, Spec,
-                   Variable)
+from .ir import (BOOL, INT, QUANTIFIERS, REAL, ExprError, Node, Scope, enum, fields, parameters,
+                 parse, variables)
+from .ir.parse import MemberScope, names_used
+from .spec import (Assumption, Behaviour, Collection, Constraint, Parameter, Problem, Property,
+                   Spec, Variable)
 from .template import placeholders
 
 SECTIONS = {"envelope", "parameters", "state", "define", "constraints", "behaviours", "policy",
-            "properties", "assumptions", "lexicon"}
+            "properties", "assumptions", "lexicon", "collections"}
+COLLECTION_KEYS = {"max", "doc", "vars", "define", "absent"}
+MAX_MEMBERS = 256             # the largest `max` of a collection (docs/limits.md)
 VAR_KEYS = {"type", "unit", "range", "values", "actionable", "cost", "doc"}
 PARAM_KEYS = {"value", "unit", "range", "doc", "type"}
 CONSTRAINT_KEYS = {"holds", "says", "about", "doc"}
@@ -25,7 +28,7 @@ NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # how many of each a spec may declare (docs/limits.md): far above any real cell, low enough
 # that every engine's work stays bounded
 MAX_COUNT = {"behaviours": 256, "constraints": 2048, "define": 4096, "variables": 1024,
-             "properties": 256, "assumptions": 256}
+             "properties": 256, "assumptions": 256, "collections": 64}
 
 
 def canonical_digest(data: dict) -> str:
@@ -123,6 +126,10 @@ class _Loader:
             raise self.error("the envelope declares no state variables ([state.<group>])", "[state]")
         scope = Scope({v.name: v.type for v in variables_.values()},
                       {p.name: p.type for p in params.values()})
+        collections = self.collections(self.table(data, "collections"), scope, variables_)
+        self.collections_seen = collections
+        scope.collections = {c.name: MemberScope({f: v.type for f, v in c.fields.items()},
+                                                 c.defines) for c in collections.values()}
         defines, define_text = self.defines(self.table(data, "define"), scope, variables_)
         scope.define = lambda name: defines.get(name)
         constraints = self.constraints(self.table(data, "constraints"), scope, params, variables_,
@@ -139,10 +146,10 @@ class _Loader:
             raise self.error(f"unknown key {sorted(extra)[0]!r} in [policy]", "[policy]", "policy")
         btype = enum("behaviour", list(behaviours))
         pscope = Scope(scope.variables, scope.parameters, scope.define,
-                       {"decision": btype, "candidate": btype})
+                       {"decision": btype, "candidate": btype}, collections=scope.collections)
         properties = self.properties(data.get("properties", []), pscope)
         assumptions = self.assumptions(data.get("assumptions", []), scope)
-        self.integers(scope, params, variables_, defines, constraints, properties)
+        self.integers(scope, params, variables_, defines, constraints, properties, collections)
         lexicon = data.get("lexicon", {})
         if not isinstance(lexicon, dict):
             raise self.error("[lexicon] must be a table", "[lexicon]", "lexicon")
@@ -152,15 +159,19 @@ class _Loader:
                     variables=variables_, defines=defines, define_text=define_text,
                     constraints=constraints, behaviours=behaviours, nominal=nominal,
                     properties=properties, assumptions=assumptions, lexicon=lexicon,
-                    problems=self.problems, raw=data, source=self.text)
+                    problems=self.problems, raw=data, source=self.text, collections=collections)
 
-    def integers(self, scope, params, variables_, defines, constraints, properties) -> None:
+    def integers(self, scope, params, variables_, defines, constraints, properties,
+                 collections=None) -> None:
         """Integer arithmetic must stay within 2**53 over the declared ranges: beyond, the
         float64 controller and the exact solvers would compute different numbers."""
         from .ir.passes.intervals import Intervals
         from .ir import iter_nodes
-        iv = Intervals({v.name: v.range for v in variables_.values() if v.range is not None},
-                       {p.name: p.value for p in params.values()})
+        ranges = {v.name: v.range for v in variables_.values() if v.range is not None}
+        for c in (collections or {}).values():
+            ranges.update({v.name: v.range for v in c.fields.values() if v.range is not None})
+        iv = Intervals(ranges, {p.name: p.value for p in params.values()},
+                       {c.name: c.max for c in (collections or {}).values()})
         items = [(f"[define].{k}", "define", k, n) for k, n in defines.items()]
         items += [(f"[constraints.{c.id}] holds", f"constraints.{c.id}", "holds", c.holds)
                   for c in constraints.values()]
@@ -269,10 +280,10 @@ class _Loader:
             raise self.error(f"range [{rng[0]}, {rng[1]}] is empty (low > high)", where, header, key)
         return (rng[0], rng[1])
 
-    def variables(self, groups: dict) -> dict[str, Variable]:
+    def variables(self, groups: dict, header_of=lambda group: f"state.{group}") -> dict[str, Variable]:
         out = {}
         for group, table in groups.items():
-            header = f"state.{group}"
+            header = header_of(group)
             self.check_name(group, f"[{header}]", header, None)
             if not isinstance(table, dict):
                 raise self.error("a state group must be a table of variables", f"[{header}]", header)
@@ -322,6 +333,93 @@ class _Loader:
                                      spec.get("doc", ""))
         return out
 
+    def collections(self, table: dict, scope: Scope, variables_) -> dict[str, Collection]:
+        """`[collections.NAME]`: max, doc, vars (as a state group's), per-member define."""
+        out: dict[str, Collection] = {}
+        groups = {v.group for v in variables_.values()}
+        mscopes: dict[str, MemberScope] = {}
+        for name, spec in table.items():
+            header, where = f"collections.{name}", f"[collections.{name}]"
+            self.check_name(name, where, header, None)
+            if name in groups:
+                raise self.error(f"collection {name!r} has the name of a state group", where, header)
+            if not isinstance(spec, dict):
+                raise self.error("a collection is a table with max, vars and define", where, header)
+            bad = set(spec) - COLLECTION_KEYS
+            if bad:
+                raise self.error(f"unknown key {sorted(bad)[0]!r} (known: "
+                                 f"{', '.join(sorted(COLLECTION_KEYS))})", where, header)
+            size = spec.get("max")
+            if isinstance(size, bool) or not isinstance(size, int) or not 0 <= size <= MAX_MEMBERS:
+                raise self.error(f"max (the most members a state may hold) must be an integer "
+                                 f"from 0 to {MAX_MEMBERS}, got {_text(size)}", where, header, "max")
+            self.text_field(spec, "doc", where, header, None)
+            absent = spec.get("absent", "missing")
+            if absent not in ("missing", "empty"):
+                raise self.error(f"absent must be \"missing\" (a state without the list is a bad "
+                                 f"reading: fail-safe) or \"empty\" (no members), got {_text(absent)}",
+                                 where, header, "absent")
+            vars_ = spec.get("vars", {})
+            if not isinstance(vars_, dict):
+                raise self.error("vars must be a table of variables", where, f"{header}.vars")
+            for f in vars_:
+                if f == "id":
+                    raise self.error("`id` names the member itself (its key in a state); give "
+                                     "the field another name", f"[{header}.vars].id",
+                                     f"{header}.vars", "id")
+            fields_ = self.variables({name: vars_}, lambda g: f"collections.{g}.vars")
+            fields_ = {v.name.split(".", 1)[1]: v for v in fields_.values()}
+            mscope = MemberScope({f: v.type for f, v in fields_.items()})
+            mscopes[name] = mscope
+            dtable = spec.get("define", {})
+            if not isinstance(dtable, dict):
+                raise self.error("define must be a table of expressions", where, f"{header}.define")
+            dheader = f"{header}.define"
+            for d, text in dtable.items():
+                self.check_name(d, f"[{dheader}].{d}", dheader, d)
+                if d in fields_ or d == "id":
+                    raise self.error(f"per-member definition {d!r} has the name of a field",
+                                     f"[{dheader}].{d}", dheader, d)
+                if not isinstance(text, str):
+                    raise self.error("a definition is an expression string", f"[{dheader}].{d}",
+                                     dheader, d)
+            order = self.order({d: names_used(t) | _attributes(t) for d, t in dtable.items()},
+                               dtable, dheader)
+            sub = Scope(scope.variables, scope.parameters, collections=mscopes,
+                        binders={"self": name})
+            for d in order:
+                mscope.defines[d] = self.expr(dtable[d], sub, f"[{dheader}].{d}", dheader, d)
+            out[name] = Collection(name, size, fields_, {d: mscope.defines[d] for d in dtable},
+                                   dict(dtable), spec.get("doc", ""), absent)
+        return out
+
+    def order(self, uses: dict[str, set], table: dict, header: str) -> list[str]:
+        """Names in dependency order (iteratively); a cycle is an error naming it."""
+        uses = {name: uses[name] & table.keys() for name in table}
+        order: list[str] = []
+        state: dict[str, int] = {}
+        for start in table:
+            if state.get(start):
+                continue
+            path = [(start, iter(sorted(uses[start])))]
+            state[start] = 1
+            while path:
+                name, it = path[-1]
+                nxt = next(it, None)
+                if nxt is None:
+                    path.pop()
+                    state[name] = 2
+                    order.append(name)
+                elif state.get(nxt) == 1:
+                    names = [p[0] for p in path]
+                    cycle = " -> ".join(names[names.index(nxt):] + [nxt])
+                    raise self.error(f"definition refers to itself ({cycle})", f"[{header}].{nxt}",
+                                     header, nxt, expr=table[nxt])
+                elif not state.get(nxt):
+                    state[nxt] = 1
+                    path.append((nxt, iter(sorted(uses[nxt]))))
+        return order
+
     def defines(self, table: dict, scope: Scope, variables_) -> tuple[dict[str, Node], dict[str, str]]:
         done: dict[str, Node] = {}
         groups = {v.group for v in variables_.values()}
@@ -330,6 +428,9 @@ class _Loader:
             self.check_name(name, f"[define].{name}", "define", name)
             if name in groups:
                 raise self.error(f"definition {name!r} has the name of a state group",
+                                 f"[define].{name}", "define", name)
+            if name in scope.collections:
+                raise self.error(f"definition {name!r} has the name of a collection",
                                  f"[define].{name}", "define", name)
             if not isinstance(table[name], str):
                 raise self.error("a definition is an expression string", f"[define].{name}",
@@ -359,7 +460,7 @@ class _Loader:
                 elif not state.get(nxt):
                     state[nxt] = 1
                     path.append((nxt, iter(sorted(uses[nxt]))))
-        sub = Scope(scope.variables, scope.parameters, done.get)
+        sub = Scope(scope.variables, scope.parameters, done.get, collections=scope.collections)
         for name in order:
             done[name] = self.expr(table[name], sub, f"[define].{name}", "define", name)
         return {name: done[name] for name in table}, dict(table)
@@ -383,12 +484,15 @@ class _Loader:
             if node.type.kind != "bool":
                 raise self.error(f"holds must be a condition, got a {node.type} expression",
                                  where + " holds", header, "holds", expr=spec["holds"])
+            binders = outer_binders(node)
             says = spec.get("says")
             if says is not None:
                 if not isinstance(says, str):
                     raise self.error("says must be a string template", where + " says", header, "says")
                 try:
                     for name, fmt in placeholders(says):
+                        if self.member_placeholder(name, binders, where, header, says):
+                            continue
                         if (name not in variables_ and name not in defines
                                 and not (name.startswith("P.") and name[2:] in params)):
                             raise self.error(f"template names {{{name}}}, which is no variable, "
@@ -406,8 +510,23 @@ class _Loader:
                     raise self.error(f"about names {a!r}, which is no variable or definition",
                                      where + " about", header, "about", needle=a)
             out[cid] = Constraint(cid, node, spec["holds"], says, tuple(about), spec.get("doc", ""),
-                                  variables(node), parameters(node))
+                                  variables(node), parameters(node), fields(node), binders)
         return out
+
+    def member_placeholder(self, name: str, binders, where, header, says) -> bool:
+        """`{w}` (the binding member's id) or `{w.field}` of a member the constraint's
+        outermost quantifiers bind; False when name is no member's."""
+        head, _, attr = name.partition(".")
+        bound = dict(binders)
+        if head not in bound:
+            return False
+        coll = self.collections_seen.get(bound[head])
+        if attr and (coll is None or (attr not in coll.fields and attr not in coll.defines)):
+            known = ", ".join([*coll.fields, *coll.defines]) if coll else ""
+            raise self.error(f"template names {{{name}}}, but `{attr}` is no field or definition "
+                             f"of {bound[head]}'s members (known: {known})", where + " says",
+                             header, "says", expr=says)
+        return True
 
     def behaviours(self, table: dict, constraints) -> dict[str, Behaviour]:
         if not table:
@@ -522,7 +641,7 @@ def _degree(root: Node, memo: dict) -> int:
         if n in memo:
             continue
         a = [memo[x] for x in n.args]
-        if n.op == "var":
+        if n.op in ("var", "field"):
             d = 1 if n.type.numeric else 0
         elif n.op in ("mul", "div"):
             d = a[0] + a[1]
@@ -534,6 +653,35 @@ def _degree(root: Node, memo: dict) -> int:
             d = max(a, default=0)
         memo[n] = min(d, 10 ** 6)
     return memo[root]
+
+
+def outer_binders(root: Node) -> tuple[tuple[str, str], ...]:
+    """(member name, collection) of the quantifiers not inside another quantifier, in the
+    order they are met."""
+    out: dict[tuple[str, str], None] = {}
+    stack, seen = [root], set()
+    while stack:
+        n = stack.pop()
+        if n in seen:
+            continue
+        seen.add(n)
+        if n.op in QUANTIFIERS:
+            out[n.value] = None
+            continue
+        stack.extend(reversed(n.args))
+    return tuple(out)
+
+
+def _attributes(text: str) -> set[str]:
+    """`self.NAME` attribute names an expression mentions (per-member definition order)."""
+    import ast as _ast
+    from .ir.parse import syntax
+    try:
+        tree = syntax(text)
+    except ExprError:
+        return set()
+    return {n.attr for n in _ast.walk(tree) if isinstance(n, _ast.Attribute)
+            and isinstance(n.value, _ast.Name) and n.value.id == "self"}
 
 
 def _text(value, limit: int = 60) -> str:

@@ -174,13 +174,16 @@ DEFS = {
     },
     "collection": {
         "type": "object", "additionalProperties": False, "required": ["max"],
-        "description": "coming: a varying number of like entities (workers, forklifts)",
+        "description": "a varying number of like entities (workers, forklifts)",
         "properties": {
             "max": {"type": "integer", "minimum": 0,
                     "description": "the most members a state may hold"},
             "doc": DOC,
             "vars": _table_of(_ref("variable"), "each member's variables, as in [state.GROUP]"),
             "define": _table_of(_ref("expression"), "per-member definitions; self is the member"),
+            "absent": {"enum": ["missing", "empty"],
+                       "description": "a state without the member list: a missing reading "
+                                      "(fail-safe, the default) or no members"},
         },
     },
 }
@@ -216,7 +219,7 @@ def spec_schema() -> dict:
             "assumptions": {"type": "array", "items": _ref("assumption")},
             "properties": {"type": "array", "items": _ref("property")},
             "lexicon": _ref("lexicon"),
-            "collections": _table_of(_ref("collection"), "coming: collections of like entities"),
+            "collections": _table_of(_ref("collection"), "collections of like entities"),
             "time": {"type": "object", "additionalProperties": False,
                      "description": "coming: the tick intervals prove covers",
                      "properties": {"dt": {**_ref("range"), "items": {"type": "number",

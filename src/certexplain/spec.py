@@ -47,6 +47,14 @@ class Constraint:
     doc: str = ""
     variables: frozenset[str] = frozenset()
     parameters: frozenset[str] = frozenset()
+    members: frozenset[tuple[str, str]] = frozenset()   # (collection, field) it reads
+    binders: tuple[tuple[str, str], ...] = ()           # (member name, collection) of its
+                                                        # outermost quantifiers ({w} in says)
+
+    @property
+    def collections(self) -> frozenset[str]:
+        """The collections whose members it reads."""
+        return frozenset(c for c, _ in self.members)
 
 
 @dataclass(frozen=True)
@@ -72,6 +80,20 @@ class Assumption:
     holds: Node
     text: str
     doc: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Collection:
+    """`[collections.NAME]`: 0..max like members (workers, forklifts), each with the same
+    fields, and per-member definitions (IR over the member `self`)."""
+    name: str
+    max: int
+    fields: dict[str, Variable]              # field name -> Variable named "NAME.field"
+    defines: dict[str, Node] = field(default_factory=dict)
+    define_text: dict[str, str] = field(default_factory=dict)
+    doc: str = ""
+    absent: str = "missing"                  # a state without the list: "missing" (a bad
+                                             # reading, fail-safe) or "empty" (no members)
 
 
 @dataclass(frozen=True)
@@ -103,6 +125,8 @@ class Spec:
     raw: dict = field(default_factory=dict)
     source: str = ""
     vocabulary_digest: str = ""          # [lexicon], docs, says/about (certexplain.digest)
+    collections: dict[str, Collection] = field(default_factory=dict)
+    layout: object = None                # an instance's member slots (certexplain.members)
 
     @property
     def terminal(self) -> str | None:

@@ -38,6 +38,18 @@ class Unrepresentable:
         return hash(self.text)
 
 
+class BadReading:
+    """A reading known to be unusable, with the reason (e.g. a collection's member list that
+    holds more than `max` members, as its count reaches the solvers)."""
+    __slots__ = ("problem",)
+
+    def __init__(self, problem: str):
+        self.problem = problem
+
+    def __repr__(self) -> str:
+        return f"<unusable: {self.problem}>"
+
+
 def shorten(text: str, limit: int = 40) -> str:
     """A long literal cut to its ends, with its length: '123456789012…567890 (4301 digits)'."""
     if len(text) <= limit:
@@ -161,7 +173,12 @@ def normalize(spec, state, source: str = "state") -> dict:
         flat = flatten(state) if any(isinstance(v, dict) for v in state.values()) else state
     except StateError as e:
         raise StateError(f"{source}: {e}") from None
-    unknown = [k for k in flat if k not in spec.variables]
+    if getattr(spec, "collections", None) and spec.layout is None:
+        from .members import fold
+        flat = fold(spec, flat, source)
+        unknown = [k for k in flat if k not in spec.variables and k not in spec.collections]
+    else:
+        unknown = [k for k in flat if k not in spec.variables]
     if unknown:
         raise StateError(f"{source}: {shorten(repr(unknown[0]))} names no variable of envelope "
                          f"{spec.id!r} (variables: {', '.join(spec.variables)})")
@@ -210,6 +227,8 @@ def reading_problem(var, value) -> str | None:
     kind = var.type.kind
     if value is None:
         return "missing"
+    if isinstance(value, BadReading):
+        return value.problem
     if kind in ("real", "int"):
         if isinstance(value, Unrepresentable):
             return f"{value!r} is beyond float64 (about ±1.8e308): not a usable number"
@@ -237,6 +256,11 @@ def reading_problem(var, value) -> str | None:
 def input_errors(spec, state: dict, names=None) -> list[dict]:
     """[{variable, problem, constraints}] for every unusable reading (fail-safe report)."""
     out = []
+    collections = getattr(spec, "collections", None)
+    if collections and spec.layout is None:
+        from .members import member_errors
+        out += member_errors(spec, state, names)
+        names = [n for n in (names if names is not None else spec.variables) if n in spec.variables]
     for name in (names if names is not None else spec.variables):
         var = spec.variables[name]
         problem = reading_problem(var, state.get(name))
@@ -257,4 +281,10 @@ def jsonable(value):
         return repr(value)
     if isinstance(value, int) and value.bit_length() > 1024:
         return show(value)
+    if isinstance(value, list):                   # a collection's members
+        return [jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, BadReading):
+        return repr(value)
     return value

@@ -114,6 +114,24 @@ class UnitWalker(Walker):
         v = self.spec.variables.get(n.value)
         return parse_unit(v.unit) if v is not None and v.type.numeric else None
 
+    def walk_field(self, n):
+        c = getattr(self.spec, "collections", {}).get(n.value[1])
+        v = c.fields.get(n.value[2]) if c is not None else None
+        return parse_unit(v.unit) if v is not None and v.type.numeric else None
+
+    def walk_count(self, n, a):
+        return LITERAL
+
+    def walk_sum(self, n, a):
+        return a
+
+    walk_qmin = walk_qmax = walk_sum
+
+    def walk_all(self, n, a):
+        return None
+
+    walk_any = walk_all
+
     def walk_param(self, n):
         p = self.spec.parameters[n.value]
         return parse_unit(p.unit) if p.type.numeric else None
@@ -230,7 +248,7 @@ def _condition_unit(root: Node, w: UnitWalker):
         n, ready = stack.pop()
         if n in memo:
             continue
-        if n.op in ("and", "or", "implies", "not"):
+        if n.op in ("and", "or", "implies", "not", "all", "any"):
             if not ready:
                 stack.append((n, True))
                 stack.extend((a, False) for a in n.args if a not in memo)
@@ -255,13 +273,19 @@ def _atom_unit(n: Node, w: UnitWalker):
     return _ATOM
 
 
+def _field_var(spec, n: Node):
+    c = getattr(spec, "collections", {}).get(n.value[1])
+    return c.fields.get(n.value[2]) if c is not None else None
+
+
 def _display(spec, node: Node, unit) -> str | None:
     if unit is None or unit is _ATOM:
         return None
     texts = []
     for n in iter_nodes(node):
         x = (spec.variables.get(n.value) if n.op == "var" else
-             spec.parameters.get(n.value) if n.op == "param" else None)
+             spec.parameters.get(n.value) if n.op == "param" else
+             _field_var(spec, n) if n.op == "field" else None)
         if x is not None and x.unit is not None and parse_unit(x.unit) == unit:
             texts.append(x.unit.strip())
     if len(set(texts)) == 1:

@@ -11,16 +11,24 @@ whose evaluation meets a non-finite value is violated (-inf). A non-finite value
 hide where it is absorbed (a comparison, min/max, a division's denominator); the code
 checks exactly there, and only where the operand's enclosure over the declared ranges
 leaves the float64 range (usually nowhere), and then checks the margin itself.
+
+Collections: a state lists each collection's present members (`"workers": [{...}, ...]`);
+one generated reader per collection validates them (at most `max`, distinct ids, every
+field a valid reading) into one column list per field, and a quantifier is a loop over the
+present members (`for x, y in zip(cx, cy): ...`), its body's code inside. A bad member list
+makes every constraint reading the collection violated; a bad field, every constraint
+reading that field. An empty `all` is +inf (it holds), an empty `any` -inf.
 """
 from __future__ import annotations
 
 import math
 from typing import Callable
 
-from ..ir import Node, margin, variables
+from ..ir import QUANTIFIERS, Node, fields, margin, variables
+from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
 from ..ir.passes.intervals import may_overflow
-from ..state import is_integral, is_number
+from ..state import is_integral, is_number, reading
 
 NEG_INF = float("-inf")
 TINY = -5e-324                      # the margin of a strict comparison at equality
@@ -42,15 +50,22 @@ TABLE = {
     "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
     "finite": "-_MAXF <= {0} <= _MAXF",
 }
-_ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max"})
+_ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max", "qmin", "qmax"})
+_INIT = {"all": "True", "any": "False", "count": "0", "qmin": "_INF", "qmax": "_NINF"}
+_STEP = {"all": "if not {b}: {t} = False", "any": "if {b}: {t} = True", "count": "if {b}: {t} += 1",
+         "sum": "{t} = {t} + {b}", "qmin": "if {b} < {t}: {t} = {b}",
+         "qmax": "if {b} > {t}: {t} = {b}"}
 
 
 class _Codegen:
     """Emits statements computing IR nodes into temporaries, block by block."""
 
     def __init__(self, locals_: dict[str, str], guarded: Callable[[Node], bool], lazy: bool,
-                 literal: Callable[[Node], str] = lambda n: repr(n.value)):
+                 literal: Callable[[Node], str] = lambda n: repr(n.value),
+                 columns: dict | None = None, sizes: dict | None = None):
         self.locals, self.guarded, self.lazy, self.literal = locals_, guarded, lazy, literal
+        self.columns = columns or {}          # (collection, field) -> the column list's name
+        self.sizes = sizes or {}              # collection -> the name of its member count
         self.lines: list[str] = []
         self.count = 0
 
@@ -73,6 +88,8 @@ class _Codegen:
             if n.op == "var":
                 avail[n] = self.locals[n.value]
                 continue
+            if n.op == "field":
+                raise NotImplementedError(f"member field {n.value[0]}.{n.value[2]} outside its quantifier")
             kids = self.strict_args(n)
             if not ready and any(k not in avail for k in kids):
                 stack.append((n, True))
@@ -84,6 +101,8 @@ class _Codegen:
     def strict_args(self, n: Node) -> tuple[Node, ...]:
         if n.op == "ite":
             return n.args[:1]
+        if n.op in QUANTIFIERS:
+            return ()
         if self.lazy and n.op in ("and", "or", "implies"):
             return n.args[:1]
         return n.args
@@ -92,7 +111,40 @@ class _Codegen:
         if self.guarded(node):
             self.lines.append(f"{ind}if {name} - {name}: raise _Undefined")
 
+    def quantify(self, n: Node, avail: dict[Node, str], ind: str) -> str:
+        """A loop over the present members: the body's code inside, one accumulator."""
+        op, t = n.op, self.temp()
+        binder, cname = n.value
+        body = n.args[0]
+        mine = sorted({m for m in _nodes(body) if m.op == "field" and m.value[:2] == n.value},
+                      key=lambda m: m.value[2])
+        init = _INIT.get(op) or ("0" if n.type.kind == "int" else "0.0")
+        self.lines.append(f"{ind}{t} = {init}")
+        inner = dict(avail)
+        names = []
+        for m in mine:
+            names.append(self.temp())
+            inner[m] = names[-1]
+        if not mine:
+            head = f"for _ in range({self.sizes[cname]}):"
+        elif len(mine) == 1:
+            head = f"for {names[0]} in {self.columns[(cname, mine[0].value[2])]}:"
+        else:
+            cols = ", ".join(self.columns[(cname, m.value[2])] for m in mine)
+            head = f"for {', '.join(names)} in zip({cols}):"
+        self.lines.append(ind + head)
+        start = len(self.lines)
+        b = self.value(body, inner, ind + "    ")
+        if op in _ABSORBING:
+            self.check(b, body, ind + "    ")
+        self.lines.append(ind + "    " + _STEP[op].format(b=b, t=t))
+        if len(self.lines) == start:
+            self.lines.append(ind + "    pass")
+        return t
+
     def emit(self, n: Node, avail: dict[Node, str], ind: str) -> str:
+        if n.op in QUANTIFIERS:
+            return self.quantify(n, avail, ind)
         op, t = n.op, self.temp()
         if op == "ite":
             c = avail[n.args[0]]
@@ -154,14 +206,78 @@ def _valid_code(var, local: str, enum_set: str) -> str:
     return f"{local}.__class__ is str and {local} in {enum_set}"
 
 
-GLOBALS = {"_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
+GLOBALS = {"_NONE": [], "_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
            "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
-           "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str}}
+           "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str,
+                            "len": len, "range": range, "list": list, "dict": dict}}
 
 
 def _guard(lowering: Lowering) -> Callable[[Node], bool]:
+    """Nodes whose value may overflow; a min / max over members is infinite only when
+    there are none (its members' values are checked where the loop absorbs them)."""
     iv = lowering.intervals.walk
-    return lambda n: n.type.numeric and may_overflow(iv(n))
+    return lambda n: n.type.numeric and may_overflow(iv(n)) and not may_be_infinite(n)
+
+
+def _nodes(root: Node):
+    from ..ir import iter_nodes
+    return iter_nodes(root)
+
+
+def _reader(spec, k: int, coll) -> tuple[str, dict]:
+    """Source of `_R{k}(members) -> (ok, n, columns, field oks)` for one collection: the
+    members list checked (a list of at most max objects with distinct ids) and one column per
+    field, each field's validity over every member. A key that names no field is bad input
+    (StateError), as for a state's own keys."""
+    names = list(coll.fields)
+    nf = len(names)
+    ns = {"_K": frozenset(names) | {"id"}, "_MAX": coll.max,
+          "_BAD": (False, 0, tuple([] for _ in names), (False,) * nf)}
+    lines = [f"def _R{k}(ws):",
+             "    if ws.__class__ is not list or len(ws) > _MAX:",
+             "        return _BAD"]
+    for j in range(nf):
+        lines.append(f"    c{j} = []")
+    if nf:
+        lines.append(f"    {' = '.join(f'o{j}' for j in range(nf))} = True")
+    lines += ["    ids = None",
+              "    for m in ws:",
+              "        if m.__class__ is not dict:",
+              "            return _BAD",
+              "        if not _K.issuperset(m):",
+              f"            _unknown({coll.name!r}, m, _K)",
+              "        if 'id' in m:",
+              "            if ids is None:",
+              "                ids = []",
+              "            ids.append(m['id'])"]
+    for j, f in enumerate(names):
+        var = coll.fields[f]
+        lines.append(f"        v = m.get({f!r}, _M)")
+        if var.type.kind in ("real", "int"):
+            lines.append("        if v.__class__ is not float and v.__class__ is not int:")
+            lines.append("            v = _reading(v)")
+        if var.type.kind == "enum":
+            ns[f"_S{j}"] = frozenset(var.type.values)
+        lines.append(f"        if not ({_valid_code(var, 'v', f'_S{j}')}):")
+        lines.append(f"            o{j} = False")
+        lines.append(f"        c{j}.append(v)")
+    lines += ["    if ids is not None and not _ids_ok(ids):",
+              "        return _BAD",
+              f"    return True, len(ws), ({''.join(f'c{j}, ' for j in range(nf))}), "
+              f"({''.join(f'o{j}, ' for j in range(nf))})"]
+    return "\n".join(lines), ns
+
+
+def _unknown(cname: str, m: dict, known) -> None:
+    from ..errors import StateError
+    bad = sorted(str(x) for x in m if x not in known)
+    raise StateError(f"{cname}: member key {bad[0]!r} names no field (fields: "
+                     f"{', '.join(sorted(k for k in known if k != 'id'))}, and id)")
+
+
+def _ids_ok(ids) -> bool:
+    from ..members import valid_id
+    return all(valid_id(i) for i in ids) and len(set(ids)) == len(ids)
 
 
 def _strict_nodes(root: Node) -> set[Node]:
@@ -172,7 +288,8 @@ def _strict_nodes(root: Node) -> set[Node]:
         if n in seen:
             continue
         seen.add(n)
-        stack.extend(n.args[:1] if n.op == "ite" else n.args)
+        if n.op not in QUANTIFIERS:                   # a body runs only for present members
+            stack.extend(n.args[:1] if n.op == "ite" else n.args)
     return seen
 
 
@@ -186,21 +303,36 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
     vlocal = {name: f"v{i}" for i, name in enumerate(names)}
     okname = {name: f"ok{i}" for i, name in enumerate(names)}
     margins = {cid: lowering.margin(c.holds) for cid, c in spec.constraints.items()}
-    gen = _Codegen(vlocal, _guard(lowering), lazy=False)
+    colls = spec.collections if spec.layout is None else {}
+    columns, sizes, readers = {}, {}, []
+    for k, (cname, coll) in enumerate(colls.items()):
+        okname[cname] = f"okc{k}"
+        sizes[cname] = f"n{k}"
+        for j, f in enumerate(coll.fields):
+            columns[(cname, f)] = f"q{k}_{j}"
+            okname[f"{cname}.{f}"] = f"okq{k}_{j}"
+        readers.append(_reader(spec, k, coll))
+    gen = _Codegen(vlocal, _guard(lowering), lazy=False, columns=columns, sizes=sizes)
     lines = gen.lines
     lines += ["def evaluate(s):", "    g = s.get"]
     for i, name in enumerate(names):
         v = vlocal[name]
         lines.append(f"    {v} = g({name!r}, _M)")
         lines.append(f"    {okname[name]} = {_valid_code(spec.variables[name], v, f'_S{i}')}")
-    oks = [okname[n] for n in names]
-    lines.append(f"    bad = None if ({' and '.join(oks)}) else "
-                 f"[n for n, k in zip({tuple(names)!r}, ({', '.join(oks)},)) if not k]")
+    checked = list(names)
+    for k, (cname, coll) in enumerate(colls.items()):
+        fs = list(coll.fields)
+        lines.append(f"    okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(len(fs)))}), "
+                     f"({''.join(f'okq{k}_{j}, ' for j in range(len(fs)))}) = _R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
+        checked += [cname] + [f"{cname}.{f}" for f in fs]
+    oks = [okname[n] for n in checked]
+    lines.append(f"    bad = None if ({' and '.join(oks) or 'True'}) else "
+                 f"[n for n, k in zip({tuple(checked)!r}, ({', '.join(oks)},)) if not k]")
     shared = _shared(margins)
     avail: dict[Node, str] = {}
     flags: dict[Node, str] = {}
     for j, node in enumerate(shared):
-        deps = [okname[v] for v in sorted(variables(node))]
+        deps = [okname[v] for v in sorted(variables(node))] + _member_deps(node, okname)
         deps += [flags[h] for h in shared[:j] if h in _strict_nodes(node)]
         flag = f"h{j}"
         lines.append(f"    if {' and '.join(deps) or 'True'}:")
@@ -214,12 +346,13 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
     outs = []
     for k, (cid, m) in enumerate(margins.items()):
         strict = _strict_nodes(m)
-        deps = [okname[v] for v in sorted(spec.constraints[cid].variables)]
+        deps = [okname[v] for v in sorted(spec.constraints[cid].variables)] + _member_deps(m, okname)
         deps += [flags[h] for h in shared if h in strict]
         lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:"]
         name = gen.value(m, {h: avail[h] for h in shared if h in strict}, "            ")
+        top = "<=" if may_be_infinite(m) else "<"         # an empty all() is +inf: it holds
         lines += [f"            m{k} = {name}", "        except _E:", f"            m{k} = _NINF",
-                  f"        if not -_INF < m{k} < _INF:", f"            m{k} = _NINF",
+                  f"        if not -_INF < m{k} {top} _INF:", f"            m{k} = _NINF",
                   "    else:", f"        m{k} = _NINF"]
         outs.append(f"m{k}")
     lines.append(f"    return ({', '.join(outs)}{',' if len(outs) == 1 else ''}), bad")
@@ -228,8 +361,20 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
     for i, name in enumerate(names):
         if spec.variables[name].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[name].type.values)
-    exec(compile(source, f"<certexplain:{spec.id}>", "exec"), ns)
+    for k, (text, rns) in enumerate(readers):
+        local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
+        exec(compile(text, f"<certexplain-members:{spec.id}:{k}>", "exec"), local)
+        ns[f"_R{k}"] = local[f"_R{k}"]
+        source += "\n\n" + text
+    exec(compile(source if not readers else "\n".join(lines), f"<certexplain:{spec.id}>", "exec"), ns)
     return ns["evaluate"], tuple(margins), source
+
+
+def _member_deps(node: Node, okname: dict) -> list[str]:
+    """The validity flags of the member lists and fields a node reads."""
+    read = fields(node)
+    out = [okname[c] for c in sorted({c for c, _ in read}) if c in okname]
+    return out + [okname[f"{c}.{f}"] for c, f in sorted(read) if f"{c}.{f}" in okname]
 
 
 def _shared(margins: dict[str, Node]) -> list[Node]:
@@ -273,9 +418,16 @@ def compile_expr(node: Node, spec, *, lazy: bool = False,
     node = lowering.prepare(node)
     names = sorted(variables(node))
     loc = {n: f"v{i}" for i, n in enumerate(names)}
-    gen = _Codegen(loc, _guard(lowering), lazy=lazy)
+    read = sorted(fields(node))
+    colls = sorted({c for c, _ in read} | {n.value[1] for n in _nodes(node) if n.op in QUANTIFIERS})
+    columns = {cf: f"q{i}" for i, cf in enumerate(read)}
+    sizes = {c: f"n{i}" for i, c in enumerate(colls)}
+    gen = _Codegen(loc, _guard(lowering), lazy=lazy, columns=columns, sizes=sizes)
     body = gen.value(node, {}, "    ")
-    src = ["def f(s):"] + [f"    {loc[n]} = s[{n!r}]" for n in names] + gen.lines + [f"    return {body}"]
+    src = ["def f(s):"] + [f"    {loc[n]} = s[{n!r}]" for n in names]
+    src += [f"    {sizes[c]} = len(s[{c!r}])" for c in colls]
+    src += [f"    {columns[(c, f)]} = [m[{f!r}] for m in s[{c!r}]]" for c, f in read]
+    src += gen.lines + [f"    return {body}"]
     ns = dict(GLOBALS)
     exec(compile("\n".join(src), "<certexplain:expr>", "exec"), ns)
     return ns["f"]

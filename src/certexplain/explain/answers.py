@@ -36,6 +36,11 @@ def constraint_fact(env, cid: str, values: dict, margins: dict) -> ConstraintFac
     """Gather what a constraint reads in a state (values from env.values)."""
     c = env.spec.constraints[cid]
     reads = {v: values.get(v) for v in env.spec.variables if v in c.variables}
+    if c.members:                                   # every present member's fields it reads
+        for k, v in values.items():
+            head, _, f = k.rpartition(".")
+            if head.endswith("]") and (head.split("[", 1)[0], f) in c.members:
+                reads[k] = v
     for name in env.spec.defines:
         if name in c.about or _mentions(c.says, name):
             reads.setdefault(name, values.get(name))
@@ -66,10 +71,12 @@ class WhyAnswer:
     input_errors: list = field(default_factory=list)
     note: str = ""
     constraints: dict[str, ConstraintFact] = field(default_factory=dict)
+    members: dict[str, list[str]] = field(default_factory=dict)   # constraint -> member ids
 
     def to_json(self) -> dict:
         return {"behaviour": self.behaviour, "candidate": self.candidate, "request": self.request,
                 "binding": [f.id for f in self.binding], "active": [f.id for f in self.active],
+                "members": {k: list(v) for k, v in self.members.items()},
                 "constraints": {c: f.to_json() for c, f in self.constraints.items()},
                 "sufficient_reason": None if self.sufficient_reason is None else
                 {k: jsonable(v) for k, v in self.sufficient_reason.items()},
@@ -91,9 +98,11 @@ class WhyNotAnswer:
     text: str
     counterfactual: dict | None = None
     input_errors: list = field(default_factory=list)
+    members: dict[str, list[str]] = field(default_factory=dict)   # constraint -> member ids
 
     def to_json(self) -> dict:
         return {"behaviour": self.behaviour, "decision": self.decision, "permitted": self.permitted,
+                "members": {k: list(v) for k, v in self.members.items()},
                 "violated": [{"constraint": f.id, "margin": _num(f.margin), "says": f.says,
                               "thresholds": f.thresholds,
                               "values": {k: jsonable(v) for k, v in f.values.items()}}

@@ -64,6 +64,10 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
                    timeout: float | None = DEFAULT_TIMEOUT, multistart: int = 4) -> CounterfactualAnswer:
     """The closest state permitting `target`, and up to k-1 alternatives: the optima of
     other regions (other variables moved, or another alternative of a disjunction)."""
+    if env.spec.collections and env.spec.layout is None:      # on this state's instance
+        from ..members import counterfactual as on_members
+        return on_members(env, state, target, metric=metric, k=k, timeout=timeout,
+                          multistart=multistart)
     if metric not in METRICS:
         raise QueryError(f"metric {metric!r} is not known (metrics: {', '.join(METRICS)})")
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:

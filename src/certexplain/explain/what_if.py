@@ -10,7 +10,7 @@ from ..state import reading_problem
 from .answers import WhatIfAnswer
 from .counterfactual import counterfactual
 
-_ASSIGN = re.compile(r"^\s*([A-Za-z_][\w.]*)\s*(\+=|-=|=)\s*(.*?)\s*$")
+_ASSIGN = re.compile(r"^\s*([A-Za-z_][\w.]*(?:\[[^\]=]*\][\w.]*)*)\s*(\+=|-=|=)\s*(.*?)\s*$")
 _TRUE, _FALSE = {"true", "yes", "1", "on"}, {"false", "no", "0", "off"}
 
 
@@ -87,6 +87,9 @@ def apply_changes(env, state: dict, changes) -> tuple[dict, dict]:
 def what_if(env, state: dict, changes, target: str | None = None, *, request: str | None = None,
             **options) -> WhatIfAnswer:
     """Decide in S' = state with `changes` (same P); with a target, reach it from S'."""
+    if env.spec.collections and env.spec.layout is None:      # member fields by key
+        from ..members import what_if as on_members
+        return on_members(env, state, changes, target, request=request, **options)
     state = env.state(state)
     if target is not None:
         env.check_behaviour(target, "target")

@@ -17,15 +17,27 @@ def why(env, state: dict, request: str | None = None, *, sufficient: bool = True
     binding = [facts[c] for c in d.binding]
     active = [facts[c] for c in d.active]
     reason, minimal, note = None, False, "not requested"
+    crowd = {}
+    if env.spec.collections:                       # members: on the instance of this state
+        from ..members import instance, slot_state, violating
+        crowd = violating(env, d, values)
     if sufficient:
-        r = sufficient_reason(env, state, d.candidate, d.behaviour, timeout=timeout)
+        if env.spec.collections:
+            r = sufficient_reason(instance(env, state), slot_state(env, state), d.candidate,
+                                  d.behaviour, timeout=timeout)
+            if r.facts is not None:
+                r.note = r.note or "for the members present"
+        else:
+            r = sufficient_reason(env, state, d.candidate, d.behaviour, timeout=timeout)
         reason, minimal, note = r.facts, r.minimal, r.note
     text = _text(env, d, binding, values, margins)
     if reason:
         given = ", ".join(f"{k} = {_exact(v)}" for k, v in reason.items())
         text += f" Proved: every state with {given} gets the same decision."
+        if crowd or env.spec.collections:
+            text = text[:-1] + " (with the same members present)."
     return WhyAnswer(d.behaviour, d.candidate, request, binding, active, reason, minimal, text,
-                     d.input_errors, note, constraints=facts)
+                     d.input_errors, note, constraints=facts, members=crowd)
 
 
 def previous(env, candidate: str, behaviour: str) -> str | None:

@@ -19,8 +19,17 @@ def why_not(env, state: dict, behaviour: str, *, cores: bool = True,
     violated = [constraint_fact(env, c, values, margins) for c in reqs if not margins[c] >= 0]
     permitted = not violated
     found, complete, fixable = [], True, True
+    crowd = {}
+    if env.spec.collections:                       # members: on the instance of this state
+        from ..members import instance, slot_state, violating
+        crowd = {c: ids for c, ids in violating(env, d, values).items() if c in reqs}
     if not permitted:
-        if cores:
+        if cores and env.spec.collections:
+            res = blocking_cores(instance(env, state), slot_state(env, state), behaviour,
+                                 timeout=timeout)
+            found, complete = res.cores, res.complete
+            fixable = False if found else (True if complete else None)
+        elif cores:
             res = blocking_cores(env, state, behaviour, timeout=timeout)
             found, complete = res.cores, res.complete
             fixable = False if found else (True if complete else None)
@@ -33,7 +42,7 @@ def why_not(env, state: dict, behaviour: str, *, cores: bool = True,
                    "python": f"env.counterfactual(state, {behaviour!r})"}
     text = _text(behaviour, d.behaviour, permitted, violated, found, fixable)
     return WhyNotAnswer(behaviour, d.behaviour, permitted, violated, found, complete, fixable, text,
-                        pointer, d.input_errors)
+                        pointer, d.input_errors, members=crowd)
 
 
 def _text(b, decision, permitted, violated, cores, fixable) -> str:

@@ -9,6 +9,9 @@ Ops
   add sub mul div neg abs sqrt min max  pow(value=int exponent)  strict(margin at equality)
   lt le gt ge eq ne                      (binary comparisons)
   and or (n-ary)  not  implies  ite(cond, then, else)
+  field(value=(binder, collection, name))   a field of the member a quantifier binds
+  all any count sum qmin qmax (value=(binder, collection); one argument, the body over the
+                                 bound member: collections, ir/passes/collections.py)
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ ARITH = frozenset({"add", "sub", "mul", "div", "neg", "abs", "sqrt", "min", "max
 COMPARE = frozenset({"lt", "le", "gt", "ge", "eq", "ne"})
 LOGIC = frozenset({"and", "or", "not", "implies"})
 LEAVES = frozenset({"const", "var", "param", "aux"})
+QUANTIFIERS = frozenset({"all", "any", "count", "sum", "qmin", "qmax"})
 FLIP = {"lt": "ge", "le": "gt", "gt": "le", "ge": "lt", "eq": "ne", "ne": "eq"}
 SYMBOL = {"add": "+", "sub": "-", "mul": "*", "div": "/", "lt": "<", "le": "<=", "gt": ">",
           "ge": ">=", "eq": "==", "ne": "!="}
@@ -82,6 +86,16 @@ def const(value, type_: Type | None = None) -> Node:
 
 def var(name: str, type_: Type) -> Node:
     return Node("var", (), name, type_)
+
+
+def field(binder: str, collection: str, name: str, type_: Type) -> Node:
+    """A field of the member bound to `binder` by an enclosing quantifier over `collection`."""
+    return Node("field", (), (binder, collection, name), type_)
+
+
+def quantifier(op: str, body: Node, binder: str, collection: str, type_: Type) -> Node:
+    """`op(body for binder in collection)`; op is one of QUANTIFIERS."""
+    return Node(op, (body,), (binder, collection), type_)
 
 
 def aux(name: str, type_: Type = REAL) -> Node:
@@ -182,6 +196,11 @@ def show(n: Node, limit: int = 2000) -> str:
             s = str(m.value)
         elif op == "param":
             s = f"P.{m.value}"
+        elif op == "field":
+            s = f"{m.value[0]}.{m.value[2]}"
+        elif op in QUANTIFIERS:
+            fn = {"qmin": "min", "qmax": "max"}.get(op, op)
+            s = f"{fn}({a[0]} for {m.value[0]} in {m.value[1]})"
         elif op in SYMBOL:
             s = f"({a[0]} {SYMBOL[op]} {a[1]})"
         elif op == "pow":
@@ -200,6 +219,6 @@ def show(n: Node, limit: int = 2000) -> str:
     return out[n]
 
 
-__all__ = ["Node", "const", "var", "aux", "show", "TRUE", "FALSE", "ZERO", "ONE", "conj", "disj",
+__all__ = ["Node", "const", "var", "aux", "field", "quantifier", "QUANTIFIERS", "show", "TRUE", "FALSE", "ZERO", "ONE", "conj", "disj",
            "neg_bool", "implies", "ite", "cmp", "interned", "ARITH", "COMPARE", "LOGIC", "LEAVES",
            "FLIP", "SYMBOL", "BOOL", "INT", "REAL"]

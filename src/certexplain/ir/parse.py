@@ -13,10 +13,13 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from ..errors import CertexplainError
-from .nodes import Node, const
+from .nodes import Node, const, field as member_field, quantifier
 from .types import BOOL, INT, REAL, STR, Type, join_numeric
+from .walk import iter_nodes, substitute
 
-FUNCTIONS = ("abs", "min", "max", "sqrt", "implies")
+FUNCTIONS = ("abs", "min", "max", "sqrt", "implies", "all", "any", "count", "sum")
+QUANTIFIER_OF = {"all": "all", "any": "any", "count": "count", "sum": "sum", "min": "qmin",
+                 "max": "qmax"}
 _BINOP = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
 _CMP = {ast.Lt: "lt", ast.LtE: "le", ast.Gt: "gt", ast.GtE: "ge", ast.Eq: "eq", ast.NotEq: "ne"}
 _CHAIN = {ast.Add: "sum", ast.Sub: "sum", ast.Mult: "product", ast.Div: "product"}
@@ -41,6 +44,14 @@ class ExprError(CertexplainError):
 
 
 @dataclass
+class MemberScope:
+    """What the parser knows of a collection: its members' fields and per-member
+    definitions (IR over the binder `self`, substituted for the binder at each use)."""
+    fields: dict[str, Type]
+    defines: dict[str, Node] = field(default_factory=dict)
+
+
+@dataclass
 class Scope:
     """What names an expression may use."""
     variables: dict[str, Type]
@@ -48,6 +59,8 @@ class Scope:
     define: Callable[[str], Node | None] = lambda name: None     # resolves a defined name
     extras: dict[str, Type] = field(default_factory=dict)          # e.g. decision, candidate
     allow_state: bool = True
+    collections: dict[str, MemberScope] = field(default_factory=dict)
+    binders: dict[str, str] = field(default_factory=dict)          # bound member -> collection
 
 
 def parse(text: str, scope: Scope, limits: Limits = LIMITS) -> Node:
@@ -102,6 +115,7 @@ def _check_shape(root: ast.AST, text: str, limits: Limits) -> None:
 class _Builder:
     def __init__(self, text: str, scope: Scope, limits: Limits):
         self.text, self.scope, self.limits = text, scope, limits
+        self.binders = dict(scope.binders)
 
     def fail(self, node: ast.AST, message: str):
         seg = ast.get_source_segment(self.text, node) or self.text
@@ -138,6 +152,13 @@ class _Builder:
 
     def b_Name(self, node: ast.Name) -> Node:
         name = node.id
+        if name in self.binders:
+            coll = self.scope.collections[self.binders[name]]
+            self.fail(node, f"`{name}` is a member of {self.binders[name]}; name one of its "
+                            f"fields ({', '.join(f'{name}.{f}' for f in [*coll.fields, *coll.defines])})")
+        if name in self.scope.collections:
+            self.fail(node, f"`{name}` is a collection; quantify over its members, e.g. "
+                            f"all(... for w in {name})")
         if name in self.scope.extras:
             return Node("var", (), name, self.scope.extras[name])
         d = self.scope.define(name)
@@ -154,6 +175,8 @@ class _Builder:
         if not isinstance(node.value, ast.Name):
             self.fail(node, "only `group.variable` and `P.parameter` are allowed here")
         group, attr = node.value.id, node.attr
+        if group in self.binders:
+            return self.member(node, group, attr)
         if group == "P":
             if attr not in self.scope.parameters:
                 self.fail(node, f"unknown parameter `P.{attr}` (known: "
@@ -166,10 +189,42 @@ class _Builder:
             self.fail(node, f"`{name}` is a state variable; only parameters may appear here")
         return Node("var", (), name, self.scope.variables[name])
 
+    def member(self, node: ast.Attribute, binder: str, attr: str) -> Node:
+        """`w.field` or `w.definition` of the member bound to w."""
+        cname = self.binders[binder]
+        coll = self.scope.collections[cname]
+        if attr in coll.fields:
+            return member_field(binder, cname, attr, coll.fields[attr])
+        if attr in coll.defines:
+            body = coll.defines[attr]
+            if binder == "self":
+                return body
+            inner = {n.value for n in iter_nodes(body) if n.op in QUANTIFIER_NAMES}
+            if (binder, cname) in inner:
+                self.fail(node, f"`{binder}` also names a member inside {cname}'s definition "
+                                f"`{attr}`; choose another name here")
+            return substitute(body, {n: member_field(binder, cname, n.value[2], n.type)
+                                     for n in iter_nodes(body)
+                                     if n.op == "field" and n.value[:2] == ("self", cname)})
+        known = [*coll.fields, *coll.defines]
+        self.fail(node, f"`{attr}` is not a field of {cname}'s members (known: "
+                        f"{', '.join(known) or 'none'})")
+
     # operators ------------------------------------------------------------
     def numeric(self, node: ast.AST, n: Node) -> Node:
         if not n.type.numeric:
             self.fail(node, f"expected a number, got {n.type}")
+        return n
+
+    def finite(self, node: ast.AST, n: Node) -> Node:
+        """A number arithmetic may use: not a min/max over members, which is +-inf when
+        there are none (compared directly it is exact; arithmetic on it is undefined)."""
+        self.numeric(node, n)
+        if may_be_infinite(n):
+            self.fail(node, f"`{self.seg(node)[:60]}` is infinite when the collection has no "
+                            "members (min is +inf, max is -inf), so arithmetic on it is "
+                            "undefined; compare it directly (min(...) >= P.d) or move the "
+                            "arithmetic inside (min(P.k * w.d for w in C))")
         return n
 
     def boolean(self, node: ast.AST, n: Node) -> Node:
@@ -186,18 +241,18 @@ class _Builder:
         while isinstance(spine[-1].left, ast.BinOp) and kind is not None \
                 and _CHAIN.get(type(spine[-1].left.op)) == kind:
             spine.append(spine[-1].left)
-        acc = self.numeric(spine[-1].left, self.build(spine[-1].left))
+        acc = self.finite(spine[-1].left, self.build(spine[-1].left))
         for step in reversed(spine):
             op = _BINOP.get(type(step.op))
             if op is None:
                 self.fail(step, f"operator `{type(step.op).__name__}` is not allowed")
-            b = self.numeric(step.right, self.build(step.right))
+            b = self.finite(step.right, self.build(step.right))
             t = REAL if op == "div" else join_numeric(acc.type, b.type)
             acc = Node(op, (acc, b), None, t)
         return acc
 
     def power(self, node: ast.BinOp) -> Node:
-        base = self.numeric(node.left, self.build(node.left))
+        base = self.finite(node.left, self.build(node.left))
         exp = node.right
         neg = isinstance(exp, ast.UnaryOp) and isinstance(exp.op, ast.USub)
         inner = exp.operand if neg else exp
@@ -216,7 +271,7 @@ class _Builder:
         if isinstance(node.op, ast.Not):
             return Node("not", (self.boolean(node.operand, a),), None, BOOL)
         if isinstance(node.op, (ast.USub, ast.UAdd)):
-            self.numeric(node.operand, a)
+            self.finite(node.operand, a)
             if isinstance(node.op, ast.UAdd):
                 return a
             if a.op == "const":
@@ -242,6 +297,8 @@ class _Builder:
     def compare(self, node, op, la, a: Node, lb, b: Node) -> Node:
         ta, tb = a.type, b.type
         if ta.numeric and tb.numeric:
+            if may_be_infinite(a) or may_be_infinite(b):
+                return split_comparison(op, a, b)
             return Node(op, (a, b), None, BOOL)
         if op not in ("eq", "ne"):
             self.fail(node, f"`{self.seg(node)}` orders values of type {ta} and {tb}; "
@@ -281,6 +338,14 @@ class _Builder:
         if node.keywords:
             self.fail(node, "keyword arguments are not allowed")
         fn, args = node.func.id, node.args
+        if fn in QUANTIFIER_OF and len(args) == 1 and isinstance(args[0], ast.GeneratorExp):
+            return self.quantify(node, QUANTIFIER_OF[fn], args[0])
+        if any(isinstance(a, (ast.ListComp, ast.SetComp, ast.GeneratorExp)) for a in args):
+            self.fail(node, f"write a quantifier as {fn}(E for w in COLLECTION): one generator, "
+                            "no brackets")
+        if fn in ("all", "any", "count", "sum"):
+            self.fail(node, f"{fn}(...) takes one generator over a collection's members, e.g. "
+                            f"{fn}(w.x > 0 for w in workers)")
         if any(isinstance(a, ast.Starred) for a in args):
             self.fail(node, "*arguments are not allowed")
         built = [self.build(a) for a in args]
@@ -291,6 +356,7 @@ class _Builder:
         for x, n in zip(args, built):
             self.numeric(x, n)
         if fn in ("abs", "sqrt"):
+            self.finite(args[0], built[0])
             if len(args) != 1:
                 self.fail(node, f"{fn}(x) takes exactly one argument")
             return Node(fn, tuple(built), None, REAL if fn == "sqrt" else built[0].type)
@@ -298,6 +364,97 @@ class _Builder:
             self.fail(node, f"{fn}(...) needs at least two arguments")
         t = INT if all(n.type.kind == "int" for n in built) else REAL
         return Node(fn, tuple(built), None, t)
+
+
+    def quantify(self, node: ast.Call, op: str, gen: ast.GeneratorExp) -> Node:
+        """all / any / count / sum / min / max (E for w in C): E over the member bound to w."""
+        if len(gen.generators) != 1:
+            self.fail(node, "a quantifier has one `for`: nest them as all(all(... for b in B) "
+                            "for a in A)")
+        comp = gen.generators[0]
+        if comp.ifs:
+            self.fail(node, "a quantifier takes no `if` filter: write the condition into it, "
+                            "e.g. all(implies(F, E) for w in C) or count(F and E for w in C)")
+        if not isinstance(comp.target, ast.Name):
+            self.fail(comp.target, "bind one member name: `for w in COLLECTION`")
+        if not isinstance(comp.iter, ast.Name) or comp.iter.id not in self.scope.collections:
+            known = ", ".join(self.scope.collections) or "none"
+            self.fail(comp.iter, f"`{self.seg(comp.iter)[:40]}` is not a collection (known: {known})")
+        w, cname = comp.target.id, comp.iter.id
+        self.check_binder(comp.target, w)
+        self.binders[w] = cname
+        try:
+            body = self.build(gen.elt)
+        finally:
+            del self.binders[w]
+        if op in ("all", "any", "count"):
+            self.boolean(gen.elt, body)
+            return quantifier(op, body, w, cname, INT if op == "count" else BOOL)
+        if op == "sum":
+            self.finite(gen.elt, body)
+        else:
+            self.numeric(gen.elt, body)
+        return quantifier(op, body, w, cname, body.type)
+
+    def check_binder(self, node: ast.AST, w: str) -> None:
+        s = self.scope
+        taken = None
+        if w in self.binders:
+            taken = f"it already names a member of {self.binders[w]} here"
+        elif w in s.collections:
+            taken = "it is a collection"
+        elif w == "P" or w in s.extras or w in FUNCTIONS or w in ("True", "False", "self"):
+            taken = "it is reserved"
+        elif s.define(w) is not None:
+            taken = "it is a definition"
+        elif any(v.startswith(w + ".") for v in s.variables):
+            taken = "it is a state group"
+        if taken:
+            self.fail(node, f"cannot name a member `{w}`: {taken}")
+
+
+QUANTIFIER_NAMES = frozenset(QUANTIFIER_OF.values())
+
+
+def may_be_infinite(n: Node) -> bool:
+    """Whether a number can be +-inf: a min / max over members (no members: +inf / -inf),
+    or min / max / `if` over such."""
+    if n.op in ("qmin", "qmax"):
+        return True
+    if n.op in ("min", "max"):
+        return any(may_be_infinite(a) for a in n.args)
+    if n.op == "ite":
+        return may_be_infinite(n.args[1]) or may_be_infinite(n.args[2])
+    return False
+
+
+_SWAP = {"lt": "gt", "le": "ge", "gt": "lt", "ge": "le"}
+
+
+def split_comparison(op: str, a: Node, b: Node) -> Node:
+    """A comparison with a possibly infinite side as the same condition over finite
+    comparisons: `min(E for w in C) >= b` is `all(E >= b for w in C)`, `min(x, y) <= b` is
+    `x <= b or y <= b`, and `==` / `!=` are two orderings. Exact in float64 too (rounding is
+    monotone), and margins are the same: min(E) - b is min(E - b)."""
+    if op == "eq":
+        return Node("and", (split_comparison("le", a, b), split_comparison("ge", a, b)), None, BOOL)
+    if op == "ne":
+        return Node("or", (split_comparison("lt", a, b), split_comparison("gt", a, b)), None, BOOL)
+    if not may_be_infinite(a):
+        if not may_be_infinite(b):
+            return Node(op, (a, b), None, BOOL)
+        return split_comparison(_SWAP[op], b, a)
+    lower = op in ("ge", "gt")                 # a must be large: every part of a min must be
+    if a.op in ("qmin", "qmax"):
+        every = (a.op == "qmin") == lower
+        binder, coll = a.value
+        return quantifier("all" if every else "any", split_comparison(op, a.args[0], b), binder,
+                          coll, BOOL)
+    if a.op in ("min", "max"):
+        parts = tuple(split_comparison(op, x, b) for x in a.args)
+        return Node("and" if (a.op == "min") == lower else "or", parts, None, BOOL)
+    c, x, y = a.args
+    return Node("ite", (c, split_comparison(op, x, b), split_comparison(op, y, b)), None, BOOL)
 
 
 def names_used(text: str) -> set[str]:

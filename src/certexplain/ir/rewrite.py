@@ -8,6 +8,7 @@ same way:
   so that margin >= 0 holds exactly when the comparison does
   enum/bool atoms  ->  +1 when they hold, -1 when not
   and -> min, or -> max (after pushing `not` down to the atoms)
+  all(E for w in C) -> min(margin(E) for w in C) (+inf with no members), any -> max (-inf)
 Both are iterative and memoised, so shared subterms stay shared and depth costs no stack.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ from .types import join_numeric
 from .walk import Walker
 
 _MINUS_ONE = const(-1.0)
-_BOOLEAN = frozenset({"and", "or", "not", "implies"})
+_BOOLEAN = frozenset({"and", "or", "not", "implies", "all", "any"})
 
 
 def _structural(n: Node) -> bool:
@@ -54,6 +55,9 @@ def nnf(root: Node, positive: bool = True) -> Node:
             memo[key] = conj(r) if (op == "and") == pol else disj(r)
         elif op == "implies":                            # not a or b
             memo[key] = disj(r) if pol else conj(r)
+        elif op in ("all", "any"):                       # not all(E) is any(not E)
+            q = op if pol else ("any" if op == "all" else "all")
+            memo[key] = Node(q, (r[0],), n.value, BOOL)
         else:                                            # ite: (c and a) or (not c and b)
             cp, cn, a, b = r
             memo[key] = disj([conj([cp, a]), conj([cn, b])])
@@ -64,7 +68,7 @@ def _kids(n: Node, pol: bool) -> list[tuple[Node, bool]]:
     op = n.op
     if op == "not":
         return [(n.args[0], not pol)]
-    if op in ("and", "or"):
+    if op in ("and", "or", "all", "any"):
         return [(a, pol) for a in n.args]
     if op == "implies":
         return [(n.args[0], not pol), (n.args[1], pol)]
@@ -77,7 +81,7 @@ class _Margin(Walker):
     name = "margin"
 
     def children(self, n):
-        return n.args if n.op in ("and", "or") else ()
+        return n.args if n.op in ("and", "or", "all", "any") else ()
 
     def walk_and(self, n, *a):
         return Node("min", a, None, _join(a))
@@ -85,8 +89,14 @@ class _Margin(Walker):
     def walk_or(self, n, *a):
         return Node("max", a, None, _join(a))
 
+    def walk_all(self, n, a):
+        return Node("qmin", (a,), n.value, a.type)
+
+    def walk_any(self, n, a):
+        return Node("qmax", (a,), n.value, a.type)
+
     def handler(self, op):
-        if op in ("and", "or"):
+        if op in ("and", "or", "all", "any"):
             return super().handler(op)
         return self.atom
 

@@ -127,3 +127,28 @@ def substitute(root: Node, mapping: dict[Node, Node]) -> Node:
         else:
             out[n] = n
     return out[root]
+
+
+def fields(root: Node) -> frozenset[tuple[str, str]]:
+    """(collection, field) of every member field a node reads (collections.md)."""
+    return frozenset((n.value[1], n.value[2]) for n in iter_nodes(root) if n.op == "field")
+
+
+def free_binders(root: Node, memo: dict | None = None) -> frozenset[tuple[str, str]]:
+    """(binder, collection) of the member fields under root that no quantifier under root
+    binds: empty for a node that can be evaluated outside every quantifier."""
+    from .nodes import QUANTIFIERS
+    memo = {} if memo is None else memo
+    for n in post_order([root]):
+        if n in memo:
+            continue
+        if n.op == "field":
+            memo[n] = frozenset([(n.value[0], n.value[1])])
+        elif n.op in QUANTIFIERS:
+            memo[n] = memo[n.args[0]] - {n.value}
+        else:
+            out: frozenset = frozenset()
+            for a in n.args:
+                out |= memo[a]
+            memo[n] = out
+    return memo[root]

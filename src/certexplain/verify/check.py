@@ -6,6 +6,7 @@ formulas; every witness printed is a complete state that the runtime evaluator
 relies on is re-asked in the float model of the runtime (a fresh float-mode session)."""
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -207,6 +208,8 @@ class _Checker:
         names = sorted({v for c in cids for v in self.spec.constraints[c].variables})
         parts = [f"{n} in [{self.spec.variables[n].range[0]}, {self.spec.variables[n].range[1]}]"
                  for n in names if self.spec.variables[n].range is not None]
+        if self.spec.layout is not None:           # member slots: one entry per field
+            parts = list(dict.fromkeys(re.sub(r"\[\d+\]\.", "[*].", p) for p in parts))
         return f" given {', '.join(parts)}" if parts else ""
 
     # checks ------------------------------------------------------------------
@@ -511,9 +514,15 @@ def check(env, *, timeout_ms: int = 10000, incremental: bool = True,
     """Run every consistency check on an envelope; see docs/verify.md for each finding.
     `progress(step, done, total)`, if given, is called as each group of checks starts."""
     t0 = time.perf_counter()
+    from ..members import for_solvers, listed
+    env = for_solvers(env)                 # collections: every member count 0..max
     c = _Checker(env, timeout_ms, incremental)
     c.run(progress)
     findings = sorted(c.findings, key=lambda f: _ORDER[f.severity])
+    if env.spec.layout is not None:
+        for f in findings:
+            if f.witness is not None:
+                f.witness = listed(env.spec, f.witness)
     locate_findings(env.spec, findings)
     return CheckReport(env.id, env.version, env.digest, findings, c.o.questions,
                        time.perf_counter() - t0)

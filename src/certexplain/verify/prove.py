@@ -115,6 +115,8 @@ def _script(spec, comment: str) -> tuple[Script, Lowering]:
 def obligations(env) -> list[Obligation]:
     """The built-in obligations, then one per declared assumption and per property; each is
     the negation of a claim, over the float model of the runtime (ir/passes/float_model)."""
+    from ..members import for_solvers
+    env = for_solvers(env)                 # collections: every member count 0..max
     spec = env.spec
     out = []
     t = spec.terminal
@@ -247,11 +249,23 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
 
 def discharge(env, ob: Obligation, timeout_ms: int = 10000) -> Outcome:
     """Run the obligation's text through z3 and cvc5 and combine the answers."""
+    from ..members import for_solvers
+    env = for_solvers(env)
     results = run_solvers(("z3", "cvc5"), ob.smt2, timeout_ms)       # side by side
     return combine(env, ob, results, timeout_ms)
 
 
 def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: int) -> Outcome:
+    from ..members import for_solvers
+    env = for_solvers(env)
+    out = _combine(env, ob, results, timeout_ms)
+    if env.spec.layout is not None and out.counterexample and "state" in out.counterexample:
+        from ..members import listed              # a counterexample lists its members
+        out.counterexample["state"] = listed(env.spec, out.counterexample["state"])
+    return out
+
+
+def _combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: int) -> Outcome:
     answers = {k: r.result for k, r in results.items()}
     vals = set(answers.values())
     if vals == {"unsat"}:

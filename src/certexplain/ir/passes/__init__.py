@@ -1,5 +1,6 @@
 """Lowering: the chain of IR-to-IR passes between a spec's expressions and a solver.
 
+  collections  (an instance's member slots) quantifiers over members -> IR over the slots
   prepare      parameters -> values, powers -> multiplications (exact mode: constants folded)
   defined      the runtime's definedness (/0, sqrt of a negative, overflow) as a condition
   nnf          negation normal form of conditions
@@ -42,6 +43,16 @@ class Lowered:
         return frozenset(n for r in (self.body, *self.side) for n in iter_nodes(r) if n.op == "aux")
 
 
+class _Then:
+    """Two passes as one callable: `second(first(node))`."""
+
+    def __init__(self, first, second):
+        self.first, self.second = first, second
+
+    def __call__(self, node: Node) -> Node:
+        return self.second(self.first(node))
+
+
 class Lowering:
     """The passes for one envelope in one mode: `exact` (reals, as the solvers reason) or
     `float` (the float64 runtime, rounding included: what `prove` certifies)."""
@@ -52,8 +63,14 @@ class Lowering:
         self.spec, self.mode = spec, mode
         self.params = {p.name: p.value for p in spec.parameters.values()}
         self.prepare = Prepare(self.params, fold=mode == "exact")
-        self.intervals = Intervals({v.name: v.range for v in spec.variables.values()
-                                    if v.range is not None}, self.params)
+        layout = getattr(spec, "layout", None)
+        if layout is not None:
+            self.prepare = _Then(layout.unroll, self.prepare)
+        ranges = {v.name: v.range for v in spec.variables.values() if v.range is not None}
+        for c in getattr(spec, "collections", {}).values():
+            ranges.update({v.name: v.range for v in c.fields.values() if v.range is not None})
+        self.intervals = Intervals(ranges, self.params,
+                                   {c.name: c.max for c in getattr(spec, "collections", {}).values()})
         self.float = FloatModel() if mode == "float" else None
         self.sqrt = SqrtAux()
         self._holds: dict[str, Node] = {}

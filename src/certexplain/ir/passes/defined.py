@@ -9,14 +9,21 @@ a finite float64 (overflow). The solvers see the same thing as a condition in th
 `strict` placement (constraints: every operand is evaluated, except the branches of a
 numeric `ite`, which need to be defined only when taken) and `lazy` placement (claims, as
 Python's short-circuit evaluates them: `a and b` needs b defined only where a holds).
+A quantifier over members evaluates its body for every member (no short-circuit), so it
+is defined where its body is, for every member: all(defined(E) for w in C).
 """
 from __future__ import annotations
 
-from ..nodes import BOOL, TRUE, Node, cmp, conj, const, implies, neg_bool
+from ..nodes import BOOL, QUANTIFIERS, TRUE, Node, cmp, conj, const, implies, neg_bool
 from ..walk import post_order
 
 def _zero(n: Node) -> Node:
     return const(0) if n.type.kind == "int" else const(0.0)
+
+
+def _every(m: Node, body: Node) -> Node:
+    """A quantifier's definedness: its body's, for every member."""
+    return body if body is TRUE else Node("all", (body,), m.value, BOOL)
 
 
 def _own(m: Node, overflow, iv) -> list[Node]:
@@ -43,6 +50,8 @@ def defined(root: Node, overflow: frozenset = frozenset(), iv=None) -> Node:
         if m.op == "ite":
             c, a, b = m.args
             d[m] = conj([d[c], implies(c, d[a]), implies(neg_bool(c), d[b])] + _own(m, overflow, iv))
+        elif m.op in QUANTIFIERS:
+            d[m] = conj([_every(m, d[m.args[0]])] + _own(m, overflow, iv))
         else:
             d[m] = conj([d[a] for a in m.args] + _own(m, overflow, iv))
     return d[root]
@@ -65,6 +74,8 @@ def defined_lazy(root: Node, overflow: frozenset = frozenset(), iv=None) -> Node
         elif op == "ite":
             c, a, b = m.args
             d[m] = conj([d[c], implies(c, d[a]), implies(neg_bool(c), d[b])] + _own(m, overflow, iv))
+        elif op in QUANTIFIERS:
+            d[m] = conj([_every(m, d[m.args[0]])] + _own(m, overflow, iv))
         else:
             d[m] = conj([d[a] for a in m.args] + _own(m, overflow, iv))
     return d[root]

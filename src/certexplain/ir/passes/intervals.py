@@ -44,9 +44,11 @@ class Intervals(Walker):
     variable's (lo, hi); a variable missing there (e.g. an auxiliary) is unbounded."""
     name = "intervals"
 
-    def __init__(self, ranges: dict[str, tuple[float, float]], params: dict[str, object] | None = None):
+    def __init__(self, ranges: dict[str, tuple[float, float]], params: dict[str, object] | None = None,
+                 sizes: dict[str, int] | None = None):
         super().__init__()
         self.ranges, self.params = ranges, params or {}
+        self.sizes = sizes or {}              # collection -> most members (count, sum)
 
     def walk_const(self, n):
         if not n.type.numeric:
@@ -59,6 +61,28 @@ class Intervals(Walker):
             return None
         r = self.ranges.get(n.value)
         return (float(r[0]), float(r[1])) if r is not None else FULL
+
+    def walk_field(self, n):
+        """A member field: its declared range, keyed `collection.field`."""
+        if not n.type.numeric:
+            return None
+        r = self.ranges.get(f"{n.value[1]}.{n.value[2]}")
+        return (float(r[0]), float(r[1])) if r is not None else FULL
+
+    def walk_count(self, n, a):
+        return (0.0, float(self.sizes.get(n.value[1], INF)))
+
+    def walk_sum(self, n, a):
+        k = float(self.sizes.get(n.value[1], INF))
+        p = _products(a, (0.0, k))
+        return _clean(down(min(p)), up(max(p)))
+
+    def walk_qmin(self, n, a):
+        """The members' part: with no members the value is +inf (-inf for qmax) by
+        definition, never by overflow, and only comparisons ever read it (ir/parse.py)."""
+        return a
+
+    walk_qmax = walk_qmin
 
     def walk_param(self, n):
         if not n.type.numeric:
@@ -135,6 +159,7 @@ class Intervals(Walker):
 
     walk_lt = walk_le = walk_gt = walk_ge = walk_eq = walk_ne = _bool
     walk_and = walk_or = walk_not = walk_implies = walk_finite = _bool
+    walk_all = walk_any = _bool
 
 
 def may_overflow(iv: tuple[float, float] | None) -> bool:

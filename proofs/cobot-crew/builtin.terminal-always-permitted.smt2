@@ -1,0 +1,5 @@
+; cobot-crew: builtin.terminal-always-permitted
+; sat = a state where protective_stop is blocked
+(set-logic ALL)
+(assert false)
+(check-sat)
