@@ -147,7 +147,11 @@ class Envelope:
         """Decisions over numpy columns (one array per variable, aligned)."""
         if not isinstance(columns, dict):
             raise StateError(f"decide_batch takes a dict of columns, got {type(columns).__name__}")
-        unknown = [k for k in columns if k not in self._varset]
+        known = self._varset
+        if self.spec.collections and self.spec.layout is None:    # padded member columns
+            known = known | {f"{c}.{f}" for c, coll in self.spec.collections.items()
+                             for f in coll.fields}
+        unknown = [k for k in columns if k not in known]
         if unknown:
             raise StateError(f"column {unknown[0]!r} names no variable of {self.id} "
                              f"(variables: {', '.join(self.spec.variables)})")

@@ -1,6 +1,7 @@
 """TOML envelope spec -> typed `Spec`. Every problem is a SpecError naming file, place, text."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tomllib
@@ -369,8 +370,11 @@ class _Loader:
                                      f"{header}.vars", "id")
             fields_ = self.variables({name: vars_}, lambda g: f"collections.{g}.vars")
             fields_ = {v.name.split(".", 1)[1]: v for v in fields_.values()}
-            mscope = MemberScope({f: v.type for f, v in fields_.items()})
-            mscopes[name] = mscope
+            mscopes[name] = MemberScope({f: v.type for f, v in fields_.items()})
+            out[name] = Collection(name, size, fields_, {}, {}, spec.get("doc", ""), absent)
+        for name, spec in table.items():         # every collection's fields are known now
+            header, where = f"collections.{name}", f"[collections.{name}]"
+            fields_, mscope = out[name].fields, mscopes[name]
             dtable = spec.get("define", {})
             if not isinstance(dtable, dict):
                 raise self.error("define must be a table of expressions", where, f"{header}.define")
@@ -389,8 +393,8 @@ class _Loader:
                         binders={"self": name})
             for d in order:
                 mscope.defines[d] = self.expr(dtable[d], sub, f"[{dheader}].{d}", dheader, d)
-            out[name] = Collection(name, size, fields_, {d: mscope.defines[d] for d in dtable},
-                                   dict(dtable), spec.get("doc", ""), absent)
+            out[name] = dataclasses.replace(out[name], defines={d: mscope.defines[d] for d in dtable},
+                                            define_text=dict(dtable))
         return out
 
     def order(self, uses: dict[str, set], table: dict, header: str) -> list[str]:

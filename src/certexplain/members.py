@@ -579,3 +579,26 @@ def what_if(env, state: dict, changes, target=None, *, request=None, **options):
         if not permitted:
             cf = counterfactual(env, new, target, **options)
     return WhatIfAnswer(diff, before, d, target, permitted, cf, _text(diff, before, d, target, permitted, cf))
+
+
+def positional(env, state: dict) -> dict:
+    """A state in the variables of `for_solvers(env)`: member i's fields as `C[i].f` (ids
+    dropped), each collection's count."""
+    spec = env.spec
+    out = {k: v for k, v in state.items() if k in spec.variables}
+    for cname, coll in spec.collections.items():
+        ws = members(spec, state, cname)
+        problem = list_problem(spec, cname, ws)
+        out[f"{cname}.count"] = BadReading(problem) if problem else len(ws)
+        ws = ws if not problem else []
+        for i in range(coll.max):                # absent slots: any in-domain value
+            m = ws[i] if i < len(ws) else None
+            for f, v in coll.fields.items():
+                out[f"{cname}[{i}].{f}"] = m.get(f) if m is not None else _low(v)
+    return out
+
+
+def _low(v):
+    """Some value of a variable's domain (what an absent slot holds; it is never read)."""
+    d = v.domain
+    return d[0] if v.type.kind != "int" else int(d[0])

@@ -9,7 +9,9 @@
 
 `states` draws in-domain states, `boundary_states` draws states within `width` of a
 constraint's boundary on both sides (found with the solver, confirmed by the runtime
-evaluator), `decisions` draws the controller's decisions. Options are keyword-only;
+evaluator), `decisions` draws the controller's decisions. With collections, a state lists
+0..max members of each (with or without ids), and boundary states come from the solver's
+member slots (every member count). Options are keyword-only;
 argument errors are raised when the strategy is built, as hypothesis does."""
 from __future__ import annotations
 
@@ -41,6 +43,8 @@ def _fixed(env: Envelope, fixed) -> dict:
         raise InvalidArgument(f"Expected a mapping of variable names to values but got "
                               f"fixed={fixed!r}")
     for name, value in fixed.items():
+        if name in env.spec.collections:
+            continue                              # a member list, judged by the controller
         if name not in env.spec.variables:
             raise InvalidArgument(f"Expected fixed to name variables of {env.id} (one of: "
                                   f"{', '.join(env.spec.variables)}) but got fixed={dict(fixed)!r}")
@@ -80,7 +84,17 @@ def states(envelope: Envelope, *, fixed: Mapping[str, object] | None = None) -> 
     pins = _fixed(env, fixed)
     parts = {name: st.just(pins[name]) if name in pins else _variable_strategy(var)
              for name, var in env.spec.variables.items()}
+    for cname, coll in env.spec.collections.items():
+        parts[cname] = st.just(pins[cname]) if cname in pins else _members_strategy(coll)
     return st.fixed_dictionaries(parts)
+
+
+def _members_strategy(coll) -> st.SearchStrategy[list]:
+    """0..max members, each field in its domain; ids on every member, or on none."""
+    member = st.fixed_dictionaries({f: _variable_strategy(v) for f, v in coll.fields.items()})
+    lists = st.lists(member, min_size=0, max_size=coll.max)
+    named = lists.map(lambda ws: [{"id": f"m{i + 1}", **m} for i, m in enumerate(ws)])
+    return st.one_of(lists, named)
 
 
 _states = states
@@ -91,7 +105,10 @@ class _Boundary:
     """The solver side of boundary_states: one incremental z3 solver per strategy."""
 
     def __init__(self, env: Envelope, pins: dict, width: float, timeout_ms: int = 2000):
+        from .members import for_solvers
         from .solve import Session
+        self.top = env
+        env = for_solvers(env)                   # collections: member slots, every count
         self.env, self.pins, self.width = env, pins, width
         self.timeout_ms = timeout_ms
         enc = env.encoding("exact")
@@ -116,7 +133,7 @@ class _Boundary:
         return out
 
     def ok(self, state: dict, cid: str, holds: bool) -> bool:
-        m = self.env.margins(state)[cid]
+        m = self.top.margins(self.listed(state))[cid]
         return (0 <= m <= self.width) if holds else (-self.width <= m < 0)
 
     def solve(self, cid: str, holds: bool, pin: dict) -> dict | None:
@@ -130,8 +147,14 @@ class _Boundary:
             state = s.state()
             state.update(self.pins)
             if self.ok(state, cid, holds):
-                return state
+                return self.listed(state)
         return None
+
+    def listed(self, state: dict) -> dict:
+        if self.env is self.top:
+            return state
+        from .members import listed
+        return listed(self.env.spec, state)
 
     def seed(self, cid: str, holds: bool) -> dict | None:
         key = (cid, holds)
@@ -169,16 +192,21 @@ def _boundary_strategy(env: Envelope, pins: dict, w: float, cids: list, constrai
 
     @st.composite
     def draw_boundary(draw):
+        from .members import positional
         cid, holds = draw(st.sampled_from(sides))
         base = draw(states(env, fixed=pins))
-        free = sorted(env.spec.constraints[cid].variables - set(pins))
+        if solver.env is not env:                 # collections: in the solver's slots
+            base = {k: v for k, v in positional(env, base).items()
+                    if k in solver.env.spec.variables}
+        spec = solver.env.spec
+        free = sorted(spec.constraints[cid].variables - set(pins))
         if free:
             keep = draw(st.sampled_from(free))
             pin = {n: v for n, v in base.items() if n != keep and n not in pins}
             found = solver.solve(cid, holds, pin)
             if found is None:                   # free every variable the constraint reads
                 pin = {n: v for n, v in base.items()
-                       if n not in env.spec.constraints[cid].variables and n not in pins}
+                       if n not in spec.constraints[cid].variables and n not in pins}
                 found = solver.solve(cid, holds, pin)
             if found is not None:
                 return found

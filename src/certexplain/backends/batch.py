@@ -11,6 +11,16 @@ runtime. Only the columns some constraint reads are converted and validated.
 The code is generated once per envelope: every subexpression is one numpy operation
 computed once for all constraints; a constraint's margin is kept where its readings are
 usable and its definedness condition (the same IR the solvers use) holds, and is finite.
+
+Collections: padded member columns with a presence mask. `cols["workers.x"]` is a 2-d
+array, one row per state and one column per member slot (n, W); `cols["workers"]` says
+which slots hold a member: the member counts (n,) (the first count slots are present), or
+a bool mask (n, W). A row with more members than max, or a present member's bad field,
+fails safe as in the runtime; what padded slots hold is never read. Each (member name,
+collection) pair of the spec's quantifiers has its own axis: a value over the members of
+w in C has the slots along w's axis (1 elsewhere), row values are lifted to that rank, and
+a quantifier reduces its axis with the presence mask (all: every present member, min:
++inf where none; sums member by member, in order, as the runtime adds).
 """
 from __future__ import annotations
 
@@ -19,7 +29,8 @@ from typing import Callable
 import numpy as np
 
 from ..errors import StateError
-from ..ir import Node, margin, variables
+from ..ir import QUANTIFIERS, Node, fields, free_binders, margin, variables
+from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
 from ..ir.passes.intervals import may_overflow
 from ..ir.walk import post_order
@@ -46,6 +57,92 @@ class _Batch:
         self.lines: list[str] = []
         self.names: dict[Node, str] = {}
         self.count = 0
+        self.axes: dict[tuple[str, str], int] = {}    # (member name, collection) -> axis
+        self.member: set[Node] = set()                # nodes whose value has member axes
+        self.lifted: dict[str, str] = {}
+        self.fin: dict[Node, tuple[str, ...]] = {}    # finiteness masks a node still owes
+        self.free: dict = {}
+        self.enum_masks: dict[Node, str] = {}
+
+    def temp(self) -> str:
+        self.count += 1
+        return f"t{self.count}"
+
+    def lift(self, x: Node) -> str:
+        """A row value as an array of the member rank (n, 1, ..., 1); an enum field as codes."""
+        name = self.names[x]
+        if x in self.enum_masks:
+            key = ("codes", name)
+            if key not in self.lifted:
+                t = self.temp()
+                self.lines.append(f"    {t} = _codes({name})")
+                self.lifted[key] = t
+            return self.lifted[key]
+        if x in self.member or x.op == "const":
+            return name
+        if name not in self.lifted:
+            t = self.temp()
+            self.lines.append(f"    {t} = {name}[_L]")
+            self.lifted[name] = t
+        return self.lifted[name]
+
+    def field(self, n: Node) -> str:
+        """A member field along its member name's axis (an enum: its codes; its equality
+        masks are `self.enum_masks[n]`)."""
+        binder, cname, f = n.value
+        j, k = self.axes[(binder, cname)], self.colls[cname]
+        t = self.temp()
+        if n.type.kind == "enum":
+            self.lines.append(f"    {t} = [_axis(e, {j}) for e in y{k}_{f}]")
+            self.enum_masks[n] = t
+            return t
+        self.lines.append(f"    {t} = _axis(y{k}_{f}, {j})")
+        return t
+
+    def presence(self, pair) -> str:
+        key = ("P",) + pair
+        if key not in self.lifted:
+            t = self.temp()
+            self.lines.append(f"    {t} = _axis(p{self.colls[pair[1]]}, {self.axes[pair]})")
+            self.lifted[key] = t
+        return self.lifted[key]
+
+    def quantify(self, q: Node) -> str:
+        """Reduce the body along the member name's axis, with the presence mask."""
+        body = q.args[0]
+        j = self.axes[q.value]
+        P = self.presence(q.value)
+        b = self.lift(body)
+        t = self.temp()
+        op = q.op
+        if op == "all":
+            expr = f"_all({b} | ~{P}, axis={j}, keepdims=True)"
+        elif op == "any":
+            expr = f"_any({b} & {P}, axis={j}, keepdims=True)"
+        elif op == "count":
+            expr = f"_sum({b} & {P}, axis={j}, keepdims=True)"
+        elif op == "sum":
+            expr = f"_seqsum({b}, {P}, {j})"
+        else:
+            big = "_INF" if op == "qmin" else "-_INF"
+            expr = f"_{'min' if op == 'qmin' else 'max'}(_where({P}, {b}, {big}), axis={j}, " \
+                   f"keepdims=True, initial={big})"
+        owed = list(self.fin.get(body, ()))
+        iv = self.lowering.intervals.walk
+        if op in ("qmin", "qmax") and (may_overflow(iv(body)) or _may_be_nan(body, iv)):
+            owed.append(f"_isfinite({b})")        # the runtime checks each member it absorbs
+        if owed:
+            f = self.temp()
+            self.lines.append(f"    {f} = _all(({' & '.join(owed)}) | ~{P}, axis={j}, keepdims=True)")
+            self.fin[q] = (f,)
+        if free_binders(q, self.free):
+            self.lines.append(f"    {t} = {expr}")
+            self.member.add(q)
+        else:
+            self.lines.append(f"    {t} = {expr}.reshape(n)")
+            if q in self.fin:
+                self.lines.append(f"    {self.fin[q][0]} = {self.fin[q][0]}.reshape(n)")
+        return t
 
     def leaf(self, n: Node) -> str:
         if n.op == "const":
@@ -68,6 +165,13 @@ class _Batch:
         a, b = n.args
         if a.op == "const":
             a, b = b, a
+        if a.op == "field" and a.type.kind == "enum" and b.op == "const":
+            if a not in self.names:
+                self.names[a] = self.field(a)
+                self.member.add(a)
+            self.member.add(n)
+            mask = f"{self.enum_masks[a]}[{a.type.values.index(b.value)}]"
+            return mask if n.op == "eq" else f"~{mask}"
         if a.op == "var" and a.type.kind == "enum" and b.op == "const":
             mask = f"e{self.index[a.value]}[{a.type.values.index(b.value)}]"
             return mask if n.op == "eq" else f"~{mask}"
@@ -77,6 +181,13 @@ class _Batch:
         for n in post_order([root]):
             if n in self.names:
                 continue
+            if n.op == "field":
+                self.names[n] = self.field(n)
+                self.member.add(n)
+                continue
+            if n.op in QUANTIFIERS:
+                self.names[n] = self.quantify(n)
+                continue
             test = self.enum_test(n)
             if test is not None:
                 self.names[n] = test
@@ -84,7 +195,14 @@ class _Batch:
             if not n.args:
                 self.names[n] = self.leaf(n)
                 continue
-            a = [self.names[x] for x in n.args]
+            owed = tuple(dict.fromkeys(f for x in n.args for f in self.fin.get(x, ())))
+            if owed:
+                self.fin[n] = owed
+            if any(x in self.member for x in n.args):
+                self.member.add(n)
+                a = [self.lift(x) for x in n.args]
+            else:
+                a = [self.names[x] for x in n.args]
             if n.op in _NARY:
                 op = _NARY[n.op]
                 expr = a[0]
@@ -120,38 +238,64 @@ class _Batch:
         for v, i in self.index.items():
             name = "e" if spec.variables[v].type.kind == "enum" else "x"
             self.lines.append(f"    {name}{i}, ok{i} = _col{i}(cols.get({v!r}), n)")
+        colls = spec.collections if spec.layout is None else {}
+        used = [c for c in colls if any(c in k.collections for k in spec.constraints.values())]
+        self.colls = {c: k for k, c in enumerate(used)}
+        margins = {cid: low.margin(c.holds) for cid, c in spec.constraints.items()}
+        for m in margins.values():
+            for x in post_order([m, low.defined(m)]):
+                if x.op in QUANTIFIERS and x.value not in self.axes:
+                    self.axes[x.value] = len(self.axes) + 1
+        for c, k in self.colls.items():
+            fs = ", ".join(f"y{k}_{f}" for f in colls[c].fields)
+            oks = ", ".join(f"oky{k}_{f}" for f in colls[c].fields)
+            self.lines.append(f"    p{k}, okc{k}, ({fs}{',' if fs else ''}), ({oks}{',' if oks else ''}) = "
+                              f"_mem{k}(cols, n)")
+        self.lines.append(f"    _L = (slice(None),) + (None,) * {len(self.axes)}")
         self.lines.append("    with _errstate(all='ignore'):")
         body_start = len(self.lines)
         iv = low.intervals.walk
         outs = []
         for k, (cid, c) in enumerate(spec.constraints.items()):
-            m = low.margin(c.holds)
+            m = margins[cid]
             mname = self.value(m)
             reads = [f"ok{self.index[v]}" for v in sorted(c.variables, key=self.index.__getitem__)]
+            reads += [f"okc{self.colls[x]}" for x in sorted(c.collections) if x in self.colls]
+            reads += [f"oky{self.colls[x]}_{f}" for x, f in sorted(c.members) if x in self.colls]
             d = low.defined(m)
             if d.op != "const":
                 reads.append(self.value(d))
             elif d.value is False:
                 reads.append("_false(n)")
+            reads += list(self.fin.get(m, ()))
             ok = self.conjunction(reads)
             finite = may_overflow(iv(m)) or _may_be_nan(m, iv)
             if finite:
-                ok = f"{ok} & _isfinite({mname})" if ok else f"_isfinite({mname})"
+                test = f"_isfinite({mname})" if not may_be_infinite(m) else f"({mname} > -_INF)"
+                ok = f"{ok} & {test}" if ok else test
             if ok:
                 self.lines.append(f"    m{k} = _where({ok}, {mname}, _NINF)")
             else:
                 self.lines.append(f"    m{k} = _full(n, {mname})")
             outs.append(f"m{k}")
         self.lines[body_start:] = ["    " + line for line in self.lines[body_start:]]
+        oks = [f"{v!r}: ok{i}" for v, i in self.index.items()]
+        for c, k in self.colls.items():
+            oks.append(f"{c!r}: okc{k}")
+            oks += [f"{f'{c}.{f}'!r}: oky{k}_{f}" for f in colls[c].fields]
         self.lines.append(f"    return ({', '.join(outs)}{',' if len(outs) == 1 else ''}), "
-                          f"{{{', '.join(f'{v!r}: ok{i}' for v, i in self.index.items())}}}")
+                          f"{{{', '.join(oks)}}}")
         ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
               "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
               "_isfinite": np.isfinite, "_NINF": -np.inf, "_codes": _codes,
               "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
-              "_false": lambda n: np.zeros(n, dtype=bool)}
+              "_false": lambda n: np.zeros(n, dtype=bool),
+              "_INF": np.inf, "_all": np.all, "_any": np.any, "_sum": np.sum, "_min": np.min,
+              "_max": np.max, "_seqsum": _seqsum, "_axis": _axis_of(len(self.axes))}
         for v, i in self.index.items():
             ns[f"_col{i}"] = _converter(spec.variables[v])
+        for c, k in self.colls.items():
+            ns[f"_mem{k}"] = _members(colls[c])
         source = "\n".join(self.lines)
         exec(compile(source, f"<certexplain-batch:{spec.id}>", "exec"), ns)
         return ns["evaluate"], source
@@ -229,8 +373,103 @@ def _converter(var) -> Callable:
     return masks
 
 
+def _axis_of(rank: int):
+    """(n, W) member columns -> an array of rank 1 + rank with the slots along `axis`."""
+    def axis(x: np.ndarray, j: int) -> np.ndarray:
+        shape = [x.shape[0]] + [1] * rank
+        shape[j] = x.shape[1]
+        return x.reshape(shape)
+    return axis
+
+
+def _seqsum(body: np.ndarray, present: np.ndarray, j: int) -> np.ndarray:
+    """The sum over axis j of the present members' values, member by member in order (as
+    the runtime adds them; numpy's pairwise sum rounds differently)."""
+    shape = np.broadcast_shapes(body.shape, present.shape)
+    b, p = np.broadcast_to(body, shape), np.broadcast_to(present, shape)
+    acc = None
+    for i in range(shape[j]):
+        x = np.where(np.take(p, [i], axis=j), np.take(b, [i], axis=j), 0)
+        acc = x if acc is None else acc + x
+    if acc is None:
+        out = list(shape)
+        out[j] = 1
+        return np.zeros(out, dtype=body.dtype if body.dtype != bool else int)
+    return acc
+
+
+def _members(coll) -> Callable:
+    """cols -> (presence (n, W), list ok (n,), field arrays, field oks) for one collection:
+    `cols[C]` counts (n,) or a presence mask (n, W); `cols[C.f]` (n, W) padded columns."""
+    convs = {f: _converter(v) for f, v in coll.fields.items()}
+    kinds = {f: v.type.kind for f, v in coll.fields.items()}
+
+    def read(cols, n):
+        raw = {f: cols.get(f"{coll.name}.{f}") for f in coll.fields}
+        arrays = {f: None if x is None else np.asarray(x) for f, x in raw.items()}
+        for f, x in arrays.items():
+            if x is not None and (x.ndim != 2 or x.shape[0] != n):
+                raise StateError(f"column {coll.name}.{f} must be 2-d: one row per state, one "
+                                 f"column per member slot (n={n} rows), got shape {x.shape}")
+        width = max([x.shape[1] for x in arrays.values() if x is not None] + [0])
+        pres = cols.get(coll.name)
+        if pres is None:
+            if coll.absent == "empty":
+                p, ok = np.zeros((n, width), dtype=bool), np.ones(n, dtype=bool)
+            else:
+                p, ok = np.zeros((n, width), dtype=bool), np.zeros(n, dtype=bool)
+        else:
+            pres = np.asarray(pres)
+            if pres.ndim == 1:
+                if pres.shape[0] != n or pres.dtype.kind not in "iu":
+                    raise StateError(f"column {coll.name} (members present) must be n={n} integer "
+                                     "counts or an (n, W) bool mask")
+                width = max(width, min(int(pres.max(initial=0)), coll.max))
+                p = np.arange(width)[None, :] < pres[:, None]
+                ok = (pres >= 0) & (pres <= coll.max)
+            elif pres.ndim == 2 and pres.dtype == bool and pres.shape[0] == n:
+                width = max(width, pres.shape[1])
+                p = np.zeros((n, width), dtype=bool)
+                p[:, :pres.shape[1]] = pres
+                ok = p.sum(axis=1) <= coll.max
+            else:
+                raise StateError(f"column {coll.name} (members present) must be n={n} integer "
+                                 "counts or an (n, W) bool mask")
+        ys, oks = [], []
+        for f, x in arrays.items():
+            if x is None:
+                x = np.zeros((n, width))
+                good = np.zeros((n, width), dtype=bool)
+                y = [np.zeros((n, width), dtype=bool)] * len(coll.fields[f].type.values) \
+                    if kinds[f] == "enum" else np.zeros((n, width), dtype=bool if kinds[f] == "bool" else float)
+            else:
+                if x.shape[1] < width:
+                    pad = np.zeros((n, width - x.shape[1]), dtype=x.dtype)
+                    x = np.concatenate([x, pad], axis=1)
+                flat, good = convs[f](x.reshape(-1), n * width)
+                good = good.reshape(n, width)
+                if kinds[f] == "enum":
+                    y = [e.reshape(n, width) for e in flat]
+                else:
+                    y = flat.reshape(n, width)
+                if x.shape[1] > width:
+                    y = [e[:, :width] for e in y] if kinds[f] == "enum" else y[:, :width]
+                    good = good[:, :width]
+            if raw[f] is not None and arrays[f].shape[1] < width:
+                good[:, arrays[f].shape[1]:] = False
+            ys.append(y)
+            oks.append(np.all(good | ~p, axis=1))
+        return p, ok, tuple(ys), tuple(oks)
+    return read
+
+
 def _codes(eqs) -> np.ndarray:
     """int8 codes (-1: no value) from the equality masks of an enum column."""
+    if np.ndim(eqs[0]) != 1:
+        out = np.full(np.shape(eqs[0]), -1, dtype=np.int8)
+        for i, e in enumerate(eqs):
+            out[e] = i
+        return out
     out = np.full(len(eqs[0]), -1, dtype=np.int8)
     for i, e in enumerate(eqs):
         out[e] = i
@@ -278,7 +517,8 @@ class BatchEvaluator:
 
     def __call__(self, columns: dict):
         """(holds, margins, ok masks, n) with dicts keyed by constraint id / variable."""
-        lengths = {len(np.asarray(v).reshape(-1)) for v in columns.values()}
+        lengths = {len(np.asarray(v)) if np.ndim(v) == 2 else len(np.asarray(v).reshape(-1))
+                   for v in columns.values()}
         if len(lengths) > 1:
             raise StateError(f"columns have different lengths: {sorted(lengths)}")
         n = lengths.pop() if lengths else 0
