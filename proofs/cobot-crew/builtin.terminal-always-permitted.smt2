@@ -1,5 +1,0 @@
-; cobot-crew: builtin.terminal-always-permitted
-; sat = a state where protective_stop is blocked
-(set-logic ALL)
-(assert false)
-(check-sat)
