@@ -101,7 +101,8 @@ def run_why_not(args) -> int:
 def _cf_lines(c) -> list[str]:
     lines = [c.text, f"status: {c.status}   metric: {c.metric}"]
     if c.cost is not None:
-        lines.append(f"cost: {c.cost:.6g}   proved lower bound: {c.lower_bound:.6g}")
+        bound = "none" if c.lower_bound is None else f"{c.lower_bound:.6g}"
+        lines.append(f"cost: {c.cost:.6g}   proved lower bound: {bound}")
     for v, ch in c.changes.items():
         lines.append(f"  {v}: {ch['from']} -> {ch['to']}")
     for i, alt in enumerate(c.alternatives, 1):
