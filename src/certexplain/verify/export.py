@@ -14,6 +14,8 @@ from ..ir.passes import Lowering
 
 
 def smtlib(env, *, float_model: bool = False) -> str:
+    from ..members import for_solvers
+    env = for_solvers(env)          # collections: max slots, member i present iff C.count > i
     spec = env.spec
     mode = "float" if float_model else "exact"
     low = Lowering(spec, mode)
