@@ -1,0 +1,206 @@
+"""Collections benchmarks, measured side by side in one run (issue 9).
+
+1. `decide` with 20 workers and 5 forklifts vs a hand-written Python loop over the same
+   members (same fail-safe validation, margins, fallback chain);  target: <= 2x.
+2. `decide_batch` (padded member columns, presence from the count) vs hand-written numpy
+   on the same columns;  target: <= 2x.
+3. A counterfactual moving two of five workers, proved optimal (l1, linear crowd cell),
+   vs the closed-form optimum;  target: <= 1 s.  The Euclidean multi-human SSM spec is
+   timed too (nonlinear: see docs/collections.md).
+4. `prove` of a 6-worker envelope (specs/ssm_multi_human.toml, max = 6);  target: <= 60 s.
+5. How `check` and `prove` grow with max = 1, 2, 4, 8 (the crowd cell), as ratios to max 1.
+
+Run: python benchmarks/bench_collections.py
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import certexplain
+from certexplain.loader import load_text
+from certexplain.envelope import Envelope
+from certexplain.verify.check import check
+from certexplain.verify.prove import prove
+
+ROOT = Path(__file__).resolve().parent.parent
+CROWD = (ROOT / "benchmarks" / "envelopes" / "crowd.toml").read_text()
+D_MIN, D_SLOW, D_FORK, NEAR, CROWD_MAX = 1.5, 0.8, 2.0, 3.0, 2
+NINF = float("-inf")
+
+
+def crowd(workers: int, forklifts: int) -> Envelope:
+    text = CROWD.replace("max = 8", f"max = {workers}", 1).replace("max = 4", f"max = {forklifts}", 1)
+    return Envelope(load_text(text, "crowd.toml"))
+
+
+def _num(v) -> bool:
+    return (v.__class__ is float or v.__class__ is int) and -20 <= v <= 20
+
+
+def _ok_list(ws, mx, fields) -> bool:
+    if ws.__class__ is not list or len(ws) > mx:
+        return False
+    ids = set()
+    for m in ws:
+        if m.__class__ is not dict:
+            return False
+        i = m.get("id")
+        if i is not None:
+            if i in ids:
+                return False
+            ids.add(i)
+        for f, kind in fields:
+            v = m.get(f)
+            if kind == "num" and not _num(v):
+                return False
+            if kind == "bool" and v is not True and v is not False:
+                return False
+    return True
+
+
+def hand_decide(s, mw=20, mf=5):
+    """The crowd envelope by hand over member lists (fail-safe per list)."""
+    rx, ry = s.get("robot.x"), s.get("robot.y")
+    okr = _num(rx) and _num(ry)
+    ws, fs = s.get("workers"), s.get("forklifts", [])
+    okw = okr and _ok_list(ws, mw, (("x", "num"), ("y", "num")))
+    okf = _ok_list(fs, mf, (("x", "num"), ("y", "num"), ("moving", "bool")))
+    if okw:
+        seps = [abs(w["x"] - rx) + abs(w["y"] - ry) for w in ws]
+        lo = min(seps, default=math.inf)
+        clearance, close = lo - D_MIN, lo - D_SLOW
+        crowded = CROWD_MAX - sum(1 for d in seps if d <= NEAR)
+    else:
+        clearance = close = crowded = NINF
+    if okw and okf:
+        forks = math.inf
+        for w in ws:
+            for f in fs:
+                g = abs(w["x"] - f["x"]) + abs(w["y"] - f["y"]) - D_FORK
+                m = max(g, 1.0 if not f["moving"] else -1.0)
+                if m < forks:
+                    forks = m
+    else:
+        forks = NINF
+    if clearance >= 0 and crowded >= 0 and forks >= 0:
+        return "full", (clearance, close, crowded, forks)
+    if close >= 0 and forks >= 0:
+        return "slow", (clearance, close, crowded, forks)
+    return "stop", (clearance, close, crowded, forks)
+
+
+def states(n, mw, mf, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        rx, ry = rng.uniform(-5, 5, 2).tolist()
+        ws = [{"id": f"w{i}", "x": rx + float(rng.uniform(-8, 8)), "y": ry + float(rng.uniform(-8, 8))}
+              for i in range(int(rng.integers(mw // 2, mw + 1)))]
+        fs = [{"id": f"f{i}", "x": float(rng.uniform(-15, 15)), "y": float(rng.uniform(-15, 15)),
+               "moving": bool(rng.random() < 0.5)} for i in range(mf)]
+        out.append({"robot.x": rx, "robot.y": ry, "workers": ws, "forklifts": fs})
+    return out
+
+
+def columns(n, mw, mf, seed):
+    """Padded member columns: counts, (n, max) fields; padding is NaN / True (never read)."""
+    rng = np.random.default_rng(seed)
+    rx, ry = rng.uniform(-5, 5, n), rng.uniform(-5, 5, n)
+    cw = rng.integers(0, mw + 1, n)
+    wx = np.clip(rx[:, None] + rng.uniform(-8, 8, (n, mw)), -20, 20)
+    wy = np.clip(ry[:, None] + rng.uniform(-8, 8, (n, mw)), -20, 20)
+    pad = np.arange(mw)[None, :] >= cw[:, None]
+    wx[pad] = np.nan
+    wy[pad] = np.nan
+    return {"robot.x": rx, "robot.y": ry, "workers": cw, "workers.x": wx, "workers.y": wy,
+            "forklifts": np.full(n, mf), "forklifts.x": rng.uniform(-15, 15, (n, mf)),
+            "forklifts.y": rng.uniform(-15, 15, (n, mf)), "forklifts.moving": rng.random((n, mf)) < 0.5}
+
+
+def hand_batch(c, mw=20):
+    rx, ry, cw = c["robot.x"], c["robot.y"], c["workers"]
+    here = np.arange(mw)[None, :] < cw[:, None]
+    sep = np.abs(c["workers.x"] - rx[:, None]) + np.abs(c["workers.y"] - ry[:, None])
+    lo = np.where(here, sep, np.inf).min(axis=1)
+    clearance, close = lo - D_MIN, lo - D_SLOW
+    crowded = CROWD_MAX - (here & (sep <= NEAR)).sum(axis=1)
+    g = (np.abs(c["workers.x"][:, :, None] - c["forklifts.x"][:, None, :])
+         + np.abs(c["workers.y"][:, :, None] - c["forklifts.y"][:, None, :]) - D_FORK)
+    m = np.maximum(g, np.where(c["forklifts.moving"], -1.0, 1.0)[:, None, :])
+    forks = np.where(here[:, :, None], m, np.inf).min(axis=(1, 2))
+    full = (clearance >= 0) & (crowded >= 0) & (forks >= 0)
+    slow = (close >= 0) & (forks >= 0)
+    return np.where(full, "full", np.where(slow, "slow", "stop"))
+
+
+def best_of(fn, repeat=5):
+    best = math.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def timed(fn):
+    t = time.perf_counter()
+    r = fn()
+    return r, time.perf_counter() - t
+
+
+def main() -> None:
+    env = crowd(20, 5)
+    ss = states(1000, 20, 5, seed=1)
+    for s in ss:
+        assert env.decide(s).behaviour == hand_decide(s)[0]
+    ours = best_of(lambda: [env.decide(s) for s in ss]) / len(ss)
+    hand = best_of(lambda: [hand_decide(s) for s in ss]) / len(ss)
+    print(f"decide, 20 workers + 5 forklifts   certexplain {ours * 1e6:8.1f} us   hand-written loop "
+          f"{hand * 1e6:8.1f} us   ratio {ours / hand:5.2f}x   (target <= 2x)")
+
+    cols = columns(100_000, 20, 5, seed=2)
+    assert (env.decide_batch(cols).behaviour == hand_batch(cols)).all()
+    b_ours = best_of(lambda: env.decide_batch(cols), 3)
+    b_hand = best_of(lambda: hand_batch(cols), 3)
+    print(f"decide_batch 100,000 (20 + 5)      certexplain {b_ours * 1e3:8.1f} ms   hand-written numpy "
+          f"{b_hand * 1e3:8.1f} ms   ratio {b_ours / b_hand:5.2f}x   (target <= 2x)")
+
+    five = crowd(8, 4)
+    s = {"robot.x": 0.0, "robot.y": 0.0, "forklifts": [],
+         "workers": [{"id": f"w{i}", "x": x, "y": y} for i, (x, y) in
+                     enumerate([(0.7, 0.3), (-0.4, 0.9), (6, 1), (-7, 2), (3, -8)], 1)]}
+    a, t = timed(lambda: five.counterfactual(s, "full"))
+    moved = sorted({k.split("]")[0] + "]" for k in a.changes})
+    print(f"counterfactual, 2 of 5 workers     {t * 1e3:8.0f} ms   {a.status}, cost {a.cost:.5f} "
+          f"(closed form 0.70000, lower bound {a.lower_bound:.5f}), moves {', '.join(moved)}   (target <= 1 s)")
+    ssm = certexplain.load(ROOT / "specs" / "ssm_multi_human.toml")
+    h = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.2,
+         "humans": [{"id": f"h{i}", "x": x, "y": y, "speed": 0.0} for i, (x, y) in
+                    enumerate([(0.6, 0.3), (-0.5, 0.6), (4, 4), (-5, 2), (3, -6)], 1)]}
+    a, t = timed(lambda: ssm.counterfactual(h, "full_speed", timeout=5))
+    print(f"counterfactual, SSM 2 of 5 humans  {t * 1e3:8.0f} ms   {a.status}, cost {a.cost:.5f}, "
+          f"lower bound {a.lower_bound}   (Euclidean: nonlinear)")
+
+    r, t = timed(lambda: prove(ssm, timeout_ms=60000))
+    n = sum(o.status == "proved" for o in r.outcomes)
+    print(f"prove ssm_multi_human (max 6)      {t:8.1f} s    {n}/{len(r.outcomes)} proved   (target <= 60 s)")
+
+    base = {}
+    for mx in (1, 2, 4, 8):
+        e = crowd(mx, min(mx, 4))
+        c, tc = timed(lambda: check(e))
+        p, tp = timed(lambda: prove(e, timeout_ms=60000))
+        base.setdefault("c", tc)
+        base.setdefault("p", tp)
+        n = sum(o.status == "proved" for o in p.outcomes)
+        print(f"max {mx} workers, {min(mx, 4)} forklifts       check {tc:6.2f} s ({tc / base['c']:5.2f}x)   "
+              f"prove {tp:6.2f} s ({tp / base['p']:5.2f}x, {n}/{len(p.outcomes)} proved)   "
+              f"{len(c.findings)} findings")
+
+
+if __name__ == "__main__":
+    main()
