@@ -122,7 +122,10 @@ def columns(n, mw, mf, seed):
 
 
 def hand_batch(c, mw=20):
+    """The crowd envelope in hand-written numpy on the same padded columns, fail-safe masks
+    included."""
     rx, ry, cw = c["robot.x"], c["robot.y"], c["workers"]
+    there = np.arange(c["forklifts.x"].shape[1])[None, :] < c["forklifts"][:, None]
     here = np.arange(mw)[None, :] < cw[:, None]
     sep = np.abs(c["workers.x"] - rx[:, None]) + np.abs(c["workers.y"] - ry[:, None])
     lo = np.where(here, sep, np.inf).min(axis=1)
@@ -131,7 +134,15 @@ def hand_batch(c, mw=20):
     g = (np.abs(c["workers.x"][:, :, None] - c["forklifts.x"][:, None, :])
          + np.abs(c["workers.y"][:, :, None] - c["forklifts.y"][:, None, :]) - D_FORK)
     m = np.maximum(g, np.where(c["forklifts.moving"], -1.0, 1.0)[:, None, :])
-    forks = np.where(here[:, :, None], m, np.inf).min(axis=(1, 2))
+    forks = np.where(here[:, :, None] & there[:, None, :], m, np.inf).min(axis=(1, 2))
+    okr = (np.abs(rx) <= 20) & (np.abs(ry) <= 20)
+    okw = okr & (cw >= 0) & (cw <= mw) & ((np.abs(c["workers.x"]) <= 20) & (np.abs(c["workers.y"]) <= 20)
+                                         | ~here).all(axis=1)
+    cf = c["forklifts"]
+    okf = (cf >= 0) & (cf <= c["forklifts.x"].shape[1]) & (
+        (np.abs(c["forklifts.x"]) <= 20) & (np.abs(c["forklifts.y"]) <= 20) | ~there).all(axis=1)
+    forks = np.where(okw & okf, forks, -np.inf)
+    clearance, close, crowded = (np.where(okw, m, -np.inf) for m in (clearance, close, crowded))
     full = (clearance >= 0) & (crowded >= 0) & (forks >= 0)
     slow = (close >= 0) & (forks >= 0)
     return np.where(full, "full", np.where(slow, "slow", "stop"))

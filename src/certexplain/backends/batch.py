@@ -24,6 +24,7 @@ a quantifier reduces its axis with the presence mask (all: every present member,
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -240,7 +241,8 @@ class _Batch:
         colls = spec.collections if spec.layout is None else {}
         used = [c for c in colls if any(c in k.collections for k in spec.constraints.values())]
         self.colls = {c: k for k, c in enumerate(used)}
-        margins = {cid: low.margin(c.holds) for cid, c in spec.constraints.items()}
+        margins = {cid: _hoist(low.margin(c.holds), low.intervals.walk)
+                   for cid, c in spec.constraints.items()}
         for m in margins.values():
             for x in post_order([m, low.defined(m)]):
                 if x.op in QUANTIFIERS and x.value not in self.axes:
@@ -298,6 +300,25 @@ class _Batch:
         source = "\n".join(self.lines)
         exec(compile(source, f"<certexplain-batch:{spec.id}>", "exec"), ns)
         return ns["evaluate"], source
+
+
+def _hoist(root: Node, iv) -> Node:
+    """min / max over members of `a - c` (or `a + c`, c a finite constant, no overflow) as
+    min / max of `a`, shifted once: equal in float64, as rounding is monotone, and a margin
+    `all(E >= c)` then reduces E itself, shared by every constraint over the same E."""
+    memo: dict[Node, Node] = {}
+    for n in post_order([root]):
+        args = tuple(memo[a] for a in n.args)
+        m = n if args == n.args else Node(n.op, args, n.value, n.type)
+        if m.op in ("qmin", "qmax"):
+            b = m.args[0]
+            if b.op in ("sub", "add") and b.type.kind == "real" and b.args[1].op == "const" \
+                    and b.args[0].type.kind == "real" and isinstance(b.args[1].value, float) \
+                    and math.isfinite(b.args[1].value) and not may_overflow(iv(b)) \
+                    and not _may_be_nan(b, iv):
+                m = Node(b.op, (Node(m.op, (b.args[0],), m.value, m.type), b.args[1]), None, b.type)
+        memo[n] = m
+    return memo[root]
 
 
 def _may_be_nan(m: Node, iv) -> bool:
