@@ -237,3 +237,31 @@ def test_the_multi_human_ssm_stops_for_the_closest_human_and_only_them():
     assert env.decide({**s, "humans": [far]}).behaviour == "full_speed"
     assert env.decide({k: v for k, v in s.items() if k != "humans"}).behaviour == "protective_stop"
     assert env.decide({**s, "humans": []}).behaviour == "full_speed"
+
+
+# dialogue --------------------------------------------------------------------------------
+def _ask(tmp_path, capsys, state: dict, question: str) -> dict:
+    p = tmp_path / "state.json"
+    p.write_text(json.dumps(state))
+    assert main(["ask", str(SPECS / "ssm_multi_human.toml"), "--state", str(p), question, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+SSM_CELL = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 1.0,
+            "humans": [{"id": "ana", "x": 0.9, "y": 0.0, "speed": 0.0},
+                       {"id": "ben", "x": 6.0, "y": 0.0, "speed": 0.0},
+                       {"id": "cai", "x": 0.0, "y": -1.1, "speed": 0.0}]}
+
+
+def test_who_is_too_close_names_the_members_by_id(tmp_path, capsys):
+    a = _ask(tmp_path, capsys, SSM_CELL, "who is too close?")
+    assert a["intent"] == "who"
+    assert a["answer"].startswith("Ana and cai: keep 1.20 m from me at this speed (ana is 0.90 m away)")
+    assert "ben" not in a["answer"]
+    alone = {**SSM_CELL, "humans": SSM_CELL["humans"][1:2]}
+    assert _ask(tmp_path, capsys, alone, "which human is too close?")["answer"].startswith("Nobody")
+
+
+def test_why_did_you_stop_for_her_speaks_of_the_binding_member(tmp_path, capsys):
+    a = _ask(tmp_path, capsys, SSM_CELL, "why did you stop for her?")
+    assert a["intent"] == "why" and "ana is 0.90 m away" in a["answer"] and "?" not in a["answer"]

@@ -407,3 +407,6 @@ def _refused(s, rec, e: Refused) -> Answer:
 
 def _ask_back(s, rec, question: str, intent: str = "what_if") -> Answer:
     return Answer(intent, rec["t"], rec["behaviour"], {"ask_back": question})
+
+
+from .crowd import who  # noqa: E402  (members: "who is too close?")

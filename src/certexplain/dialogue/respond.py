@@ -333,6 +333,10 @@ class Speaker:
         return (f"I can't answer that what-if: {num(r['value'])} is outside the range of {whose(x)}, "
                 f"which is {num(lo)} to {num(hi)}{hint}, and I don't guess what you meant.")
 
+    def _worker_who(self, a: Answer) -> str:
+        from .crowd import who_words
+        return who_words(self.v, a)
+
     def _worker_unknown(self, a: Answer) -> str:
         return "I answer questions about my safety decisions; you can ask: " + "; ".join(a.content["examples"]) + "."
 

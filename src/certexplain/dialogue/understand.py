@@ -13,7 +13,7 @@ from .lexicon import Lexicon
 from .steps import Mention, Step, qualified, steps_of
 from .words import Quantity, normalise, quantities, stem, tokens
 
-INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
+INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown", "who")
 
 
 @dataclass
@@ -160,6 +160,7 @@ def _why(q: Query, u: _Utterance) -> str | None:
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
     _what_if,
+    ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
     ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
     ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
     _why,

@@ -149,6 +149,9 @@ class Voice:
         c = self.spec.constraints[cid]
         if not c.says:
             return self.condition_words(c.holds)
+        if getattr(c, "binders", None) and self.spec.layout is None:
+            from ..members import say_values        # {w}: the binding member, {w.f} its field
+            values = say_values(self.env, cid, values)
         return render(c.says, self.word_values(c.says, values))
 
     def word_values(self, template: str, values: dict) -> dict:
