@@ -265,3 +265,67 @@ def test_who_is_too_close_names_the_members_by_id(tmp_path, capsys):
 def test_why_did_you_stop_for_her_speaks_of_the_binding_member(tmp_path, capsys):
     a = _ask(tmp_path, capsys, SSM_CELL, "why did you stop for her?")
     assert a["intent"] == "why" and "ana is 0.90 m away" in a["answer"] and "?" not in a["answer"]
+
+
+CROWD_SITE = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.5, "env.visibility": 0.9,
+              "workers": [{"id": "ana", "x": 1.0, "y": 0.0}, {"id": "ben", "x": 0.0, "y": -1.2},
+                          {"id": "cai", "x": 8.0, "y": 3.0}],
+              "forklifts": [{"id": "f1", "x": 0.5, "y": -2.5, "moving": True}]}
+
+
+def _ask_site(tmp_path, capsys, question: str, state=CROWD_SITE) -> dict:
+    p = tmp_path / "site.json"
+    p.write_text(json.dumps(state))
+    assert main(["ask", str(SPECS / "construction-crowd.toml"), "--state", str(p), question, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("question, moved", [
+    ("what if ana steps back?", "ana"),                            # by id
+    ("what if the worker by the forklift steps back?", "ben"),     # nearest a forklift member
+    ("what if she steps back?", "ana"),                            # the binding member
+])
+def test_what_if_a_member_steps_back_moves_that_member(tmp_path, capsys, question, moved):
+    a = _ask_site(tmp_path, capsys, question)
+    assert a["intent"] == "what_if"
+    keys = {k.split("]")[0] + "]" for k in a["changes"]}
+    assert keys == {f"workers[{moved}]"}
+    env = certexplain.load(SPECS / "construction-crowd.toml")
+    m = next(w for w in CROWD_SITE["workers"] if w["id"] == moved)
+    after = {k.rsplit(".", 1)[1]: v["to"] for k, v in a["changes"].items()}
+    x, y = after.get("x", m["x"]), after.get("y", m["y"])
+    assert math.hypot(x, y) == pytest.approx(math.hypot(m["x"], m["y"]) + 1.0, abs=1e-6)
+    assert env.decide(CROWD_SITE).behaviour == "stop"
+
+
+def test_the_worker_is_ambiguous_when_several_are_present(tmp_path, capsys):
+    a = _ask_site(tmp_path, capsys, "what if the worker steps back?")
+    assert a["answer"] == "Which one do you mean: ana, ben or cai?"
+    one = {**CROWD_SITE, "workers": CROWD_SITE["workers"][:1]}
+    a = _ask_site(tmp_path, capsys, "what if the worker steps back?", one)
+    assert set(a["changes"]) <= {"workers[ana].x", "workers[ana].y"} and a["changes"]
+
+
+def test_the_crowded_site_scenario_stops_for_ana_and_talks_about_her(tmp_path, capsys):
+    out = tmp_path / "t.jsonl"
+    assert main(["simulate", str(SPECS / "construction-crowd.toml"), str(ROOT / "scenarios" / "crowded_site.toml"),
+                 "--trace", str(out), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    text = json.dumps(got)
+    assert "Ana: keep 1.5 m between us (ana is 0.8 m away)" in text
+    assert "I would switch from protective stop to full speed" in text
+    rows = [json.loads(line) for line in out.read_text().splitlines() if line.strip()]
+    seen = [r.get("behaviour") for r in rows if "behaviour" in r]
+    assert {"continue", "slow", "stop"} <= set(seen)
+
+
+@pytest.mark.parametrize("name", ["construction-crowd.toml", "ssm_multi_human.toml"])
+def test_the_new_specs_are_consistent(name):
+    r = check(certexplain.load(SPECS / name))
+    assert not [f for f in r.findings if f.severity == "error"]
+
+
+def test_the_construction_crowd_certificate_verifies():
+    env = certexplain.load(SPECS / "construction-crowd.toml")
+    v = certificate.verify(ROOT / "proofs" / env.id, timeout_ms=60000)
+    assert v.ok, v.text()

@@ -220,8 +220,11 @@ def what_if(s, q: Query, rec: dict) -> Answer:
         return steps
     if not steps and not q.behaviours:
         return _ask_back(s, rec, "What would change? Say, for example, " + _example_what_if(s))
+    moved = member_moves(s, q, rec, steps)               # a member of a collection moves
+    if isinstance(moved, Answer):
+        return moved
     try:
-        changes = apply_steps(lex, state, steps, mem.entities)
+        changes = apply_steps(*(moved or (lex, state)), steps, mem.entities)
     except Ambiguous as e:
         said = [s.voice.noun(o) for o in e.options]
         text = f"Which {e.word} do you mean: {join(said, 'or')}?" if len(set(said)) == len(said) else str(e)
@@ -249,7 +252,8 @@ def what_if(s, q: Query, rec: dict) -> Answer:
     mem.steps, mem.target = steps, target
     mem.proposal = Proposal(reach, conds, rec["t"], final, sorted(changes) + sorted(extra)) \
         if feasible and reach != rec["behaviour"] else None
-    content = {"changes": {k: {"from": state.get(k), "to": v} for k, v in changes.items()},
+    start = moved[1] if moved else state                 # member fields: the flat state
+    content = {"changes": {k: {"from": start.get(k), "to": v} for k, v in changes.items()},
                "target": target, "target_permitted": w.target_permitted, "feasible": feasible,
                "hypothetical_behaviour": d.behaviour, "hypothetical_binding": list(d.binding),
                "extra_changes": extra, "conditions": conds, "reach": reach,
@@ -409,4 +413,4 @@ def _ask_back(s, rec, question: str, intent: str = "what_if") -> Answer:
     return Answer(intent, rec["t"], rec["behaviour"], {"ask_back": question})
 
 
-from .crowd import who  # noqa: E402  (members: "who is too close?")
+from .crowd import member_moves, who  # noqa: E402  (members: "who is too close?")

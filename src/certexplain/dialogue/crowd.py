@@ -36,3 +36,91 @@ def who_words(voice, a: Answer) -> str:
     names = ids[0] if len(ids) == 1 else ", ".join(ids[:-1]) + " and " + ids[-1]
     first = next(iter(members))                 # the first violated, in the spec's order
     return f"{names}: {says[first]}; so I {voice.past(a.behaviour)}."
+
+
+# "what if the worker by the forklift steps back?" ------------------------------------------
+_PRONOUNS = {"she", "her", "he", "him", "they", "them"}
+
+
+def member_moves(s, q, rec: dict, steps):
+    """When a step's action moves a member of a collection (`move = "workers"` in the
+    lexicon): which member, and the lexicon and flat state to move it in. The member is the
+    one named by id, else the one nearest a member of another collection the question names
+    ("the worker by the forklift"), else the binding member for "her" / "him", else the only
+    one present; several candidates left is a question back. None when no member moves;
+    an Answer when the question must be asked back."""
+    import copy
+    import dataclasses
+    import re
+
+    from ..members import instance, members, slot_state
+    from .answer import _ask_back
+    env, lex = s.env, s.lex
+    colls = env.spec.collections
+    moving = {st.action for st in steps if st.action is not None and lex.actions[st.action].move is not None
+              and lex.actions[st.action].move[0].split("[", 1)[0] in colls}
+    if not moving or env.spec.layout is not None:
+        return None
+    state = rec["state"]
+    words = re.findall(r"[a-z0-9_:\-]+", q.text.lower())
+    view = copy.copy(lex)
+    view.actions = dict(lex.actions)
+    for aid in moving:
+        a = lex.actions[aid]
+        cname = a.move[0].split("[", 1)[0]
+        ws = members(env.spec, state, cname) or []
+        keys = [(f"{cname}[{m['id']}]" if isinstance(m, dict) and "id" in m else f"{cname}[{i}]",
+                 str(m.get("id", f"{cname}[{i}]")) if isinstance(m, dict) else f"{cname}[{i}]", m)
+                for i, m in enumerate(ws)]
+        chosen = _named(keys, words) or _near(env, state, keys, words, cname) \
+            or (_binding(env, state, cname, keys) if _PRONOUNS & set(words) else None) \
+            or (keys[0] if len(keys) == 1 else None)
+        if chosen is None:
+            if not keys:
+                return _ask_back(s, rec, f"There is nobody in {cname} to move.")
+            ids = [k[1] for k in keys]
+            a_ = _ask_back(s, rec, "Which one do you mean: " + ", ".join(ids[:-1]) + " or " + ids[-1] + "?",
+                           intent="clarify")
+            a_.content["options"] = ids
+            return a_
+        key = chosen[0]
+        view.actions[aid] = dataclasses.replace(a, move=(f"{key}.x", f"{key}.y"))
+    inst = instance(env, state)
+    view.env = inst
+    return view, slot_state(env, state)
+
+
+def _named(keys, words):
+    hit = [k for k in keys if k[1].lower() in words]
+    return hit[0] if len(hit) == 1 else None
+
+
+def _near(env, state, keys, words, cname):
+    """The member nearest to any member of another collection the words name (singular or
+    plural: "forklift" names `forklifts`)."""
+    import math
+
+    from ..members import members
+    for other, coll in env.spec.collections.items():
+        if other == cname or not ({other, other.rstrip("s")} & set(words)):
+            continue
+        if not {"x", "y"} <= set(coll.fields):
+            continue
+        them = [m for m in (members(env.spec, state, other) or []) if isinstance(m, dict)]
+        if not them:
+            return None
+        return min(keys, key=lambda k: min(math.hypot(k[2]["x"] - f["x"], k[2]["y"] - f["y"]) for f in them))
+    return None
+
+
+def _binding(env, state, cname, keys):
+    """The binding member of the first violated constraint over cname."""
+    w = env.why(state)
+    for cid, ids in w.members.items():
+        if ids and cname in env.spec.constraints[cid].collections:
+            from ..members import member_facts
+            facts = member_facts(env, cid, env.values(state))
+            for _, (c, key, ident) in facts.binding.items():
+                if c == cname:
+                    return next((k for k in keys if k[1] == ident), None)
+    return None

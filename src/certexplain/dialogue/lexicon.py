@@ -351,6 +351,9 @@ class Lexicon:
         if not isinstance(where_to, str):
             raise self._error("a point is a state group name such as \"human\""
                               + (" or a fixed [x, y]" if fixed_ok else ""), where)
+        colls = getattr(self.env.spec, "collections", None) or {}
+        if where_to in colls and {"x", "y"} <= set(colls[where_to].fields):
+            return (f"{where_to}[*].x", f"{where_to}[*].y")    # a member, chosen per question
         xy = (f"{where_to}.x", f"{where_to}.y")
         for v in xy:
             if v not in self.env.spec.variables:

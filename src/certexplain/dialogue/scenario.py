@@ -92,6 +92,9 @@ class Scenario:
         for name, keys in self.keys.items():
             if name in fixed:
                 continue
+            if name in (getattr(env.spec, "collections", None) or {}):
+                out[name] = _members_at(keys, t)
+                continue
             kind = env.spec.variables[name].type.kind
             prev = next_ = None
             for k in keys:
@@ -122,6 +125,12 @@ class Scenario:
         spec = env.spec
         moving = {self.motion.speed, self.motion.x, self.motion.y} - {None} if self.motion else set()
         for name, keys in self.keys.items():
+            if name in (getattr(spec, "collections", None) or {}):
+                for t, v in keys:                # members: a list of tables (the controller
+                    if not isinstance(v, list) or not all(isinstance(m, dict) for m in v):
+                        raise ScenarioError(f"{where}: keyframe t={t:g} {name}: a member list is "
+                                            f"[{{ id = \"w1\", x = ..., ... }}, ...]")
+                continue                         # judges the members, failing safe)
             if name not in spec.variables:
                 raise ScenarioError(f"{where}: keyframe variable {name!r} is not a variable of {env.id}")
             if name in moving:
@@ -148,6 +157,32 @@ class Scenario:
             for v in moving:
                 if v not in spec.variables:
                     raise ScenarioError(f"{where}: [motion] names {v!r}, not a variable of {env.id}")
+
+
+def _members_at(keys, t: float) -> list:
+    """A member list at t: each member present in both surrounding keyframes (same id) has
+    its numbers interpolated; otherwise the earlier keyframe's list holds."""
+    prev = next_ = None
+    for k in keys:
+        if k[0] <= t:
+            prev = k
+        elif next_ is None:
+            next_ = k
+    prev = prev or keys[0]
+    if prev[1] is None or next_ is None or next_[1] is None:
+        return [dict(m) for m in prev[1]] if prev[1] is not None else None
+    later = {m.get("id"): m for m in next_[1] if "id" in m}
+    f = (t - prev[0]) / (next_[0] - prev[0])
+    out = []
+    for m in prev[1]:
+        b = later.get(m.get("id"))
+        row = dict(m)
+        if b is not None:
+            for k, a in m.items():
+                if isinstance(a, float) and isinstance(b.get(k), (int, float)) and not isinstance(b.get(k), bool):
+                    row[k] = round(a + (b[k] - a) * f, 9)
+        out.append(row)
+    return out
 
 
 def _resolve(v, state: dict):

@@ -23,6 +23,9 @@ _YOU_MUST = re.compile(r"^you (must|need to|have to|should)( not| never)? ", re.
 _FLIP = {"ge": "le", "gt": "lt", "le": "ge", "lt": "gt", "eq": "eq", "ne": "ne"}
 
 
+_MEMBER_FIELD = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\[([^\[\]]+)\]\.([A-Za-z_][A-Za-z0-9_]*)")
+
+
 class Voice:
     """Words for one envelope and its lexicon."""
 
@@ -54,6 +57,9 @@ class Voice:
     # readings ----------------------------------------------------------------------------
     def noun(self, v: str) -> str:
         """ "your distance", "my visibility confidence", "the door interlock"."""
+        member = _MEMBER_FIELD.fullmatch(v)
+        if member and member.group(1) in (getattr(self.spec, "collections", None) or {}):
+            return f"{member.group(2)}'s {member.group(3).replace('_', ' ')}"   # "ana's x"
         words = self.lex.variable_name(v)
         if words.split(" ", 1)[0].lower() in ("the", "my", "your", "a", "an"):
             return words

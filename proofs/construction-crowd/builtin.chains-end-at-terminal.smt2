@@ -1,0 +1,8 @@
+; construction-crowd: builtin.chains-end-at-terminal
+; sat = a candidate whose chain never reaches stop
+(set-logic ALL)
+(declare-datatypes ((|enum:behaviour| 0)) (((|behaviour!0|) (|behaviour!1|) (|behaviour!2|) (|behaviour!3|))))
+(declare-const |candidate| |enum:behaviour|)
+(define-fun |fallback| ((b |enum:behaviour|)) |enum:behaviour| (ite (= b |behaviour!0|) |behaviour!1| (ite (= b |behaviour!1|) |behaviour!2| (ite (= b |behaviour!2|) |behaviour!3| |behaviour!3|))))
+(assert (not (= (|fallback| (|fallback| (|fallback| (|fallback| |candidate|)))) |behaviour!3|)))
+(check-sat)
