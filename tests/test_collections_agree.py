@@ -149,3 +149,63 @@ def test_batch_many_rows(crew):
         assert b.behaviour[i] == d.behaviour
         for cid, m in d.margins.items():
             assert b.margins[cid][i] == m or math.isclose(b.margins[cid][i], m, rel_tol=1e-12)
+
+
+def smtlib_holds(slots, ps: dict, cid: str) -> bool:
+    """SMT-LIB text (the backend `prove` and `export` write) read by z3: the constraint over
+    the solvers' slots, every reading pinned."""
+    from certexplain.backends.smtlib import Script
+    from certexplain.ir import cmp, conj, const, neg_bool
+    from certexplain.ir.passes import Lowering
+    low = Lowering(slots.spec, "exact")
+    c = slots.spec.constraints[cid]
+    pins = [cmp("eq", low.var(k), const(ps[k], slots.spec.variables[k].type))
+            for k in sorted(c.variables) if k in ps]
+    sc = Script(slots.spec)
+    sc.add(low.lower(conj(pins + [neg_bool(low.holds(cid))])))
+    s = z3.Solver()
+    s.from_string(sc.text())
+    r = s.check()
+    assert r != z3.unknown
+    return r == z3.unsat
+
+
+def casadi_margins(env, state: dict) -> dict:
+    """Each constraint's margin as the casadi backend (the counterfactual NLP) computes it on
+    the state's instance, the real fields as symbols."""
+    import casadi as ca
+    from certexplain.backends.casadi_backend import CasadiTranslator
+    from certexplain.ir import margin
+    from certexplain.ir.passes import Lowering
+    inst, fs = instance(env, state), slot_state(env, state)
+    low = Lowering(inst.spec, "exact")
+    reals = {k: ca.SX.sym(k) for k, v in inst.spec.variables.items() if v.type.kind == "real"}
+    fixed = {k: fs[k] for k in inst.spec.variables if k not in reals}
+    out = {}
+    for cid, c in inst.spec.constraints.items():
+        e = CasadiTranslator(inst.spec, reals, fixed).walk(low.prepare(margin(c.holds)))
+        out[cid] = float(ca.Function("f", list(reals.values()), [e])(*[fs[k] for k in reals]))
+    return out
+
+
+def assert_translators_agree(env, state: dict) -> None:
+    d = env.decide(state)
+    slots, ps = for_solvers(env), positional(env, state)
+    cm = casadi_margins(env, state)
+    for cid, m in d.margins.items():
+        if math.isfinite(m):
+            assert cm[cid] == pytest.approx(m, rel=1e-9, abs=1e-9), (cid, cm[cid], m)
+        else:                                   # +-inf (no member): only the verdict is comparable
+            assert (cm[cid] >= 0) == (m >= 0), (cid, cm[cid], m)
+        if exact_comparison(env.spec.constraints[cid].holds) or abs(m) > 1e-9:
+            assert smtlib_holds(slots, ps, cid) == (m >= 0), (cid, m, state)
+
+
+@settings(max_examples=25, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_smtlib_and_casadi_agree_on_random_and_boundary_members(crew, data):
+    s = data.draw(st.one_of(states(crew), _boundary(crew)))
+    if crew.decide(s).input_errors:
+        return
+    assert_translators_agree(crew, s)
