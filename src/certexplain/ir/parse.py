@@ -9,6 +9,7 @@ the number of nodes and the size of exponents (see LIMITS).
 from __future__ import annotations
 
 import ast
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -416,16 +417,35 @@ class _Builder:
 QUANTIFIER_NAMES = frozenset(QUANTIFIER_OF.values())
 
 
+_INFINITE: "weakref.WeakKeyDictionary[Node, bool]" = weakref.WeakKeyDictionary()
+
+
 def may_be_infinite(n: Node) -> bool:
     """Whether a number can be +-inf: a min / max over members (no members: +inf / -inf),
-    or min / max / `if` over such."""
-    if n.op in ("qmin", "qmax"):
-        return True
-    if n.op in ("min", "max"):
-        return any(may_be_infinite(a) for a in n.args)
-    if n.op == "ite":
-        return may_be_infinite(n.args[1]) or may_be_infinite(n.args[2])
-    return False
+    or min / max / `if` over such. Each shared subterm is judged once (memoised on the
+    hash-consed nodes), so a chain of definitions costs its size, not 2^depth."""
+    memo = _INFINITE
+    stack = [n]
+    while stack:
+        m = stack[-1]
+        if m in memo:
+            stack.pop()
+            continue
+        if m.op in ("min", "max"):
+            kids = m.args
+        elif m.op == "ite":
+            kids = m.args[1:]
+        else:
+            memo[m] = m.op in ("qmin", "qmax")
+            stack.pop()
+            continue
+        todo = [k for k in kids if k not in memo]
+        if todo:
+            stack.extend(todo)
+            continue
+        memo[m] = any(memo[k] for k in kids)
+        stack.pop()
+    return memo[n]
 
 
 _SWAP = {"lt": "gt", "le": "ge", "gt": "lt", "ge": "le"}
