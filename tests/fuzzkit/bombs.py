@@ -155,7 +155,8 @@ LOADER = [
          owner="lead", timeout=6),
     Bomb("800 linear defines", "loader limits", "6", load_bomb(lambda: _linear_defines(800)),
          owner="lead", timeout=6),
-    Bomb("4,000 chained defines", "loader limits", "6", load_bomb(lambda: _linear_defines(4000)),
+    Bomb("4,000 chained defines", "loader limits", "6",
+         decide_bomb(lambda: _linear_defines(4000), {"h.x": 1.0, "h.y": 0.0}),
          owner="lead", timeout=6),          # each definition's subterms were re-walked: 8 s
     Bomb("2,000-behaviour chain", "loader limits", "6",
          decide_bomb(lambda: _behaviour_chain(2000), {"h.x": 1.0, "h.y": 0.0}), owner="lead",
