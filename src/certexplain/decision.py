@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .state import jsonable
+
 
 def margin_json(m: float):
     return m if math.isfinite(m) else None
@@ -24,6 +26,13 @@ class Decision:
     state: dict
     input_errors: list = field(default_factory=list)
     units: tuple[str | None, ...] = ()    # each margin's unit, aligned with ids (None: no unit)
+    memory_values: tuple = ()             # a temporal controller's memory before this tick
+    memory_names: tuple[str, ...] = ()    # (docs/time.md); empty for a memoryless envelope
+
+    @property
+    def memory(self) -> dict | None:
+        """The controller memory this tick read (None for a memoryless envelope)."""
+        return dict(zip(self.memory_names, self.memory_values)) if self.memory_names else None
 
     @property
     def margins(self) -> dict[str, float]:
@@ -43,7 +52,8 @@ class Decision:
                 "constraints": {c: {"holds": m >= 0, "margin": margin_json(m),
                                     "unit": self.units[i] if self.units else None}
                                 for i, (c, m) in enumerate(zip(self.ids, self.values))},
-                "input_errors": self.input_errors}
+                "input_errors": self.input_errors,
+                **({"t": jsonable(self.state.get("t")), "memory": self.memory} if self.memory_names else {})}
 
 
 class _Permitted(dict):

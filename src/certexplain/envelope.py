@@ -23,6 +23,16 @@ _NINF = float("-inf")
 class Envelope:
     """A safety envelope: state domain, certified parameters P, constraints, behaviours."""
 
+    def __new__(cls, spec: Spec, *args, **kwargs):
+        """A spec whose constraints read the state over time gets a TemporalEnvelope (a
+        controller with memory; certexplain.temporal)."""
+        if cls is Envelope:
+            from .temporal.model import is_temporal
+            if is_temporal(spec):
+                from .temporal.envelope import TemporalEnvelope
+                return super().__new__(TemporalEnvelope)
+        return super().__new__(cls)
+
     def __init__(self, spec: Spec):
         self.spec = spec
         self._lowerings: dict[str, Lowering] = {"exact": Lowering(spec, "exact")}
@@ -192,6 +202,12 @@ class Envelope:
     def check(self, **options):
         from .verify.check import check
         return check(self, **options)
+
+    def controller(self):
+        """The stateful controller (`ctl.step(state)` per tick); for an envelope without
+        memory every step is `decide` (a `t` in the state is checked and otherwise unused)."""
+        from .temporal.controller import Controller
+        return Controller(self)
 
     # facts and text ------------------------------------------------------------
     @cached_property

@@ -15,12 +15,13 @@ from .spec import (Assumption, Behaviour, Constraint, Parameter, Problem, Proper
 from .template import placeholders
 
 SECTIONS = {"envelope", "parameters", "state", "define", "constraints", "behaviours", "policy",
-            "properties", "assumptions", "lexicon"}
+            "properties", "assumptions", "lexicon", "time"}
 VAR_KEYS = {"type", "unit", "range", "values", "actionable", "cost", "doc"}
 PARAM_KEYS = {"value", "unit", "range", "doc", "type"}
 CONSTRAINT_KEYS = {"holds", "says", "about", "doc"}
 BEHAVIOUR_KEYS = {"requires", "fallback", "terminal", "doc"}
-RESERVED = {"P", "decision", "candidate", "abs", "min", "max", "sqrt", "implies", "True", "False"}
+RESERVED = {"P", "decision", "candidate", "abs", "min", "max", "sqrt", "implies", "True", "False",
+            "previous_decision"}
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # how many of each a spec may declare (docs/limits.md): far above any real cell, low enough
 # that every engine's work stays bounded
@@ -123,6 +124,7 @@ class _Loader:
             raise self.error("the envelope declares no state variables ([state.<group>])", "[state]")
         scope = Scope({v.name: v.type for v in variables_.values()},
                       {p.name: p.type for p in params.values()})
+        scope.extras = self.previous_decision(data)
         defines, define_text = self.defines(self.table(data, "define"), scope, variables_)
         scope.define = lambda name: defines.get(name)
         constraints = self.constraints(self.table(data, "constraints"), scope, params, variables_,
@@ -139,10 +141,11 @@ class _Loader:
             raise self.error(f"unknown key {sorted(extra)[0]!r} in [policy]", "[policy]", "policy")
         btype = enum("behaviour", list(behaviours))
         pscope = Scope(scope.variables, scope.parameters, scope.define,
-                       {"decision": btype, "candidate": btype})
+                       {"decision": btype, "candidate": btype, **scope.extras})
         properties = self.properties(data.get("properties", []), pscope)
         assumptions = self.assumptions(data.get("assumptions", []), scope)
         self.integers(scope, params, variables_, defines, constraints, properties)
+        dt = self.time(data, params, variables_, defines, constraints, properties)
         lexicon = data.get("lexicon", {})
         if not isinstance(lexicon, dict):
             raise self.error("[lexicon] must be a table", "[lexicon]", "lexicon")
@@ -152,7 +155,59 @@ class _Loader:
                     variables=variables_, defines=defines, define_text=define_text,
                     constraints=constraints, behaviours=behaviours, nominal=nominal,
                     properties=properties, assumptions=assumptions, lexicon=lexicon,
-                    problems=self.problems, raw=data, source=self.text)
+                    problems=self.problems, raw=data, source=self.text, dt=dt)
+
+    # time (docs/spec.md, "Time") ---------------------------------------------------------
+    def previous_decision(self, data: dict) -> dict:
+        """`previous_decision` names a behaviour (read from [behaviours] before they load)."""
+        table = data.get("behaviours")
+        names = [b for b in table if isinstance(b, str)] if isinstance(table, dict) else []
+        return {"previous_decision": enum("behaviour", names)} if names else {}
+
+    def time(self, data, params, variables_, defines, constraints, properties):
+        """[time] dt = [min, max] (seconds between ticks), required once anything reads the
+        state over time; every duration T of held_for / within a finite number >= 0."""
+        from .ir.passes.temporal import durations, uses_time
+        table = self.table(data, "time")
+        extra = set(table) - {"dt"}
+        if extra:
+            raise self.error(f"unknown key {sorted(extra)[0]!r} in [time] (known: dt)", "[time]", "time")
+        dt = None
+        if "dt" in table:
+            rng = table["dt"]
+            ok = (isinstance(rng, list) and len(rng) == 2 and all(
+                not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and x > 0
+                for x in rng))
+            if not ok:
+                raise self.error(f"dt must be [min, max] seconds between ticks, positive finite "
+                                 f"numbers, got {_text(rng)}", "[time].dt", "time", "dt")
+            if rng[0] > rng[1]:
+                raise self.error(f"dt = [{rng[0]}, {rng[1]}] is empty (min > max)", "[time].dt", "time", "dt")
+            dt = (float(rng[0]), float(rng[1]))
+        items = [(f"[define].{k}", "define", k, n) for k, n in defines.items()]
+        items += [(f"[constraints.{c.id}] holds", f"constraints.{c.id}", "holds", c.holds)
+                  for c in constraints.values()]
+        items += [(f"[[properties]] ({p.id}) claim", "properties", "claim", p.claim) for p in properties]
+        values = {p.name: p.value for p in params.values()}
+        timed = [it for it in items if uses_time(it[3])]
+        for where, header, key, node in timed:
+            for op, value in durations(node, values):
+                if value is None or not (math.isfinite(value) and value >= 0):
+                    raise self.error(f"the duration of {op.op} must be a finite number of seconds "
+                                     f">= 0, got {_text(value)}", where, header, key)
+        if timed:
+            where, header, key, _ = timed[0]
+            if dt is None:
+                raise self.error("this reads the state over time (held_for, within, rate or "
+                                 "previous_decision): declare the tick intervals, [time] dt = "
+                                 "[min, max] in seconds (the controller treats any other interval "
+                                 "as a bad reading of t; prove covers exactly these)", where, header, key)
+            groups = {v.group for v in variables_.values()}
+            if "memory" in groups:
+                raise self.error("the state group [state.memory] is reserved for the controller's "
+                                 "memory in a spec that reads the state over time", "[state.memory]",
+                                 "state.memory")
+        return dt
 
     def integers(self, scope, params, variables_, defines, constraints, properties) -> None:
         """Integer arithmetic must stay within 2**53 over the declared ranges: beyond, the
@@ -359,7 +414,7 @@ class _Loader:
                 elif not state.get(nxt):
                     state[nxt] = 1
                     path.append((nxt, iter(sorted(uses[nxt]))))
-        sub = Scope(scope.variables, scope.parameters, done.get)
+        sub = Scope(scope.variables, scope.parameters, done.get, scope.extras)
         for name in order:
             done[name] = self.expr(table[name], sub, f"[define].{name}", "define", name)
         return {name: done[name] for name in table}, dict(table)

@@ -103,6 +103,7 @@ class Spec:
     raw: dict = field(default_factory=dict)
     source: str = ""
     vocabulary_digest: str = ""          # [lexicon], docs, says/about (certexplain.digest)
+    dt: tuple[float, float] | None = None   # [time] dt: seconds between ticks (docs/spec.md, Time)
 
     @property
     def terminal(self) -> str | None:

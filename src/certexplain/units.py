@@ -186,6 +186,14 @@ class UnitWalker(Walker):
     def walk_implies(self, n, a, b):
         return None
 
+    def walk_guard(self, n, c, a):
+        return a
+
+    def walk_rate(self, n, a):
+        return a if a is None else (DIMENSIONLESS if a is LITERAL else a) / parse_unit("s")
+
+    walk_held_for = walk_within = walk_implies
+
 
 def _text(n: Node) -> str:
     return str(n)

@@ -36,6 +36,7 @@ TABLE = {
     "eq": "{0} == {1}", "ne": "{0} != {1}",
     "not": "~{0}", "implies": "~{0} | {1}", "ite": "_where({0}, {1}, {2})",
     "finite": "_isfinite({0})",
+    "guard": "{1}",
 }
 _NARY = {"min": "_minimum", "max": "_maximum", "and": "&", "or": "|"}
 

@@ -31,7 +31,7 @@ class CasadiTranslator(Walker):
         "lt": lambda a, b: a < b, "le": lambda a, b: a <= b, "gt": lambda a, b: a > b,
         "ge": lambda a, b: a >= b, "eq": lambda a, b: a == b, "ne": lambda a, b: a != b,
         "not": ca.logic_not, "implies": lambda a, b: ca.logic_or(ca.logic_not(a), b),
-        "ite": ca.if_else, "min": _FMIN, "max": _FMAX,
+        "ite": ca.if_else, "min": _FMIN, "max": _FMAX, "guard": lambda c, a: a,
         "and": lambda *a: _fold(ca.logic_and, a), "or": lambda *a: _fold(ca.logic_or, a),
     }
 

@@ -165,6 +165,11 @@ class Exact(Walker):
     def children(self, n):
         return n.args[:1] if n.op == "ite" else n.args
 
+    def walk_guard(self, n, c, a):
+        if not c:
+            raise Undefined("not known at this tick")
+        return a
+
     def walk_ite(self, n, c):
         return self.walk(n.args[1] if c else n.args[2])
 

@@ -159,6 +159,8 @@ class MilpTranslator:
             out = _scale(a, 1.0 / b[1])
         elif op in ("abs", "min", "max", "ite"):
             out = self._piecewise(n)
+        elif op == "guard":                      # its condition is part of definedness
+            out = self.lin(n.args[1])
         else:
             raise NotLinear(f"operator {op}")
         self.memo[n] = out

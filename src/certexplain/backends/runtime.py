@@ -41,6 +41,7 @@ TABLE = {
     "lt": "{0} < {1}", "le": "{0} <= {1}", "gt": "{0} > {1}", "ge": "{0} >= {1}",
     "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
     "finite": "-_MAXF <= {0} <= _MAXF",
+    "guard": "{1} if {0} else _undefined()",
 }
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max"})
 
@@ -154,7 +155,12 @@ def _valid_code(var, local: str, enum_set: str) -> str:
     return f"{local}.__class__ is str and {local} in {enum_set}"
 
 
-GLOBALS = {"_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
+def _undefined():
+    """A guarded value whose condition fails (ir/passes/temporal.py): unknown here."""
+    raise Undefined
+
+
+GLOBALS = {"_undefined": _undefined, "_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
            "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
            "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str}}
 

@@ -57,6 +57,7 @@ TABLE = {
     "ite": lambda c, a, b: f"(ite {c} {a} {b})",
     "and": lambda *a: _chain("and", a), "or": lambda *a: _chain("or", a),
     "min": lambda *a: _minmax("<=", a), "max": lambda *a: _minmax(">=", a),
+    "guard": lambda c, a: a,
 }
 
 

@@ -64,6 +64,7 @@ class Z3Translator(Walker):
         "ge": lambda a, b: a >= b, "eq": lambda a, b: a == b, "ne": lambda a, b: a != b,
         "not": z3.Not, "implies": z3.Implies, "ite": z3.If,
         "and": lambda *a: z3.And(*a), "or": lambda *a: z3.Or(*a),
+        "guard": lambda c, a: a,
     }
 
     def __init__(self, spec):

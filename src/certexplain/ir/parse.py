@@ -16,7 +16,8 @@ from ..errors import CertexplainError
 from .nodes import Node, const
 from .types import BOOL, INT, REAL, STR, Type, join_numeric
 
-FUNCTIONS = ("abs", "min", "max", "sqrt", "implies")
+FUNCTIONS = ("abs", "min", "max", "sqrt", "implies", "held_for", "within", "rate")
+TEMPORAL = frozenset({"held_for", "within", "rate"})       # read the state over time
 _BINOP = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
 _CMP = {ast.Lt: "lt", ast.LtE: "le", ast.Gt: "gt", ast.GtE: "ge", ast.Eq: "eq", ast.NotEq: "ne"}
 _CHAIN = {ast.Add: "sum", ast.Sub: "sum", ast.Mult: "product", ast.Div: "product"}
@@ -284,6 +285,8 @@ class _Builder:
         if any(isinstance(a, ast.Starred) for a in args):
             self.fail(node, "*arguments are not allowed")
         built = [self.build(a) for a in args]
+        if fn in TEMPORAL:
+            return self.temporal(node, fn, args, built)
         if fn == "implies":
             if len(args) != 2:
                 self.fail(node, "implies(a, b) takes exactly two conditions")
@@ -298,6 +301,34 @@ class _Builder:
             self.fail(node, f"{fn}(...) needs at least two arguments")
         t = INT if all(n.type.kind == "int" for n in built) else REAL
         return Node(fn, tuple(built), None, t)
+
+    def temporal(self, node: ast.Call, fn: str, args, built) -> Node:
+        """held_for(C, T), within(C, T) (C a condition, T seconds: a number or an expression
+        of parameters), rate(x) (x a number): lowered by ir/passes/temporal.py."""
+        if not self.scope.allow_state:
+            self.fail(node, f"{fn}(...) reads the state over time; only parameters may appear here")
+        if fn == "rate":
+            if len(args) != 1:
+                self.fail(node, "rate(x) takes exactly one argument")
+            return Node("rate", (self.numeric(args[0], built[0]),), None, REAL)
+        if len(args) != 2:
+            self.fail(node, f"{fn}(C, T) takes a condition and a duration in seconds")
+        c = self.boolean(args[0], built[0])
+        t = self.numeric(args[1], built[1])
+        if any(n.op in ("var", "held_for", "within", "rate") for n in _nodes(t)):
+            self.fail(args[1], f"the duration of {fn} must be a number or an expression of "
+                               "parameters (seconds), not a reading")
+        return Node(fn, (c, t), None, BOOL)
+
+
+def _nodes(root: Node):
+    seen, stack = set(), [root]
+    while stack:
+        n = stack.pop()
+        if n not in seen:
+            seen.add(n)
+            yield n
+            stack.extend(n.args)
 
 
 def names_used(text: str) -> set[str]:

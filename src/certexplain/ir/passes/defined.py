@@ -31,6 +31,8 @@ def _own(m: Node, overflow, iv) -> list[Node]:
         r = iv(m.args[0]) if iv else None
         if r is None or r[0] < 0:
             out.append(cmp("ge", m.args[0], _zero(m.args[0])))
+    elif m.op == "guard":                 # ir/passes/temporal.py: known only where it holds
+        out.append(m.args[0])
     if m in overflow:
         out.append(Node("finite", (m,), None, BOOL))
     return out

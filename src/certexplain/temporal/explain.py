@@ -1,0 +1,181 @@
+"""Explanations over time: the single-state engines on the tick's instantiation, plus what
+only time can say - how long a condition has held and how long it must, when it last held,
+a rate and the samples it came from - and `resume_at`, the earliest time a behaviour can be
+chosen if the readings stay as they are (None: waiting alone never gets there)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+from ..explain.answers import CounterfactualAnswer, WhyAnswer, WhyNotAnswer
+from ..ir import show
+from ..state import jsonable
+from .resume import durations, resume_at
+
+
+def _num(v):
+    return None if v is None else round(v, 9) if isinstance(v, float) else v
+
+
+def temporal_facts(env, tick, cids=None) -> dict[str, list[dict]]:
+    """constraint id -> one fact per temporal operator it reads, at this tick."""
+    after = dict(zip(env._cell_names, tick.after))
+    t = tick.time
+    T = durations(env)
+    margins = dict(zip(env.constraint_ids, tick.decision.values))
+    out: dict[str, list[dict]] = {}
+    for cid in (cids if cids is not None else env.constraint_ids):
+        c = env.original.constraints[cid]
+        items = []
+        for op in env.temporal.lowering.operators_in(c.holds):
+            cell = lambda f: after[op.cells[f].name]
+            known = margins[cid] != float("-inf")
+            if op.kind == "held_for":
+                run = bool(cell("run"))
+                held = (t - cell("start")) if run and t is not None else 0.0
+                items.append({"operator": "held_for", "condition": show(op.arg), "holds_now": run,
+                              "held": _num(held), "must": T[op.index],
+                              "since": _num(cell("start")) if run else None,
+                              "remaining": _num(max(0.0, T[op.index] - held)) if run else T[op.index],
+                              "tainted": bool(cell("tainted")) if run else False, "known": known})
+            elif op.kind == "within":
+                seen = bool(cell("seen"))
+                last = cell("last") if seen else None
+                items.append({"operator": "within", "condition": show(op.arg),
+                              "holds_now": seen and t is not None and last == t,
+                              "last_held": _num(last), "ago": _num(t - last) if seen and t is not None else None,
+                              "window": T[op.index], "known": known})
+            else:
+                before = dict(zip(env._cell_names, tick.memory))
+                b = lambda f: before[op.cells[f].name]
+                valid = bool(b("valid")) and bool(cell("valid")) and t is not None
+                slope = (cell("value") - b("value")) / (t - b("time")) if valid and t != b("time") else None
+                items.append({"operator": "rate", "of": show(op.arg), "value": _num(slope),
+                              "previous": _num(b("value")) if b("valid") else None,
+                              "previous_t": _num(b("time")) if b("valid") else None, "known": known})
+        if items:
+            out[cid] = items
+    return out
+
+
+def _sentence(cid: str, f: dict) -> str:
+    if f["operator"] == "held_for":
+        if not f["holds_now"]:
+            return f"{cid}: {f['condition']} does not hold now, and must hold for {f['must']:g} s"
+        if not f["known"] and f["tainted"]:
+            return (f"{cid}: {f['condition']} has held for {f['held']:g} s, but a reading just "
+                    f"before could not be used, so it must hold {f['must']:g} s from {f['since']:g} s")
+        return f"{cid}: {f['condition']} has held for {f['held']:g} s of the {f['must']:g} s it must"
+    if f["operator"] == "within":
+        if f["last_held"] is None:
+            return f"{cid}: {f['condition']} has not held in the last {f['window']:g} s"
+        return (f"{cid}: {f['condition']} last held at t = {f['last_held']:g} s "
+                f"({f['ago']:g} s ago; the window is {f['window']:g} s)")
+    if f["value"] is None:
+        return f"{cid}: the rate of {f['of']} is not known yet (it needs two usable ticks)"
+    return f"{cid}: {f['of']} changes at {f['value']:.4g} per s"
+
+
+def _resume_text(env, behaviour: str, t, resume) -> str:
+    if resume is None:
+        return (f" Waiting alone will not bring back {behaviour}: with the readings as they "
+                "are, it is never permitted.")
+    if t is not None and resume == t:
+        return ""
+    wait = f" (in {resume - t:g} s)" if t is not None else ""
+    return f" {behaviour} can resume at t = {resume:g} s{wait} if the readings stay as they are."
+
+
+@dataclass
+class TemporalWhyAnswer(WhyAnswer):
+    """Why u_t at a tick of a run: the single-state answer, the temporal facts and resume_at."""
+    t: float | None = None
+    temporal: dict = field(default_factory=dict)
+    resume_at: float | None = None
+    memory: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        out = super().to_json()
+        out.update({"t": self.t, "temporal": self.temporal, "resume_at": self.resume_at,
+                    "memory": {k: jsonable(v) for k, v in self.memory.items()}})
+        return out
+
+
+@dataclass
+class TemporalWhyNotAnswer(WhyNotAnswer):
+    t: float | None = None
+    temporal: dict = field(default_factory=dict)
+    resume_at: float | None = None
+    wait: float | None = None
+
+    def to_json(self) -> dict:
+        out = super().to_json()
+        out.update({"t": self.t, "temporal": self.temporal, "resume_at": self.resume_at,
+                    "wait": self.wait})
+        return out
+
+
+@dataclass
+class TemporalCounterfactualAnswer(CounterfactualAnswer):
+    t: float | None = None
+    resume_at: float | None = None
+    wait: float | None = None
+
+    def to_json(self) -> dict:
+        out = super().to_json()
+        out.update({"t": self.t, "resume_at": self.resume_at, "wait": self.wait})
+        return out
+
+
+def _lift(cls, base, **extra):
+    return cls(**{f.name: getattr(base, f.name) for f in fields(base)}, **extra)
+
+
+def why(env, tick, **options) -> TemporalWhyAnswer:
+    d = tick.decision
+    w = env.at(tick).why(tick.readings, d.request, **options)
+    w.input_errors = d.input_errors
+    facts = temporal_facts(env, tick)
+    resume = resume_at(env, tick, d.candidate)
+    shown = [c for c in dict.fromkeys(list(d.binding) + list(d.active)) if c in facts]
+    text = w.text
+    if shown:
+        text += " " + "; ".join(_sentence(c, f) for c in shown for f in facts[c]) + "."
+    if d.behaviour != d.candidate:
+        text += _resume_text(env, d.candidate, tick.time, resume)
+    w.text = text
+    return _lift(TemporalWhyAnswer, w, t=tick.time, temporal=facts, resume_at=resume,
+                 memory=dict(zip(env._cell_names, tick.memory)))
+
+
+def why_not(env, tick, behaviour: str, **options) -> TemporalWhyNotAnswer:
+    env.check_behaviour(behaviour)
+    wn = env.at(tick).why_not(tick.readings, behaviour, **options)
+    wn.input_errors = tick.decision.input_errors
+    req = env.spec.behaviours[behaviour].requires
+    facts = temporal_facts(env, tick, [c for c in env.constraint_ids if c in req])
+    resume = None if wn.permitted else resume_at(env, tick, behaviour)
+    if wn.permitted:
+        resume = tick.time
+    shown = [f.id for f in wn.violated if f.id in facts]
+    text = wn.text
+    if shown:
+        text += " " + "; ".join(_sentence(c, f) for c in shown for f in facts[c]) + "."
+    if not wn.permitted:
+        text += _resume_text(env, behaviour, tick.time, resume)
+    wn.text = text
+    wait = None if resume is None or tick.time is None else round(resume - tick.time, 9)
+    return _lift(TemporalWhyNotAnswer, wn, t=tick.time, temporal=facts, resume_at=resume, wait=wait)
+
+
+def counterfactual(env, tick, target: str, metric: str = "l1", **options) -> TemporalCounterfactualAnswer:
+    cf = env.at(tick).counterfactual(tick.readings, target, metric=metric, **options)
+    cf.input_errors = tick.decision.input_errors or cf.input_errors
+    resume = resume_at(env, tick, target)
+    wait = None if resume is None or tick.time is None else round(resume - tick.time, 9)
+    if wait is not None and wait > 0:
+        cf.text += f" Or wait {wait:g} s: {target} is permitted at t = {resume:g} s if the readings stay as they are."
+    return _lift(TemporalCounterfactualAnswer, cf, t=tick.time, resume_at=resume, wait=wait)
+
+
+__all__ = ["why", "why_not", "counterfactual", "temporal_facts", "TemporalWhyAnswer",
+           "TemporalWhyNotAnswer", "TemporalCounterfactualAnswer"]

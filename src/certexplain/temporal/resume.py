@@ -1,0 +1,97 @@
+"""resume_at: the earliest time a behaviour can be chosen if the readings stay as they are.
+
+A copy of the controller runs on from the tick's memory, the same generated step and the
+same readings, ticking as early as [time] dt allows: every dt_min seconds while what
+counts ticks (previous_decision, rate) settles, and otherwise straight to the next timer
+threshold (a held_for's start + T, a within's last + T), landing on it exactly when
+intervals in dt can. Once no threshold lies ahead and the count-driven memory has settled,
+nothing more can change with the readings fixed: the answer is then None (never)."""
+from __future__ import annotations
+
+import math
+
+LIMIT = 100_000          # simulated ticks at most
+
+
+def durations(env) -> dict[int, float]:
+    """Each operator's T in seconds (held_for / within)."""
+    from ..ir.passes.temporal import durations as _d
+    params = {p.name: p.value for p in env.original.parameters.values()}
+    out = {}
+    for op in env.temporal.operators:
+        if op.duration is not None:
+            out[op.index] = next(v for n, v in _d(op.node, params) if n is op.node)
+    return out
+
+
+def thresholds(env, memory: dict, T: dict[int, float]) -> list[float]:
+    """Times at which a timer changes by itself (readings fixed), computed as the runtime
+    compares them (the first float at which the comparison flips)."""
+    out = []
+    for op in env.temporal.controller_operators:
+        cell = lambda f: memory[op.cells[f].name]
+        if op.kind == "held_for" and cell("run"):
+            out.append(_first(cell("start"), T[op.index], strict=False))
+        elif op.kind == "within":
+            if cell("seen"):
+                out.append(_first(cell("last"), T[op.index], strict=True))
+            if cell("unknown"):
+                out.append(_first(cell("last_unknown"), T[op.index], strict=True))
+    return out
+
+
+def _first(start: float, T: float, strict: bool) -> float:
+    """The least float x with x - start >= T (strict: > T) as float64 computes it."""
+    x = start + T
+    for _ in range(64):
+        d = x - start
+        if (d > T) if strict else (d >= T):
+            break
+        x = math.nextafter(x, math.inf)
+    return x
+
+
+def resume_at(env, tick, behaviour: str) -> float | None:
+    """See the module doc; `tick` is a temporal.envelope.Tick."""
+    req = env.spec.behaviours[env.check_behaviour(behaviour)].requires
+    idx = [env.constraint_ids.index(c) for c in req]
+
+    def permitted(d) -> bool:
+        return all(d.values[i] >= 0 for i in idx)
+
+    if permitted(tick.decision):
+        return tick.time
+    memory = tick.after
+    names = env._cell_names
+    mem = dict(zip(names, memory))
+    if not mem["clock.started"]:
+        return None
+    tau = mem["clock.last"]
+    lo, hi = env.temporal.dt
+    T = durations(env)
+    settle_n = len(env.spec.behaviours) + len(env.temporal.operators) + 3
+    settle = 0
+    request = tick.decision.request
+    readings = tick.readings
+    for _ in range(LIMIT):
+        ahead = [x for x in thresholds(env, mem, T) if x > tau]
+        nxt = min(ahead) if ahead else None
+        if nxt is None and settle >= settle_n:
+            return None
+        if nxt is None or settle < settle_n or nxt - tau <= lo:
+            new = tau + lo
+        else:
+            gap = nxt - tau
+            n = math.ceil(gap / hi)
+            new = nxt if n == 1 else tau + (gap / n if gap / n >= lo else lo)
+        tk = env.tick({**readings, "t": new}, memory, request)
+        crossed = nxt is not None and new >= nxt
+        tau, memory = new, tk.after
+        mem = dict(zip(names, memory))
+        if tk.okt and permitted(tk.decision):
+            return new
+        settle = 0 if crossed else settle + 1
+    return None
+
+
+__all__ = ["resume_at", "thresholds"]

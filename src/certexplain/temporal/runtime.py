@@ -1,0 +1,155 @@
+"""The controller's tick as generated straight-line Python, from the tick spec's IR (the
+runtime backend's code generator, with the time and the memory cells as locals).
+
+`step(s, M) -> (margins, bad, okt, M')`: `s` the state (readings and `t`), `M` the memory
+tuple (`cells` order, previous_decision last when the spec reads it); margins as the
+runtime computes them (a bad reading makes every constraint that reads it -inf, and an
+unusable `t` every constraint that reads the time); `bad` the names of unusable readings
+(`t` among them) or None; `okt` whether the tick's time is usable; `M'` the next memory
+without previous_decision (the caller appends the decision it takes).
+
+The monitor variant (`claims`) takes the decision and the candidate too, also returns each
+claim's verdict (None where a reading it needs is unusable) and keeps the memory of the
+claims' own operators: it replays counterexample runs exactly as the controller runs."""
+from __future__ import annotations
+
+from ..backends.runtime import GLOBALS, _Codegen, _guard, _shared, _strict_nodes, _valid_code
+from ..ir import Node, variables
+from ..ir.passes import Lowering
+from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME, T_MAX
+
+
+def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ()):
+    """(step function, its source); see the module doc."""
+    spec = model.tick
+    low = lowering or Lowering(spec, "exact")
+    temporal = model.lowering
+    monitor = bool(claims)
+    readings = list(model.spec.variables)
+    cells = temporal.cells(claims=monitor)
+    ops = [op for op in temporal.operators if monitor or not op.claim_only]
+    loc: dict[str, str] = {r: f"v{i}" for i, r in enumerate(readings)}
+    ok: dict[str, str] = {r: f"ok{i}" for i, r in enumerate(readings)}
+    loc[TIME], ok[TIME] = "vt", "okT"
+    loc[OKT], loc[OK_T] = "okt", "okT"
+    for j, c in enumerate(cells):
+        loc[MEMORY + c.name] = f"c{j}"
+    for op in ops:
+        for what in ("kt", "ku", "x", "xk"):
+            loc[op.status(what).value] = f"{what}{op.index}"
+    loc["decision"], loc["candidate"] = "dec", "cand"
+    gen = _Codegen(loc, _guard(low), lazy=False)
+    lines = gen.lines
+    lines += ["def step(s, M, dec=None, cand=None):", "    g = s.get"]
+    for i, r in enumerate(readings):
+        lines.append(f"    v{i} = g({r!r}, _M)")
+        lines.append(f"    ok{i} = {_valid_code(spec.variables[r], f'v{i}', f'_S{i}')}")
+    lines += ["    vt = g('t', _M)",
+              f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
+              f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
+              "    if not okT:", "        vt = 0.0"]
+    oks = [ok[r] for r in readings] + ["okT"]
+    names = tuple(readings) + ("t",)
+    lines.append(f"    bad = None if ({' and '.join(oks)}) else "
+                 f"[n for n, k in zip({names!r}, ({', '.join(oks)},)) if not k]")
+    if cells:
+        lines.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
+    lines.append("    if okT:")
+    name = gen.value(low.prepare(temporal.okt_ir()), {}, "        ")
+    lines += [f"        okt = {name}", "    else:", "        okt = False"]
+
+    def deps(node: Node) -> list[str]:
+        return [ok[v] for v in sorted(variables(node)) if v in ok]
+
+    margins = {cid: low.margin(c.holds) for cid, c in spec.constraints.items()}
+    hidden: dict[str, Node] = {}
+    for op in ops:
+        if op.kind == "rate":
+            hidden[f"~x{op.index}"] = low.prepare(op.argument)
+        else:
+            hidden[f"~a{op.index}"] = low.margin(op.argument)
+    before = {k: v for k, v in hidden.items() if not _reads_decision(v)}
+    after = {k: v for k, v in hidden.items() if k not in before}
+    shared = _shared({**margins, **before}) if before or margins else []
+    avail: dict[Node, str] = {}
+    flags: dict[Node, str] = {}
+    for j, node in enumerate(shared):
+        dd = deps(node) + [flags[h] for h in shared[:j] if h in _strict_nodes(node)]
+        lines += [f"    if {' and '.join(dd) or 'True'}:", "        try:"]
+        inner = dict(avail)
+        nm = gen.value(node, inner, "            ")
+        lines += [f"            h{j} = True", "        except _E:", f"            h{j} = False",
+                  "    else:", f"        h{j} = False"]
+        avail[node] = nm
+        flags[node] = f"h{j}"
+
+    def emit(target: str, node: Node, fail: str, finite: bool, use_shared: bool = True) -> None:
+        strict = _strict_nodes(node)
+        dd = deps(node) + ([flags[h] for h in shared if h in strict] if use_shared else [])
+        lines.extend([f"    if {' and '.join(dd) or 'True'}:", "        try:"])
+        pool = {h: avail[h] for h in shared if h in strict} if use_shared else {}
+        nm = gen.value(node, pool, "            ")
+        lines.extend([f"            {target} = {nm}", "        except _E:", f"            {target} = {fail}"])
+        if finite:
+            lines.extend([f"        if not -_INF < {target} < _INF:", f"            {target} = {fail}"])
+        lines.extend(["    else:", f"        {target} = {fail}"])
+
+    outs = []
+    for k, (cid, m) in enumerate(margins.items()):
+        emit(f"m{k}", m, "_NINF", True)
+        outs.append(f"m{k}")
+
+    def statuses(items: dict[str, Node], use_shared: bool) -> None:
+        for key, node in items.items():
+            i = key[2:]
+            if key.startswith("~x"):
+                emit(f"x{i}", node, "_NAN", True, use_shared)
+                lines.extend([f"    xk{i} = x{i} == x{i}", f"    if not xk{i}:", f"        x{i} = 0.0"])
+            else:
+                emit(f"a{i}", node, "_NINF", True, use_shared)
+                lines.extend([f"    kt{i} = a{i} >= 0", f"    ku{i} = a{i} == _NINF"])
+
+    statuses(before, True)
+    if monitor:
+        statuses(after, False)
+    update = temporal.update(claims=monitor)
+    nxt = []
+    pool: dict[Node, str] = {}
+    for j, c in enumerate(cells):
+        if c.name == PREVIOUS:
+            continue
+        nm = gen.value(low.prepare(update[c.name]), pool, "    ")
+        lines.append(f"    n{j} = {nm}")
+        nxt.append(f"n{j}")
+    tail = f"({', '.join(outs)}{',' if len(outs) == 1 else ''}), bad, okt, " \
+           f"({', '.join(nxt)}{',' if len(nxt) == 1 else ''})"
+    if monitor:
+        verdicts = []
+        lazy = _Codegen(loc, _guard(low), lazy=True)
+        lazy.count = gen.count + 1000
+        for q, claim in enumerate(claims):
+            dd = deps(claim)
+            lazy.lines = []
+            nm = lazy.value(claim, {}, "            ")
+            lines += [f"    if {' and '.join(dd) or 'True'}:", "        try:"] + lazy.lines
+            lines += [f"            q{q} = bool({nm})", "        except _E:", f"            q{q} = False",
+                      "    else:", f"        q{q} = None"]
+            verdicts.append(f"q{q}")
+        tail += f", ({', '.join(verdicts)}{',' if len(verdicts) == 1 else ''})"
+    lines.append(f"    return {tail}")
+    source = "\n".join(lines)
+    ns = dict(GLOBALS)
+    ns["_NAN"] = float("nan")
+    for i, r in enumerate(readings):
+        if spec.variables[r].type.kind == "enum":
+            ns[f"_S{i}"] = frozenset(spec.variables[r].type.values)
+    exec(compile(source, f"<certexplain-tick:{model.spec.id}>", "exec"), ns)
+    return ns["step"], source
+
+
+def _reads_decision(node: Node) -> bool:
+    vs = variables(node)
+    return "decision" in vs or "candidate" in vs
+
+
+__all__ = ["compile_step"]
