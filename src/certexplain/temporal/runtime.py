@@ -132,7 +132,7 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
             lazy.lines = []
             nm = lazy.value(claim, {}, "            ")
             lines += [f"    if {' and '.join(dd) or 'True'}:", "        try:"] + lazy.lines
-            lines += [f"            q{q} = bool({nm})", "        except _E:", f"            q{q} = False",
+            lines += [f"            q{q} = True if {nm} else False", "        except _E:", f"            q{q} = False",
                       "    else:", f"        q{q} = None"]
             verdicts.append(f"q{q}")
         tail += f", ({', '.join(verdicts)}{',' if len(verdicts) == 1 else ''})"

@@ -65,6 +65,7 @@ def write(report: ProveReport, spec_file: str, out: str | Path = "proofs") -> Pa
         entries.append({"id": o.obligation.id, "kind": o.obligation.kind,
                         "claim": o.obligation.claim, "status": o.status, "file": name,
                         "sha256": sha256(o.obligation.smt2),
+                        **({"depth": o.obligation.depth} if o.obligation.depth else {}),
                         "results": {k: r.result for k, r in o.results.items()},
                         "counterexample": o.counterexample,
                         **({"error": o.error} if o.error else {})})
@@ -175,7 +176,9 @@ def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 
         checks.append(Check("digest", False, "stale", f"the spec changed since the certificate "
                             f"was written (certificate {str(data.get('digest'))[:12]}, spec now "
                             f"{env.digest[:12]}); re-run `certexplain prove {path}`"))
-    current = {ob.id: ob for ob in obligations(env)}
+    depths = {e.get("id"): e["depth"] for e in data["obligations"]
+              if isinstance(e, dict) and isinstance(e.get("depth"), int)}
+    current = {ob.id: ob for ob in obligations(env, depths)}
     recorded = {e.get("id"): e for e in data["obligations"] if isinstance(e, dict)}
     for oid in current:
         if oid not in recorded:

@@ -31,6 +31,8 @@ class Obligation:
     kind: str                  # builtin / property / assumption
     claim: str
     smt2: str
+    depth: int | None = None   # a claim over runs: the k of its k-induction (temporal/prove.py)
+    temporal: object = None    # ... and what its counterexamples are checked with
 
 
 @dataclass
@@ -112,9 +114,14 @@ def _script(spec, comment: str) -> tuple[Script, Lowering]:
     return Script(spec, comment=comment), Lowering(spec, "float")
 
 
-def obligations(env) -> list[Obligation]:
+def obligations(env, depths: dict | None = None) -> list[Obligation]:
     """The built-in obligations, then one per declared assumption and per property; each is
-    the negation of a claim, over the float model of the runtime (ir/passes/float_model)."""
+    the negation of a claim, over the float model of the runtime (ir/passes/float_model).
+    An envelope with time proves its claims over runs (temporal/prove.py; `depths` gives
+    the k of each k-induction, as a certificate records it)."""
+    if _over_runs(env):
+        from ..temporal.prove import obligations as over_runs
+        return over_runs(env, depths or {})
     spec = env.spec
     out = []
     t = spec.terminal
@@ -136,6 +143,11 @@ def obligations(env) -> list[Obligation]:
         sc.add(low.lower(body))
         out.append(Obligation(p.id, "property", p.text, sc.text()))
     return out
+
+
+def _over_runs(env) -> bool:
+    from ..temporal.model import has_temporal_claims
+    return getattr(env, "temporal", None) is not None or has_temporal_claims(env.spec)
 
 
 def _chains_script(spec) -> str:
@@ -261,14 +273,14 @@ def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: i
         error = "solvers disagree: " + ", ".join(f"{k} says {v}" for k, v in answers.items())
     if "sat" not in vals:
         return Outcome(ob, UNKNOWN, results)
-    confirm = _Confirm(env, ob)
+    confirm = ob.temporal.confirm if ob.temporal is not None else _Confirm(env, ob)
     ce = None
     for r in results.values():
         if r.result == "sat" and r.model is not None:
             ce = confirm(r.model)
             if ce is not None:
                 break
-    if ce is None:
+    if ce is None and ob.temporal is None:
         ce = _search(env, ob, timeout_ms)
     if error:
         return Outcome(ob, UNKNOWN, results, ce, True if ce else None, error)
@@ -283,6 +295,9 @@ def combine(env, ob: Obligation, results: dict[str, SolverResult], timeout_ms: i
 def prove(env, *, timeout_ms: int = 10000, progress=None) -> ProveReport:
     """Discharge every obligation of the envelope (no files are written; see certificate).
     `progress(obligation_id, done, total)`, if given, is called as each one starts."""
+    if _over_runs(env):
+        from ..temporal.prove import prove as over_runs
+        return over_runs(env, timeout_ms=timeout_ms, progress=progress)
     obs = obligations(env)
     outs = []
     for i, ob in enumerate(obs):

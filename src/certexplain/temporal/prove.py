@@ -1,0 +1,385 @@
+"""`prove` for envelopes with time: claims over every run of the controller, by k-induction
+over its memory, in the float model of the runtime (docs/time.md, "Proofs").
+
+One tick is the tick spec (temporal/model.py) lowered once; a run is k copies of it, tick
+i's variables renamed `name@b<i>` (base case) or `name@s<i>` (step case). Each tick reads
+its readings (each with a validity flag `ok:<var>`: a bad reading makes every constraint
+that reads it violated, as in the runtime), its time t (valid or not, and usable only if
+the interval since the last tick is in [time] dt), the candidate, and the memory; the next
+memory is the update (ir/passes/temporal.py) as equalities. A claim is required at every
+tick where the readings it reads are valid (and, if it reads the state over time, the
+tick's time is usable); with it, the memory lemmas (canonical cells, recorded times before
+the clock) are proved too.
+
+  base(k)  a run from the initial memory whose claim fails at some tick < k
+  step(k)  k+1 ticks from any memory with the lemmas, the claim holding at the first k
+           and failing at the last
+`proved` at the first k (1..K_MAX) where both are unsat, for z3 and cvc5, on one script
+asserting base(k) or step(k) (the certificate, with its k recorded); `refuted` with a
+counterexample run (a list of states with t and the request) that the runtime replays to
+the same verdict; otherwise `unknown`."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..backends.smtlib import Script
+from ..ir import BOOL, Node, cmp, conj, const, disj, implies, neg_bool, substitute, var, variables
+from ..ir.passes import Lowering
+from ..ir.passes import decision as _decision
+from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME
+from .model import TemporalModel
+from .runtime import compile_step
+
+K_MAX = 6
+TERMINAL = "builtin.terminal-always-permitted"
+
+
+def model_of(env) -> TemporalModel:
+    return getattr(env, "temporal", None) or TemporalModel(env.spec)
+
+
+def _ok(name: str) -> Node:
+    return var(f"ok:{name}", BOOL)
+
+
+class Tick:
+    """One tick of the controller (and the claims' monitor) as prepared IR templates."""
+
+    def __init__(self, model: TemporalModel, mode: str = "float"):
+        self.model = model
+        spec = self.spec = model.tick
+        low = self.low = Lowering(spec, mode)
+        T = model.lowering
+        self.readings = list(model.spec.variables)
+        self.inputs = set(self.readings) | {TIME}
+        self.cells = T.cells(claims=True)
+        self.holds = {cid: conj(self.oks(c.holds) + [low.holds(cid)])
+                      for cid, c in spec.constraints.items()}
+        self.candidate = var("candidate", model.btype)
+        self.decided = var("decision", model.btype)
+        self.decision = _decision.decision(spec, self.candidate, self.holds.__getitem__)
+        self.okt = conj([_ok(TIME), low.prepare(T.okt_ir())])
+        status: dict[Node, Node] = {}
+        for op in T.operators:
+            a = op.argument
+            if op.kind == "rate":
+                x = low.prepare(a)
+                status[op.status("x")] = x
+                status[op.status("xk")] = conj(self.oks(a) + [low.defined(x)])
+            else:
+                status[op.status("kt")] = conj(self.oks(a) + [low.condition(a)])
+                status[op.status("ku")] = neg_bool(conj(self.oks(a) + [low.defined(low.margin(a))]))
+        self.status = status
+        self.update = {name: low.prepare(u) for name, u in T.update(claims=True).items()}
+        self.lemmas = low.prepare(T.lemmas(claims=True))
+        self.domain = low.domain(self.readings + [TIME])
+        self.memory_domain = low.domain([MEMORY + c.name for c in self.cells])
+        self.initial = {MEMORY + c.name: c.initial for c in self.cells}
+
+    def oks(self, node: Node) -> list[Node]:
+        """The validity flags of the readings (and t) a node reads."""
+        return [_ok(v) for v in sorted(variables(node)) if v in self.inputs]
+
+    def claim(self, claim: Node) -> Node:
+        """The claim as required at a tick: where its readings are valid (and its time
+        usable, if it reads the state over time)."""
+        cond = self.low.condition(claim, lazy=True)
+        app = self.oks(claim)
+        if TIME in variables(claim):
+            app.append(var(OKT, BOOL))
+        return implies(conj(app), cond)
+
+    def unroll(self, claim: Node, n: int, tag: str, free_start: bool) -> tuple[list[Node], list[Node]]:
+        """(definitions and domains of an n-tick run, the claim-and-lemmas at each tick)."""
+        defs, props = [], []
+        mem = {}
+        for c in self.cells:
+            name = MEMORY + c.name
+            if free_start:
+                mem[name] = var(f"{name}@{tag}0", c.type)
+            else:
+                mem[name] = const(c.initial, c.type) if c.type.kind != "real" else const(float(c.initial))
+        if free_start:
+            d = self.memory_domain
+            defs.append(substitute(d, {var(k, v.type): v for k, v in mem.items()}))
+        for i in range(n):
+            base = {var(r, self.spec.variables[r].type): var(f"{r}@{tag}{i}", self.spec.variables[r].type)
+                    for r in self.readings + [TIME]}
+            base.update({_ok(r): var(f"ok:{r}@{tag}{i}", BOOL) for r in self.readings + [TIME]})
+            base[var(OK_T, BOOL)] = base[_ok(TIME)]
+            base[self.candidate] = var(f"candidate@{tag}{i}", self.model.btype)
+            base.update({var(k, v.type): v for k, v in mem.items()})
+            okt = substitute(self.okt, base)
+            base[var(OKT, BOOL)] = okt
+            dec = var(f"decision@{tag}{i}", self.model.btype)
+            defs.append(substitute(self.domain, base))
+            defs.append(cmp("eq", dec, substitute(self.decision, base)))
+            base[self.decided] = dec
+            st = {k: substitute(v, base) for k, v in self.status.items()}
+            props.append(conj([substitute(self.claim(claim), base), substitute(self.lemmas, base)]))
+            if i + 1 < n:
+                full = {**base, **st}
+                nxt = {}
+                for c in self.cells:
+                    name = MEMORY + c.name
+                    v = var(f"{name}@{tag}{i + 1}", c.type)
+                    defs.append(cmp("eq", v, substitute(self.update[c.name], full)))
+                    nxt[name] = v
+                mem = nxt
+        return defs, props
+
+
+def base_case(tick: Tick, claim: Node, k: int) -> tuple[list[Node], Node]:
+    defs, props = tick.unroll(claim, k, "b", False)
+    return defs, disj([neg_bool(p) for p in props])
+
+
+def step_case(tick: Tick, claim: Node, k: int) -> tuple[list[Node], Node]:
+    defs, props = tick.unroll(claim, k + 1, "s", True)
+    return defs, conj(props[:-1] + [neg_bool(props[-1])])
+
+
+def script(env, model: TemporalModel, claim_of, k: int, comment: str, parts=("base", "step")) -> str:
+    """One SMT-LIB2 script: base(k) or step(k) (or just one of them), float model."""
+    tick = Tick(model, "float")
+    claim = claim_of(tick)
+    defs, viol = [], []
+    if "base" in parts:
+        d, v = base_case(tick, claim, k)
+        defs += d
+        viol.append(v)
+    if "step" in parts:
+        d, v = step_case(tick, claim, k)
+        defs += d
+        viol.append(v)
+    sc = Script(model.tick, comment=comment)
+    sc.add(tick.low.lower(conj(defs + [disj(viol)])))
+    return sc.text()
+
+
+# claims ----------------------------------------------------------------------------------
+def property_claim(p):
+    def claim_of(tick: Tick) -> Node:
+        return next(q.claim for q in tick.spec.properties if q.id == p.id)
+    return claim_of
+
+
+def terminal_claim(spec):
+    def claim_of(tick: Tick) -> Node:
+        return conj([tick.spec.constraints[c].holds for c in spec.behaviours[spec.terminal].requires])
+    return claim_of
+
+
+# counterexample runs -----------------------------------------------------------------------
+def run_from_model(model: TemporalModel, values: dict, k: int, tag: str = "b") -> list[dict]:
+    """The ticks of a base-case model: each state (readings, t; an invalid one null) and
+    its request (the candidate)."""
+    sc = Script(model.tick)
+    out = []
+    for i in range(k):
+        state = {}
+        for r in list(model.spec.variables) + [TIME]:
+            v = model.tick.variables[r]
+            ok = values.get(f"ok:{r}@{tag}{i}")
+            val = sc.decode(values, v.type, f"{r}@{tag}{i}")
+            if ok is False:
+                state[r] = None
+                continue
+            if val is None:
+                val = v.range[0] if v.range is not None else (v.type.values[0] if v.type.kind == "enum" else False)
+            state[r] = float(val) if v.type.kind == "real" else int(val) if v.type.kind == "int" else val
+        c = sc.decode(values, model.btype, f"candidate@{tag}{i}") or model.spec.nominal
+        out.append({"state": state, "request": c})
+    return out
+
+
+class Monitor:
+    """Replays runs with the runtime: the controller's generated step with the claims'
+    operators and verdicts (temporal/runtime.py)."""
+
+    def __init__(self, env, model: TemporalModel, claims: list[Node]):
+        self.env, self.model = env, model
+        low = Lowering(model.tick, "exact")
+        self.fn, _ = compile_step(model, low, claims=tuple(low.prepare(c) for c in claims))
+        self.cells = model.lowering.cells(claims=True)
+        self.previous = model.lowering.previous is not None
+
+    def replay(self, run: list[dict]) -> list[dict]:
+        """Per tick: behaviour and each claim's verdict (None: not applicable)."""
+        M = tuple(c.initial for c in self.cells)
+        out = []
+        for tk in run:
+            s = {k: v for k, v in tk["state"].items() if v is not None}
+            cand = tk.get("request") or self.env.spec.nominal
+            m, bad, okt, _, _ = self.fn(s, M, None, cand)
+            b, _, _ = (self.env._chains.get(cand) or self.env._chain(cand))(m)
+            _, _, _, nxt, verdicts = self.fn(s, M, b, cand)
+            M = nxt + (b,) if self.previous else nxt
+            out.append({"t": s.get("t"), "behaviour": b, "verdicts": verdicts, "okt": okt})
+        return out
+
+
+@dataclass
+class Temporal:
+    """What a temporal obligation needs beyond its text: the claim and its depth."""
+    model: TemporalModel
+    claim_of: object
+    claim: Node                       # the claim as the monitor evaluates it (tick spec IR)
+    depth: int
+    env: object
+
+    def confirm(self, values: dict) -> dict | None:
+        """A solver model of the base case -> a counterexample run the runtime confirms.
+        The solver's times are exact rationals at the edges of what float rounding allows;
+        when the run they give does not replay, the same run is tried on float schedules
+        with the same kinds of intervals (usable, repeated, too short, too long)."""
+        monitor = Monitor(self.env, self.model, [self.claim])
+        for k in range(1, self.depth + 1):
+            run = run_from_model(self.model, values, k)
+            for sched in schedules(self.model, run):
+                rep = monitor.replay(sched)
+                if rep and rep[-1]["verdicts"][0] is False:
+                    return {"run": [{"t": tk["state"].get(TIME),
+                                     "state": {x: y for x, y in tk["state"].items() if x != TIME},
+                                     "request": tk["request"], "decision": r["behaviour"]}
+                                    for tk, r in zip(sched, rep)],
+                            "ticks": len(sched)}
+        return None
+
+
+def schedules(model: TemporalModel, run: list[dict]):
+    """The run as decoded, then with its times rebuilt on float schedules: each interval
+    keeps its kind (in dt, not after the last time, shorter or longer than dt)."""
+    yield run
+    lo, hi = model.dt
+    T = model.lowering
+    kinds, last = [], None
+    for tk in run:
+        t = tk["state"].get(TIME)
+        if t is None:
+            kinds.append(None)
+            continue
+        if last is None:
+            kinds.append("first")
+            last = t
+            continue
+        d = t - last
+        slack = 1e-9 * hi                     # the solver's exact times sit on the jitter edges
+        kinds.append("same" if d <= 0 else "short" if d < T.lo - slack else
+                     "long" if d > T.hi + slack else min(max(d, lo), hi))
+        if d > 0:
+            last = t
+    for delta in dict.fromkeys([None, lo, hi, (lo + hi) / 2]):
+        out, cur, t0 = [], None, 0.0
+        for tk, kind in zip(run, kinds):
+            if kind is None:
+                t = None
+            elif kind == "first":
+                t = cur = t0
+            elif kind == "same":
+                t = cur
+            else:
+                step = lo / 2 if kind == "short" else 2 * hi if kind == "long" else \
+                    (kind if delta is None else delta)
+                t = cur = cur + step
+            out.append({**tk, "state": {**tk["state"], TIME: t}})
+        yield out
+
+
+def obligation_parts(env):
+    """(id, kind, claim text, claim_of, monitor claim) for the temporal obligations."""
+    model = model_of(env)
+    spec = model.spec
+    out = [(TERMINAL, "builtin", f"{spec.terminal} is permitted at every tick of every run",
+            terminal_claim(spec),
+            conj([model.tick.constraints[c].holds for c in spec.behaviours[spec.terminal].requires]))]
+    for p in spec.properties:
+        claim = next(q.claim for q in model.tick.properties if q.id == p.id)
+        out.append((p.id, "property", p.text, property_claim(p), claim))
+    return model, out
+
+
+def comment(spec, oid: str, claim: str, k: int) -> str:
+    return (f"{spec.id}: {oid}: {claim}\nk-induction over the controller's memory, k = {k}, "
+            f"tick intervals in [{spec.dt[0]:g}, {spec.dt[1]:g}] s\n"
+            "sat = a run from the initial memory where the claim fails within k ticks, or k+1 "
+            "ticks from any memory where it holds k times, then fails")
+
+
+def obligations(env, depths: dict) -> list:
+    """The obligations of an envelope with time: the terminal behaviour and every property
+    over runs (at their recorded k, default 1), the chains and assumptions as before."""
+    from ..verify.prove import CHAINS, Obligation, _chains_script, _script
+    model, parts = obligation_parts(env)
+    spec = model.spec
+    out = []
+    for oid, kind, text, claim_of, claim in parts:
+        k = int(depths.get(oid) or 1)
+        out.append(Obligation(oid, kind, text, script(env, model, claim_of, k, comment(spec, oid, text, k)),
+                              depth=k, temporal=Temporal(model, claim_of, claim, k, env)))
+        if oid == TERMINAL:
+            out.append(Obligation(CHAINS, "builtin", f"every fallback chain ends at {spec.terminal}",
+                                  _chains_script(spec)))
+            for a in spec.assumptions:
+                sc, low = _script(env.spec, f"{spec.id}: assumption {a.id}: {a.text}")
+                sc.add(low.lower(neg_bool(low.condition(a.holds))))
+                out.append(Obligation(f"assumption.{a.id}", "assumption", a.text, sc.text()))
+    return out
+
+
+def search(env, ob, timeout_ms: int):
+    """k-induction for one obligation: k = 1.. K_MAX, z3 on the base and step cases apart,
+    then both solvers on the certificate script of the k that proves it."""
+    from ..verify.prove import PROVED, REFUTED, UNKNOWN, Obligation, Outcome, combine
+    from ..verify.solvers import run as run_solvers
+    tm = ob.temporal
+    model, spec = tm.model, tm.model.spec
+    last = None
+    for k in range(1, K_MAX + 1):
+        text = script(env, model, tm.claim_of, k, comment(spec, ob.id, ob.claim, k))
+        ob_k = Obligation(ob.id, ob.kind, ob.claim, text, depth=k,
+                          temporal=Temporal(model, tm.claim_of, tm.claim, k, env))
+        base = script(env, model, tm.claim_of, k, comment(spec, ob.id, ob.claim, k), ("base",))
+        rb = run_solvers(("z3",), base, timeout_ms)["z3"]
+        if rb.result == "sat":
+            ce = ob_k.temporal.confirm(rb.model or {})
+            results = run_solvers(("z3", "cvc5"), text, timeout_ms)
+            if ce is not None:
+                return Outcome(ob_k, REFUTED, results, ce, True)
+            return Outcome(ob_k, UNKNOWN, results, note="the solver finds a run from the initial "
+                           "memory that breaks the claim, but the runtime does not confirm it "
+                           "(float rounding); nothing is claimed")
+        if rb.result != "sat" and rb.result != "unsat":
+            return Outcome(ob_k, UNKNOWN, {"z3": rb})
+        step = script(env, model, tm.claim_of, k, comment(spec, ob.id, ob.claim, k), ("step",))
+        rs = run_solvers(("z3",), step, timeout_ms)["z3"]
+        last = (ob_k, rs)
+        if rs.result == "unsat":
+            out = combine(env, ob_k, run_solvers(("z3", "cvc5"), text, timeout_ms), timeout_ms)
+            if out.status == PROVED:
+                out.note = f"proved by {k}-induction over the controller's memory"
+            return out
+        if rs.result != "sat":
+            return Outcome(ob_k, UNKNOWN, {"z3": rs})
+    ob_k, rs = last
+    return Outcome(ob_k, UNKNOWN, {"z3": rs}, note=f"not {K_MAX}-inductive: no run from the "
+                   f"initial memory breaks it within {K_MAX} ticks, but the induction does not "
+                   "close (a stronger claim, e.g. an invariant of the memory, may prove it)")
+
+
+def prove(env, *, timeout_ms: int = 10000, progress=None):
+    from ..verify.prove import ProveReport, discharge
+    from ..verify.solvers import cvc5_version, z3_version
+    obs = obligations(env, {})
+    outs = []
+    for i, ob in enumerate(obs):
+        if progress is not None:
+            progress(ob.id, i, len(obs))
+        outs.append(search(env, ob, timeout_ms) if ob.temporal is not None
+                    else discharge(env, ob, timeout_ms))
+    return ProveReport(env.id, env.version, env.digest, outs,
+                       {"z3": z3_version(), "cvc5": cvc5_version()})
+
+
+__all__ = ["Tick", "script", "Monitor", "Temporal", "obligation_parts", "run_from_model", "K_MAX",
+           "TERMINAL", "comment", "model_of"]
