@@ -51,7 +51,17 @@ def record(decision: Decision, t: float, *, sanitize: bool = True) -> dict:
            "binding": decision.binding, "margins": margins}
     if decision.input_errors:
         rec["input_errors"] = decision.input_errors
+    if decision.memory_names:                # a controller with memory: what this tick read
+        rec["memory"] = {k: jsonable(v) for k, v in zip(decision.memory_names, decision.memory_values)}
     return rec
+
+
+def served(rec: dict | None) -> dict | None:
+    """A record as explanations read it: a tick of a controller with memory carries that
+    memory in its state (certexplain.temporal judges the state as that tick)."""
+    if rec is None or "memory" not in rec:
+        return rec
+    return {**rec, "state": {**rec["state"], "memory": rec["memory"]}}
 
 
 def is_trace(path: Path) -> bool:
@@ -280,6 +290,8 @@ def record_problem(rec) -> str | None:
     e = rec.get("input_errors")
     if e is not None and (e.__class__ is not list or not all(x.__class__ is dict for x in e)):
         return "'input_errors' must be a list of objects"
+    if "memory" in rec and rec["memory"].__class__ is not dict:
+        return "'memory' must be an object (the controller's memory cells)"
     return None
 
 
@@ -371,7 +383,7 @@ class Trace:
         `mismatch` {field: recorded value} and a note is added to `notes`: what is
         explained is the decision the state gives, never a recorded claim."""
         if rec is None or self.envelope is None:
-            return rec
+            return served(rec)
         where = f"{self.path}: record at t = {rec['t']:g}"
         d = self._decide(rec)
         new = record(d, rec["t"])
@@ -395,7 +407,7 @@ class Trace:
             note += " (the trace may be forged or corrupt)"
             if note not in self.notes:
                 self.notes.append(note)
-        return new
+        return served(new)
 
     def _decide(self, rec: dict):
         """The envelope's decision for a record's state and request (TraceError if the
@@ -406,6 +418,8 @@ class Trace:
             raise TraceError(f"{self.path}: record at t = {rec['t']:g}: request {_brief(request)} "
                              f"is not a behaviour of {env.id}")
         try:
+            if "memory" in rec:                  # a tick of a controller with memory
+                return env.decide({**rec["state"], "memory": rec["memory"]}, request=request)
             return env.decide(rec["state"], request=request)
         except StateError as e:
             raise TraceError(f"{self.path}: record at t = {rec['t']:g}: {e}") from None

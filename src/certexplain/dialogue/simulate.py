@@ -10,7 +10,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..trace import TraceWriter, record
+from ..trace import TraceWriter, record, served
 from .scenario import Scenario
 from .session import Session
 from .timeline import LiveTimeline
@@ -25,9 +25,22 @@ class LiveController:
         self.state: dict = {}
         self.t: float | None = None
         self.standing: str | None = None
+        self.run = env.controller() if getattr(env, "temporal", None) is not None else None
+
+    def decide(self, request: str | None):
+        """This tick's decision; with memory (certexplain.temporal) judged without stepping."""
+        if self.run is not None:
+            return self.run.peek({**self.state, "t": self.t}, request)
+        return self.env.decide(self.state, request=request)
+
+    def commit(self, request: str | None):
+        """The tick's decision, taken: a controller with memory steps."""
+        if self.run is not None:
+            return self.run.step({**self.state, "t": self.t}, request)
+        return self.env.decide(self.state, request=request)
 
     def request(self, behaviour: str):
-        d = self.env.decide(self.state, request=self.env.check_behaviour(behaviour, "request"))
+        d = self.decide(self.env.check_behaviour(behaviour, "request"))
         if d.behaviour == behaviour:
             self.standing = behaviour
         return d
@@ -92,20 +105,22 @@ def simulate(env, scenario: Scenario, trace: str | Path, *, role: str = "worker"
             for e in due:
                 if e.say is None:
                     ctl.standing = None if e.clear else e.request
-            d = env.decide(state, request=ctl.standing)
+            d = ctl.decide(ctl.standing)
             if session is not None:
-                live.append(record(d, t))
+                live.append(served(record(d, t)))
                 for e in due:
                     if e.say is None:
                         continue
                     session.t = t
                     a = session.ask_or_note(e.say, role=e.role)
-                    d = env.decide(state, request=ctl.standing)
-                    live.records[-1] = record(d, t)
+                    d = ctl.decide(ctl.standing)
+                    live.records[-1] = served(record(d, t))
                     turn = Turn(t, e.say, a, e.role or session.role, d.behaviour)
                     turns.append(turn)
                     if on_turn is not None:
                         on_turn(turn)
+            if ctl.run is not None:
+                d = ctl.commit(ctl.standing)
             w.append(d, t)
             counts[d.behaviour] += 1
             if d.behaviour != prev:

@@ -24,6 +24,7 @@ SEVERITY = {
     "terminal_not_always_permitted": ERROR, "unreachable_behaviour": ERROR,
     "property_violated": ERROR, "vacuous_constraint": WARNING, "redundant_requirement": WARNING,
     "non_monotone_fallback": WARNING, "unused_constraint": INFO, "shadowed_behaviour": INFO,
+    "dwell_exceeds_window": ERROR, "never_resumed": ERROR,
 }
 _ORDER = {ERROR: 0, WARNING: 1, INFO: 2}
 
@@ -510,6 +511,10 @@ def check(env, *, timeout_ms: int = 10000, incremental: bool = True,
           progress=None) -> CheckReport:
     """Run every consistency check on an envelope; see docs/verify.md for each finding.
     `progress(step, done, total)`, if given, is called as each group of checks starts."""
+    from ..temporal.model import has_temporal_claims
+    if getattr(env, "temporal", None) is not None or has_temporal_claims(env.spec):
+        from ..temporal.check import check as over_runs          # an envelope with time
+        return over_runs(env, timeout_ms=timeout_ms, incremental=incremental, progress=progress)
     t0 = time.perf_counter()
     c = _Checker(env, timeout_ms, incremental)
     c.run(progress)

@@ -19,7 +19,8 @@ SUBJECT = {
     "shadowed_behaviour": "behaviour", "non_monotone_fallback": "behaviour",
     "redundant_requirement": "requirement", "parameter_out_of_range": "parameter",
     "assumption_violated": "assumption", "property_violated": "property",
-    "unit_mismatch": "expression",
+    "unit_mismatch": "expression", "dwell_exceeds_window": "behaviour",
+    "never_resumed": "behaviour",
 }
 SECTION = {"constraint": "constraints", "behaviour": "behaviours", "parameter": "parameters",
            "define": "define", "assumption": "assumptions", "property": "properties"}
