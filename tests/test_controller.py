@@ -73,7 +73,7 @@ def test_bad_visibility_reading_fails_safe(construction, bad):
     assert d.holds["proximity"] is True
     [err] = d.input_errors
     assert err["variable"] == "env.visibility"
-    assert set(err["constraints"]) == {"visibility", "visibility_slow", "guide_visible"}
+    assert set(err["constraints"]) == {"visibility", "visibility_settled", "visibility_slow", "guide_visible"}
     assert d.to_json()["constraints"]["visibility"]["margin"] is None
 
 

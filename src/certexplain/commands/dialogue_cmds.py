@@ -163,17 +163,33 @@ def run_demo(args) -> int:
               f"digest {env.digest[:12]}; scenario {sc.id}, {sc.ticks} ticks at {sc.rate:g} Hz)")
     try:
         r = simulate(env, sc, out, role=args.role, on_turn=show, force=args.force)
+        after = _epilogue(env, args, show)
     finally:
         if scratch is not None:
             scratch.cleanup()               # the trace is kept only when asked (--trace OUT)
     if args.json:
-        print(json.dumps({**r.to_json(), "trace": args.trace}, default=str))
+        print(json.dumps({**r.to_json(), "trace": args.trace,
+                          **({"epilogue": after.to_json()} if after is not None else {})}, default=str))
     else:
         print("\nDecisions over the run: " + " -> ".join(f"{c['behaviour']}@{c['t']:g}s" for c in r.changes))
         print(f"Trace: {out}\nAsk more:  certexplain chat {shipped('construction.toml')} --trace {out}"
               if args.trace else "Keep the trace with `certexplain demo --trace FILE` and ask "
               "more with `certexplain chat SPEC --trace FILE`.")
     return 0
+
+
+def _epilogue(env, args, show):
+    """The occlusion clears: the robot keeps to slow mode while the view settles
+    (scenarios/forklift_clears.toml), asked why and when it goes again (docs/time.md)."""
+    from ..dialogue.scenario import load_scenario
+    from ..dialogue.simulate import simulate
+    if getattr(env, "temporal", None) is None:
+        return None
+    sc = load_scenario(shipped("forklift_clears.toml"))
+    if not args.json:
+        print(f"\n--- later: {sc.description} ({sc.ticks} ticks at {sc.rate:g} Hz)")
+    with tempfile.TemporaryDirectory(prefix="certexplain-demo-") as d:
+        return simulate(env, sc, str(Path(d) / "clears.trace.jsonl"), role=args.role, on_turn=show)
 
 
 def _before(turn) -> str:

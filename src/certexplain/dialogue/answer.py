@@ -45,7 +45,7 @@ class Answer:
             out["decision"] = self.decision.to_json()
         for k in ("changes", "target", "target_permitted", "feasible", "level", "accepted",
                   "conditions", "why_not", "counterfactual", "refused", "options", "asked",
-                  "differs", "unanswered"):
+                  "differs", "unanswered", "resume_at", "wait", "temporal", "behaviour_asked"):
             if k in self.content:
                 out[k] = _clean(self.content[k])
         return out
@@ -138,6 +138,8 @@ def why(s, q: Query, rec: dict) -> Answer:
                "request": rec.get("request"), "candidate": w.candidate, "values": env.values(state),
                "margins": {c: w.constraints[c].margin for c in cids}, "causes": cause,
                "sufficient_reason": w.sufficient_reason, "note": note}
+    if hasattr(w, "resume_at"):                     # a controller with memory (docs/time.md)
+        content.update(resume_at=w.resume_at, temporal={c: w.temporal[c] for c in focus if c in w.temporal})
     return Answer("why", rec["t"], rec["behaviour"], content, cids, facts, result=w)
 
 
@@ -193,6 +195,8 @@ def why_not(s, q: Query, rec: dict) -> Answer:
     if q.behaviours:
         opts = q.behaviours[0]
         b = next((x for x in opts if x != current), opts[0])
+        if b == current and re.search(r"\bstill\b", q.text.lower()):
+            return why(s, q, rec)                    # "why are you still slow?": why slow
     b = b or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
         or env.spec.nominal
     state = rec["state"]
@@ -375,6 +379,32 @@ def status(s, q: Query, rec: dict) -> Answer:
                   {"asked": asked, "values": values, "request": rec.get("request"),
                    "candidate": rec.get("candidate"), "binding": cids, "active": list(rec.get("active") or [])},
                   cids, facts)
+
+
+def when(s, q: Query, rec: dict) -> Answer:
+    """"When will you go again?": the earliest time the behaviour asked (else the one under
+    discussion, else the candidate) can be chosen if the readings stay as they are."""
+    env, mem = s.env, s.memory
+    current = rec["behaviour"]
+    b = None
+    if q.behaviours:
+        opts = q.behaviours[0]
+        b = next((x for x in opts if x != current), opts[0])
+    cand = rec.get("candidate")
+    b = b or mem.target or (cand if cand != current else None) or env.spec.nominal
+    state = rec["state"]
+    wn = env.why_not(state, b, cores=False)
+    resume = getattr(wn, "resume_at", rec["t"] if wn.permitted else None)
+    wait = None if resume is None or rec["t"] is None else max(0.0, round(resume - rec["t"], 9))
+    violated = [f.id for f in wn.violated]
+    facts = grounding(wn.violated)
+    mem.discuss(rec)
+    mem.constraints = violated
+    mem.target = b
+    content = {"behaviour_asked": b, "resume_at": resume, "wait": wait, "why_not": wn,
+               "permitted": wn.permitted, "values": env.values(state),
+               "temporal": getattr(wn, "temporal", {})}
+    return Answer("when", rec["t"], current, content, violated, facts, result=wn)
 
 
 def unknown(s, q: Query, rec: dict) -> Answer:

@@ -119,6 +119,17 @@ class Speaker:
                                                             for k, v in diff.items())) if diff else ""
         return f"{head}: refused; violated {'; '.join(lines)}{tail}."
 
+    def _engineer_when(self, a: Answer) -> str:
+        c = a.content
+        b, r = c["behaviour_asked"], c["resume_at"]
+        viol = ", ".join(f.id for f in a.result.violated) or "none"
+        if c["permitted"]:
+            return f"{b} is permitted now (resume_at = t)."
+        if r is None:
+            return f"resume_at {b} = null: with the readings held fixed it is never permitted; violated {viol}."
+        return (f"resume_at {b} = {r:g} (wait {c['wait']:g} s), readings held fixed and ticks as early "
+                f"as [time] dt allows; violated now: {viol}.")
+
     def _engineer_status(self, a: Answer) -> str:
         c = a.content
         txt = (f"decision {a.behaviour}, candidate {c['candidate']}, request {c['request'] or '-'}, "
@@ -144,7 +155,8 @@ class Speaker:
         if c["level"] == 0:
             cause = v.cause(focus, values)
             return lead + f"I {said} because " + join([v.threshold(x, values) for x in focus]) \
-                + (f", due to {cause}." if cause else ".")
+                + (f", due to {cause}" if cause else "") + self._timed(c.get("temporal") or {}, focus) \
+                + "." + self._resume(a)
         if c["level"] == 1:
             return lead + "in numbers: " + "; ".join(self._margin_words(x, values, c["margins"][x])
                                                      for x in a.constraints) + "."
@@ -153,6 +165,17 @@ class Speaker:
             return lead + "I have nothing simpler to add: the readings above are the whole reason."
         return lead + ("these readings alone are enough for my decision, whatever else changes: "
                        + join(v.state_words(list(r), r)) + ".")
+
+    def _resume(self, a: Answer) -> str:
+        """When the candidate comes back if the readings stay as they are (docs/time.md)."""
+        c, v = a.content, self.v
+        if "resume_at" not in c or c.get("candidate") in (None, a.behaviour) or not c.get("temporal"):
+            return ""
+        r, cand = c["resume_at"], c["candidate"]
+        if r is None:
+            return f" Waiting alone will not let me {v.verb(cand)}."
+        wait = f" (in {_secs(r - a.t)} s)" if a.t is not None else ""
+        return f" I can {v.verb(cand)} again from t = {_secs(r)} s{wait}, if things stay as they are."
 
     def _margin_words(self, cid: str, values: dict, m: float) -> str:
         v = self.v
@@ -282,6 +305,30 @@ class Speaker:
                     ", but now " + join(v.state_words(list(diff), state)))
         return txt + f", so I stay in {v.mode(a.decision.behaviour)}."
 
+    def _worker_when(self, a: Answer) -> str:
+        c, v = a.content, self.v
+        b, r, values = c["behaviour_asked"], c["resume_at"], c["values"]
+        if c["permitted"]:
+            return f"I am {v.mode(b)} already." if a.behaviour == b else \
+                f"I can {v.verb(b)} now: everything it needs holds, so just ask me to."
+        viol = [f.id for f in a.result.violated]
+        reasons = join([v.threshold(x, values) for x in viol])
+        if r is None:
+            return f"not by waiting: I can't {v.verb(b)} because {reasons}, and that stays so while things are as they are."
+        return (f"from t = {_secs(r)} s, in {_secs(c['wait'])} s, if things stay as they are: {reasons}"
+                + self._timed(c.get("temporal") or {}, viol) + ".")
+
+    def _timed(self, temporal: dict, cids) -> str:
+        """How far along the timers of these constraints are, in plain numbers."""
+        bits = []
+        for cid in cids:
+            for f in temporal.get(cid, []):
+                if f["operator"] == "held_for" and f["holds_now"]:
+                    bits.append(f"so far {f['held']:g} s of {f['must']:g} s")
+                elif f["operator"] == "within" and f["last_held"] is not None and f["ago"] is not None:
+                    bits.append(f"{f['ago']:g} s of the {f['window']:g} s have passed")
+        return f" ({join(bits)})" if bits else ""
+
     def _worker_status(self, a: Answer) -> str:
         c, v = a.content, self.v
         values = c["values"]
@@ -357,3 +404,8 @@ def _unique(checks):
             seen.add(x["entity"])
             out.append(x)
     return out
+
+
+def _secs(x: float) -> str:
+    """Seconds as people read them (3.6000000000000005 is 3.6)."""
+    return f"{x:.3f}".rstrip("0").rstrip(".")

@@ -13,7 +13,7 @@ from .lexicon import Lexicon
 from .steps import Mention, Step, qualified, steps_of
 from .words import Quantity, normalise, quantities, stem, tokens
 
-INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
+INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "when", "unknown")
 
 
 @dataclass
@@ -76,6 +76,9 @@ _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (s
                      r"\bwhat are you up to\b|\bare you BEH\b|\bwhat (is|was) (your|the) (decision|behaviour|behavior)\b|"
                      r"\bhow is (it|everything) going\b|\bwhat now\b|\bVAR (am i|are you|are we|is it)\b|"
                      r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so )?VAR \?$|\bhow (many|much) VAR\b")
+_WHEN = re.compile(r"\bwhen (will|can|could|would|do|are|shall|might|may) (you|i|we|it)\b|"
+                   r"\bhow (long|much longer|soon)\b( \w+){0,2} (until|till|before|will|must|do|are|have|can)\b|"
+                   r"\bhow (much )?longer\b|\bhow soon\b|\bat what time\b|\bwhen (again|next)\b")
 _HOW = re.compile(r"\bhow (far|close|near|fast|quick|quickly|slow|slowly|heavy|high|low|long)\b")
 _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )*(BEH)\b|"
                       r"\b(switch|change|go|get|put yourself|move) (back )?(in)?to BEH\b|\bstart BEH\b|"
@@ -160,6 +163,7 @@ def _why(q: Query, u: _Utterance) -> str | None:
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
     _what_if,
+    ("when", lambda q, u: _WHEN.search(u.plain)),
     ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
     ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
     _why,

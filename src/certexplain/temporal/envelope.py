@@ -108,22 +108,20 @@ class TemporalEnvelope(Envelope):
         """Judge one tick: `state` (readings and t) with `memory` (the initial memory if
         None and the state carries none: a first tick, where t may be left out)."""
         s, given = self.split(state)
+        first = memory is None and given is None        # a single state: the first tick
         if memory is None:
-            if given is not None:
-                memory = self.memory_tuple(given)
-            else:
-                memory = self._initial
-                if "t" not in s:
-                    s = {**s, "t": 0.0}
+            memory = self.memory_tuple(given) if given is not None else self._initial
+        run = s if "t" in s or not first else {**s, "t": 0.0}
         candidate = self.spec.nominal if request is None else request
         choose = self._chains.get(candidate) or self._chain(candidate)
-        m, bad, okt, nxt = self._step(s, memory)
+        m, bad, okt, nxt = self._step(run, memory)
         behaviour, active, binding = choose(m)
         errors = self.tick_errors(s, bad, okt, m, memory) if bad is not None or not okt or _NINF in m else []
         after = nxt + (behaviour,) if self._previous else nxt
         d = Decision(behaviour, candidate, request, active, binding, self.constraint_ids, m, s,
-                     errors, self.margin_units, memory, self._cell_names)
-        return Tick({k: v for k, v in s.items() if k != "t"}, s.get("t"), memory, okt, d, after)
+                     errors, self.margin_units, () if first else memory,
+                     () if first else self._cell_names)
+        return Tick({k: v for k, v in s.items() if k != "t"}, run.get("t"), memory, okt, d, after)
 
     def decide(self, state: dict, request: str | None = None) -> Decision:
         """The decision for one tick (see the module doc: without memory, a first tick)."""

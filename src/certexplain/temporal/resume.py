@@ -78,7 +78,9 @@ def resume_at(env, tick, behaviour: str) -> float | None:
         nxt = min(ahead) if ahead else None
         if nxt is None and settle >= settle_n:
             return None
-        if nxt is None or settle < settle_n or nxt - tau <= lo:
+        if nxt is not None and tau + lo <= nxt <= tau + hi:
+            new = nxt                                # land on the threshold itself
+        elif nxt is None or settle < settle_n or nxt - tau <= lo:
             new = tau + lo
         else:
             gap = nxt - tau
