@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 from ..cli import emit
-from .common import add_spec, add_state, envelope, fmt, state, table
+from .common import add_spec, add_state, envelope, fmt, request_of, state, table
 
 
 def register(sub) -> None:
     p = sub.add_parser("decide", help="decide the behaviour for a state")
     add_spec(p)
-    add_state(p)
+    add_state(p, trace=True)
     p.add_argument("--request", metavar="B", help="requested behaviour (default: policy.nominal)")
     p.set_defaults(run=run)
 
@@ -35,8 +35,9 @@ def render(env, d) -> str:
 def run(args) -> int:
     env = envelope(args)
     s = state(args, env)
-    if args.request is not None:
-        env.check_behaviour(args.request, "request")
-    d = env.decide(s, request=args.request)
+    request = request_of(args)
+    if request is not None:
+        env.check_behaviour(request, "request")
+    d = env.decide(s, request=request)
     emit(args, d.to_json(), render(env, d))
     return 0

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from ..cli import emit
 from ..errors import QueryError
-from .common import add_spec, add_state, add_timeout, envelope, fmt, state
+from .common import add_spec, add_state, add_timeout, envelope, fmt, request_of, state
 
 
 MAX_K = 100                        # answers asked of one counterfactual search
@@ -12,21 +12,21 @@ MAX_K = 100                        # answers asked of one counterfactual search
 def register(sub) -> None:
     p = sub.add_parser("why", help="why this behaviour: binding constraints and a sufficient reason")
     add_spec(p)
-    add_state(p)
+    add_state(p, trace=True)
     p.add_argument("--request", metavar="B", help="requested behaviour (default: policy.nominal)")
     add_timeout(p, 5.0, "solver budget (s)")
     p.set_defaults(run=run_why)
 
     p = sub.add_parser("why-not", help="why not behaviour B: violated requirements, blocking cores")
     add_spec(p)
-    add_state(p)
+    add_state(p, trace=True)
     p.add_argument("--behaviour", "--behavior", metavar="B", required=True, help="the alternative")
     add_timeout(p, 5.0, "solver budget (s)")
     p.set_defaults(run=run_why_not)
 
     p = sub.add_parser("what-if", help="decide in a hypothetical state (P unchanged)")
     add_spec(p)
-    add_state(p)
+    add_state(p, trace=True)
     p.add_argument("--set", metavar="VAR=VALUE", action="append", required=True, dest="set",
                    help="an assignment (repeatable; VAR+=D and VAR-=D change by D)")
     p.add_argument("--target", metavar="B", help="is B permitted there? if not, how to reach it")
@@ -36,7 +36,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("counterfactual", help="the closest state permitting a target behaviour")
     add_spec(p)
-    add_state(p)
+    add_state(p, trace=True)
     p.add_argument("--target", metavar="B", required=True, help="the behaviour to reach")
     _add_search(p)
     p.set_defaults(run=run_counterfactual)
@@ -58,10 +58,10 @@ def _k(args) -> int:
 def run_why(args) -> int:
     env = envelope(args)
     s = state(args, env)
-    if args.request is not None:
-        env.check_behaviour(args.request, "request")
-    from ..explain.why import why
-    a = why(env, s, args.request, timeout=args.timeout)
+    request = request_of(args)
+    if request is not None:
+        env.check_behaviour(request, "request")
+    a = env.why(s, request, timeout=args.timeout)
     lines = [a.text, "", f"behaviour: {a.behaviour}   (candidate {a.candidate})"]
     for f in a.binding:
         lines.append(f"binding:   {f.id}  margin {fmt(f.margin)}  " + _facts(f))
@@ -73,6 +73,8 @@ def run_why(args) -> int:
         lines.append(f"sufficient reason{'' if a.sufficient_minimal else ' (maybe not minimal)'}: {facts}")
     elif a.note:
         lines.append(f"sufficient reason: {a.note}")
+    if hasattr(a, "resume_at"):                   # a tick of a controller with memory
+        lines.append(f"t: {fmt(a.t)}   resume_at ({a.candidate}): {fmt(a.resume_at)}")
     emit(args, a.to_json(), "\n".join(lines))
     return 0
 
@@ -85,8 +87,7 @@ def _facts(f) -> str:
 def run_why_not(args) -> int:
     env = envelope(args)
     s = state(args, env)
-    from ..explain.why_not import why_not
-    a = why_not(env, s, args.behaviour, timeout=args.timeout)
+    a = env.why_not(s, args.behaviour, timeout=args.timeout)
     lines = [a.text]
     for f in a.violated:
         lines.append(f"violated:  {f.id}  margin {fmt(f.margin)}  {_facts(f)}")
@@ -94,6 +95,9 @@ def run_why_not(args) -> int:
         lines.append("blocking cores: " + "  ".join("{" + ", ".join(c) + "}" for c in a.blocking_cores))
     if not a.cores_complete:
         lines.append("(core enumeration timed out: the list may be incomplete)")
+    if hasattr(a, "resume_at"):
+        lines.append(f"t: {fmt(a.t)}   resume_at: {fmt(a.resume_at)}"
+                     + (f"   (wait {fmt(a.wait)} s)" if a.wait else ""))
     emit(args, a.to_json(), "\n".join(lines))
     return 0
 
@@ -123,7 +127,7 @@ def run_counterfactual(args) -> int:
 def run_what_if(args) -> int:
     env = envelope(args)
     s = state(args, env)
-    a = env.what_if(s, list(args.set), target=args.target, request=args.request,
+    a = env.what_if(s, list(args.set), target=args.target, request=request_of(args),
                     metric=args.metric, k=_k(args), timeout=args.timeout)
     lines = [a.text, f"behaviour: {a.before} -> {a.decision.behaviour}"]
     if a.decision.active:
