@@ -343,7 +343,7 @@ def search(env, ob, timeout_ms: int):
         rb = run_solvers(("z3",), base, timeout_ms)["z3"]
         if rb.result == "sat":
             ce = ob_k.temporal.confirm(rb.model or {})
-            results = run_solvers(("z3", "cvc5"), text, timeout_ms)
+            results = {"z3": rb}                      # the run the runtime replays is the evidence
             if ce is not None:
                 return Outcome(ob_k, REFUTED, results, ce, True)
             return Outcome(ob_k, UNKNOWN, results, note="the solver finds a run from the initial "
