@@ -1,0 +1,263 @@
+"""Time benchmarks (docs/time.md), side by side in one run.
+
+1. `ctl.step` on tests/envelopes/dwell.toml (held_for, within, rate, previous_decision)
+   vs the same controller written by hand in Python (fail-safe included);  target <= 2x.
+2. `ctl.step` on a two-formula envelope vs RTAMT's discrete-time online monitor of the
+   same formulas (held_for = `historically[0:T]` with history covering T; within = `once`);
+   target: faster. Verdicts compared on 100,000 random ticks, then on the same ticks with
+   NaN readings, where RTAMT reports satisfied what certexplain judges violated (fail-safe).
+3. A spec without time: `ctl.step` vs `env.decide` (the same code path, the same speed).
+4. `prove` of the three-operator envelope;  target <= 30 s.
+
+Run: python benchmarks/bench_time.py   (RTAMT: pip install 'certexplain[bench]')
+"""
+from __future__ import annotations
+
+import math
+import random
+import time
+from pathlib import Path
+
+import certexplain
+
+ROOT = Path(__file__).resolve().parent.parent
+DWELL = certexplain.load(ROOT / "tests" / "envelopes" / "dwell.toml")
+N = 100_000
+JITTER = 1e-6
+NINF = float("-inf")
+
+PAIR = """
+[envelope]
+id = "stl-pair"
+version = "1.0.0"
+[state.env]
+v = { type = "real", range = [0, 1] }
+o = { type = "bool" }
+[time]
+dt = [0.125, 0.125]
+[constraints.settled]
+holds = "held_for(env.v >= 0.6, 0.5)"
+[constraints.recent]
+holds = "within(env.o, 1.0)"
+[behaviours]
+go   = { requires = ["settled", "recent"], fallback = "stop" }
+stop = { requires = [], terminal = true }
+[policy]
+nominal = "go"
+"""
+
+
+class HandDwell:
+    """tests/envelopes/dwell.toml by hand: readings validated, time checked, O(1) memory;
+    like a Decision, each step gives the behaviour, active and binding constraints and the
+    margins."""
+
+    def __init__(self, lo=0.05, hi=0.25):
+        self.lo, self.hi = lo * (1 - JITTER), hi * (1 + JITTER)
+        self.last_t = None
+        self.run, self.start = False, 0.0
+        self.obst_last, self.unknown_last = None, None
+        self.load, self.load_t = None, None
+        self.prev = "protective_stop"
+
+    def step(self, s: dict) -> str:
+        conf, obst, load, t = s.get("env.camera_conf"), s.get("env.obstacle"), s.get("robot.load"), s.get("t")
+        okc = conf.__class__ is float and 0.0 <= conf <= 1.0
+        oko = obst is True or obst is False
+        okl = load.__class__ is float and 0.0 <= load <= 20.0
+        okt = t.__class__ is float and -1e12 <= t <= 1e12
+        if okt and self.last_t is not None:
+            gap = t - self.last_t
+            okt = t > self.last_t and self.lo <= gap <= self.hi
+        seen = okc and conf >= 0.6
+        if okt:
+            if seen:
+                if not self.run:
+                    self.run, self.start = True, t
+            else:
+                self.run = False
+            if oko and obst:
+                self.obst_last = t
+            if not oko:
+                self.unknown_last = t
+        ninf = NINF
+        m_seen = conf - 0.6 if okc else ninf
+        m_settled = min(m_seen, t - self.start - 0.5) if okt and seen and self.run else ninf
+        if okt and oko and (self.unknown_last is None or t - self.unknown_last > 1.0):
+            m_cleared = min(-1.0 if obst else 1.0,
+                            2.0 if self.obst_last is None else t - self.obst_last - 1.0)
+        else:
+            m_cleared = ninf
+        if okt and okl and self.load is not None:
+            r = (load - self.load) / (t - self.load_t)
+            m_steady = min(2.0 - r, r + 2.0)
+        else:
+            m_steady = ninf
+        m_prev = 1.0 if self.prev != "protective_stop" else -1.0
+        if okt:
+            self.load, self.load_t = (load, t) if okl else (None, None)
+            self.last_t = t
+        m = (m_seen, m_settled, m_cleared, m_steady, m_prev)
+        viol = tuple(i for i in (0, 1, 2, 3, 4) if not m[i] >= 0)
+        if not viol:
+            b, active, binding = "full_speed", (), ()
+        elif m_seen >= 0:
+            b, active, binding = "reduced", viol, viol
+        else:
+            b, active, binding = "protective_stop", viol, (0,)
+        self.prev = b
+        return b, active, binding, m
+
+
+def dwell_ticks(n: int, seed: int = 7, nan: float = 0.0) -> list[dict]:
+    rng = random.Random(seed)
+    t, conf, load, out = 10.0, 0.7, 5.0, []
+    for _ in range(n):
+        conf = min(1.0, max(0.0, conf + rng.choice([-0.15, -0.05, 0.0, 0.05, 0.1])))
+        load = min(20.0, max(0.0, load + rng.choice([0.0, 0.0, 0.1, -0.1, 0.6])))
+        c = math.nan if rng.random() < nan else conf
+        out.append({"env.camera_conf": c, "env.obstacle": rng.random() < 0.02,
+                    "robot.load": load, "t": t})
+        t += rng.uniform(0.05, 0.25)
+    return out
+
+
+def pair_ticks(n: int, seed: int = 11, nan: float = 0.0) -> list[tuple[float, bool]]:
+    rng = random.Random(seed)
+    v, out = 0.7, []
+    for _ in range(n):
+        v = min(1.0, max(0.0, v + rng.choice([-0.2, -0.05, 0.0, 0.05, 0.15])))
+        out.append((math.nan if rng.random() < nan else v, rng.random() < 0.08))
+    return out
+
+
+def best_of(fn, repeat=3) -> float:
+    best = math.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def bench_hand() -> None:
+    ticks = dwell_ticks(N, nan=0.01)
+    ours = [None] * N
+    hand = [None] * N
+
+    def run_ours():
+        ctl = DWELL.controller()
+        for i, s in enumerate(ticks):
+            ours[i] = ctl.step(s).behaviour
+
+    def run_hand():
+        h = HandDwell()
+        for i, s in enumerate(ticks):
+            hand[i] = h.step(s)[0]
+
+    a, b = best_of(run_ours), best_of(run_hand)
+    agree = sum(x == y for x, y in zip(ours, hand))
+    print(f"ctl.step dwell (4 operators)   certexplain {a / N * 1e6:6.2f} us   hand-written {b / N * 1e6:6.2f} us"
+          f"   ratio {a / b:4.2f}x  (target <= 2x)   decisions agree {agree:,}/{N:,}")
+
+
+def rtamt_monitors():
+    import rtamt
+    out = []
+    for text in ("out = (historically[0:4](v >= 0.6)) and (once[4:4](v <= 2))",
+                 "out = once[0:8](o >= 0.5)"):
+        spec = rtamt.StlDiscreteTimeSpecification()
+        spec.declare_var("v", "float")
+        spec.declare_var("o", "float")
+        spec.declare_var("out", "float")
+        spec.spec = text
+        spec.parse()
+        out.append(spec)
+    return out
+
+
+def bench_rtamt() -> None:
+    try:
+        import rtamt  # noqa: F401
+    except ImportError:
+        print("RTAMT                          not installed (pip install 'certexplain[bench]'): skipped")
+        return
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "pair.toml"
+        p.write_text(PAIR)
+        env = certexplain.load(p)
+
+    def ours(ticks):
+        ctl = env.controller()
+        out = []
+        for i, (v, o) in enumerate(ticks):
+            d = ctl.step({"env.v": v, "env.o": o, "t": i * 0.125})
+            m = d.margins
+            out.append((m["settled"] >= 0, m["recent"] >= 0))
+        return out
+
+    def theirs(ticks):
+        a, b = rtamt_monitors()
+        out = []
+        for i, (v, o) in enumerate(ticks):
+            x = a.update(i, [("v", v), ("o", 1.0 if o else 0.0)])
+            y = b.update(i, [("v", v), ("o", 1.0 if o else 0.0)])
+            out.append((x >= 0, y >= 0))
+        return out
+
+    ticks = pair_ticks(N)
+    res = {}
+    ta = best_of(lambda: res.__setitem__("ours", ours(ticks)), 2)
+    tb = best_of(lambda: res.__setitem__("theirs", theirs(ticks)), 2)
+    agree = sum(x == y for x, y in zip(res["ours"], res["theirs"]))
+    print(f"ctl.step vs RTAMT (2 formulas) certexplain {ta / N * 1e6:6.2f} us   RTAMT {tb / N * 1e6:6.2f} us"
+          f"   ratio {ta / tb:4.2f}x  (target < 1x)   verdicts agree {agree:,}/{N:,}")
+    bad = pair_ticks(N, nan=0.01)
+    o, r = ours(bad), theirs(bad)
+    nan_window = [i for i in range(N) if any(math.isnan(bad[j][0]) for j in range(max(0, i - 4), i + 1))]
+    rt_sat = sum(1 for i in nan_window if r[i][0])
+    ce_sat = sum(1 for i in nan_window if o[i][0])
+    print(f"  with 1% NaN readings: of {len(nan_window):,} ticks with a NaN in the held_for window, "
+          f"RTAMT reports {rt_sat:,} satisfied, certexplain {ce_sat:,} (fail-safe)")
+
+
+def bench_memoryless() -> None:
+    env = certexplain.load(ROOT / "specs" / "palletizing.toml")
+    from hypothesis import HealthCheck, given, settings
+    from certexplain.testing import states
+    pool = []
+
+    @settings(max_examples=200, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+    @given(states(env))
+    def draw(s):
+        pool.append(s)
+
+    draw()
+    ticks = [pool[i % len(pool)] for i in range(N)]
+    with_t = [{**s, "t": float(i)} for i, s in enumerate(ticks)]
+    ctl = env.controller()
+    a = best_of(lambda: [ctl.step(s) for s in with_t])
+    b = best_of(lambda: [env.decide(s) for s in ticks])
+    print(f"spec without time (palletizing) ctl.step {a / N * 1e6:6.2f} us   env.decide {b / N * 1e6:6.2f} us"
+          f"   ratio {a / b:4.2f}x")
+
+
+def bench_prove() -> None:
+    from certexplain.verify.prove import prove
+    t = time.perf_counter()
+    rep = prove(DWELL)
+    s = time.perf_counter() - t
+    st = {o.obligation.id: f"{o.status}(k={o.obligation.depth})" for o in rep.outcomes}
+    print(f"prove dwell.toml (3 operators + previous_decision)  {s:5.1f} s  (target <= 30 s)   {st}")
+
+
+def main() -> None:
+    bench_hand()
+    bench_rtamt()
+    bench_memoryless()
+    bench_prove()
+
+
+if __name__ == "__main__":
+    main()
