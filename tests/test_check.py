@@ -214,7 +214,8 @@ def test_construction_checks_clean():
     assert r.consistent, r.text()
     for f in r.findings:                     # every witness printed is confirmed
         if f.witness:
-            assert set(f.witness) == set(env.spec.variables)
+            assert set(f.witness) - {"t", "memory"} == set(env.spec.variables)
+            env.decide(f.witness)            # a tick with its memory (docs/time.md)
 
 
 def test_cobot_envelope_checks_clean():

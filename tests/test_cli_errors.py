@@ -93,7 +93,7 @@ def test_every_kind_of_error_under_json(capsys, tmp_path, argv, kind, needle):
 def test_a_usage_error_without_json_prints_the_usage(capsys):
     rc, out, err = run(capsys, "decide", CONSTRUCTION)
     assert rc == 2 and out == ""
-    assert err.startswith("usage: certexplain decide") and "error: the following arguments" in err
+    assert err.startswith("usage: certexplain decide") and "error: one of the arguments --state --trace is required" in err
 
 
 def test_state_from_standard_input(capsys, monkeypatch):

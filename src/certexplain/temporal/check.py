@@ -35,6 +35,9 @@ def check(env, *, timeout_ms: int = 10000, incremental: bool = True, progress=No
     report = check_one(tick_env, timeout_ms=timeout_ms, incremental=incremental, progress=progress)
     report.findings = [f for f in report.findings if f.check != "unused_constraint"
                        or not f.subject.startswith("~")]
+    for f in report.findings:
+        if f.witness:
+            f.witness = _tick_state(env, f.witness)
     found = []
     found += _dwell(model, tick_env, timeout_ms)
     found += _properties(model, env, timeout_ms)
@@ -47,6 +50,18 @@ def check(env, *, timeout_ms: int = 10000, incremental: bool = True, progress=No
     report.envelope, report.version, report.digest = env.id, env.version, env.digest
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _tick_state(env, w: dict) -> dict:
+    """A tick spec's witness as a state file of the envelope: readings, t and memory."""
+    from ..ir.passes.temporal import MEMORY
+    out = {k: v for k, v in w.items() if k in env.spec.variables}
+    if "t" in w:
+        out["t"] = w["t"]
+    memory = {k[len(MEMORY):]: v for k, v in w.items() if k.startswith(MEMORY)}
+    if memory:
+        out["memory"] = memory
+    return out
 
 
 def _positive(node: Node, ops: set) -> list[Node]:
