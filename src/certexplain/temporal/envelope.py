@@ -214,7 +214,6 @@ class TemporalEnvelope(Envelope):
 
     def what_if(self, state: dict, changes: dict, target: str | None = None, **options):
         tk = self.tick(state, None, options.get("request"))
-        changes = {k: v for k, v in changes.items()}
         return self.at(tk).what_if(tk.readings, changes, target=target, **options)
 
     def counterfactual(self, state: dict, target: str, metric: str = "l1", **options):
