@@ -127,6 +127,7 @@ class Spec:
     vocabulary_digest: str = ""          # [lexicon], docs, says/about (certexplain.digest)
     collections: dict[str, Collection] = field(default_factory=dict)
     layout: object = None                # an instance's member slots (certexplain.members)
+    dt: tuple[float, float] | None = None   # [time] dt: seconds between ticks (docs/spec.md, Time)
 
     @property
     def terminal(self) -> str | None:

@@ -18,7 +18,9 @@ from .nodes import Node, const, field as member_field, quantifier
 from .types import BOOL, INT, REAL, STR, Type, join_numeric
 from .walk import iter_nodes, substitute
 
-FUNCTIONS = ("abs", "min", "max", "sqrt", "implies", "all", "any", "count", "sum")
+FUNCTIONS = ("abs", "min", "max", "sqrt", "implies", "all", "any", "count", "sum",
+             "held_for", "within", "rate")
+TEMPORAL = frozenset({"held_for", "within", "rate"})       # read the state over time
 QUANTIFIER_OF = {"all": "all", "any": "any", "count": "count", "sum": "sum", "min": "qmin",
                  "max": "qmax"}
 _BINOP = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
@@ -350,6 +352,8 @@ class _Builder:
         if any(isinstance(a, ast.Starred) for a in args):
             self.fail(node, "*arguments are not allowed")
         built = [self.build(a) for a in args]
+        if fn in TEMPORAL:
+            return self.temporal(node, fn, args, built)
         if fn == "implies":
             if len(args) != 2:
                 self.fail(node, "implies(a, b) takes exactly two conditions")
@@ -365,6 +369,25 @@ class _Builder:
             self.fail(node, f"{fn}(...) needs at least two arguments")
         t = INT if all(n.type.kind == "int" for n in built) else REAL
         return Node(fn, tuple(built), None, t)
+
+    def temporal(self, node: ast.Call, fn: str, args, built) -> Node:
+        """held_for(C, T), within(C, T) (C a condition, T seconds: a number or an expression
+        of parameters), rate(x) (x a number): lowered by ir/passes/temporal.py."""
+        if not self.scope.allow_state:
+            self.fail(node, f"{fn}(...) reads the state over time; only parameters may appear here")
+        if fn == "rate":
+            if len(args) != 1:
+                self.fail(node, "rate(x) takes exactly one argument")
+            return Node("rate", (self.numeric(args[0], built[0]),), None, REAL)
+        if len(args) != 2:
+            self.fail(node, f"{fn}(C, T) takes a condition and a duration in seconds")
+        c = self.boolean(args[0], built[0])
+        t = self.numeric(args[1], built[1])
+        if any(n.op in ("var", "held_for", "within", "rate") for n in _nodes(t)):
+            self.fail(args[1], f"the duration of {fn} must be a number or an expression of "
+                               "parameters (seconds), not a reading")
+        return Node(fn, (c, t), None, BOOL)
+
 
 
     def quantify(self, node: ast.Call, op: str, gen: ast.GeneratorExp) -> Node:
@@ -412,6 +435,16 @@ class _Builder:
             taken = "it is a state group"
         if taken:
             self.fail(node, f"cannot name a member `{w}`: {taken}")
+
+
+def _nodes(root: Node):
+    seen, stack = set(), [root]
+    while stack:
+        n = stack.pop()
+        if n not in seen:
+            seen.add(n)
+            yield n
+            stack.extend(n.args)
 
 
 QUANTIFIER_NAMES = frozenset(QUANTIFIER_OF.values())
