@@ -148,6 +148,14 @@ class Oracle:
         if isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.Not):
             v = self._bool(n.operand, s, extra)
             return None if v is None else not v
+        if isinstance(n, ast.Call) and n.func.id in ("held_for", "within"):
+            # a single state is a first tick (docs/time.md): nothing has held yet, so
+            # held_for(C, T > 0) is false, and within(C, T) is C now
+            c = self._bool(n.args[0], s, extra)
+            if n.func.id == "within":
+                return c
+            t = self._value(n.args[1], s, extra)
+            return c if t == 0 else False
         if isinstance(n, ast.Call) and n.func.id == "implies":
             a, b = (self._bool(x, s, extra) for x in n.args)
             if a is False or b is True:
@@ -260,8 +268,10 @@ class Oracle:
             raise TypeError(f"operator {type(n.op).__name__}")
         if isinstance(n, ast.Call):
             fn = n.func.id
-            if fn == "implies":
+            if fn in ("implies", "held_for", "within"):
                 return self._bool(n, s, extra)
+            if fn == "rate":              # undefined at a first tick (docs/time.md)
+                raise Undefined()
             args = [self._value(a, s, extra) for a in n.args]
             if fn == "abs":
                 return abs(args[0])
