@@ -24,6 +24,20 @@ class Decision:
     state: dict
     input_errors: list = field(default_factory=list)
     units: tuple[str | None, ...] = ()    # each margin's unit, aligned with ids (None: no unit)
+    highs: tuple[float, ...] = ()         # robust decisions: upper bounds of the best-case margins
+
+    @property
+    def robust(self) -> bool:
+        """Decided over boxes of readings (docs/uncertainty.md): `values` are sound lower
+        bounds of the worst-case margins, `highs` upper bounds of the best cases."""
+        return bool(self.highs)
+
+    @property
+    def status(self) -> dict[str, str]:
+        """holds (at every point of the box) / violated (at every point) / uncertain."""
+        his = self.highs or self.values
+        return {c: "holds" if m >= 0 else "violated" if not h >= 0 else "uncertain"
+                for c, m, h in zip(self.ids, self.values, his)}
 
     @property
     def margins(self) -> dict[str, float]:
@@ -38,12 +52,17 @@ class Decision:
         return self.units[self.ids.index(constraint)] if self.units else None
 
     def to_json(self) -> dict:
-        return {"behaviour": self.behaviour, "candidate": self.candidate, "request": self.request,
-                "active": list(self.active), "binding": list(self.binding),
-                "constraints": {c: {"holds": m >= 0, "margin": margin_json(m),
-                                    "unit": self.units[i] if self.units else None}
-                                for i, (c, m) in enumerate(zip(self.ids, self.values))},
-                "input_errors": self.input_errors}
+        out = {"behaviour": self.behaviour, "candidate": self.candidate, "request": self.request,
+               "active": list(self.active), "binding": list(self.binding),
+               "constraints": {c: {"holds": m >= 0, "margin": margin_json(m),
+                                   "unit": self.units[i] if self.units else None}
+                               for i, (c, m) in enumerate(zip(self.ids, self.values))},
+               "input_errors": self.input_errors}
+        if self.highs:
+            status = self.status
+            for c, h in zip(self.ids, self.highs):
+                out["constraints"][c].update(status=status[c], margin_hi=margin_json(h))
+        return out
 
 
 class _Permitted(dict):
@@ -93,6 +112,16 @@ class BatchDecision:
     n: int
     bad_inputs: dict[str, np.ndarray]     # variable -> mask of rows where the reading is bad
     permitted: dict = field(init=False)
+    margins_hi: dict[str, np.ndarray] = field(default_factory=dict)   # robust: best-case bounds
+
+    @property
+    def status(self) -> dict[str, np.ndarray]:
+        """Per constraint, an array of 'holds' / 'violated' / 'uncertain' (robust batches)."""
+        out = {}
+        for c, lo in self.margins.items():
+            hi = self.margins_hi.get(c, lo)
+            out[c] = np.where(lo >= 0, "holds", np.where(hi >= 0, "uncertain", "violated"))
+        return out
 
     def __post_init__(self):
         self.permitted = _Permitted(self.holds, self.requires, self.n)

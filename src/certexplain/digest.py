@@ -21,7 +21,7 @@ _SAFE_ENTRY = {
     "constraints": {"holds"},
     "behaviours": {"requires", "fallback", "terminal"},
 }
-_SAFE_VARIABLE = {"type", "range", "values", "unit", "actionable", "cost"}
+_SAFE_VARIABLE = {"type", "range", "values", "unit", "actionable", "cost", "uncertainty"}
 _SAFE_ITEM = {"assumptions": {"id", "holds"}, "properties": {"id", "claim"}}
 _SAFE_TABLE = {"envelope": {"id", "version"}, "policy": {"nominal"}}
 

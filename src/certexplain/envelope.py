@@ -14,6 +14,7 @@ from .ir.passes import Lowering
 from .loader import load_spec
 from .spec import Spec
 from .state import input_errors, normalize, plain, reading_problem
+from .robust import has_interval
 from .units import margin_units
 
 
@@ -33,6 +34,10 @@ class Envelope:
         self._chains: dict[str, tuple] = {}
         units = margin_units(spec)
         self.margin_units = tuple(units[c] for c in self.constraint_ids)
+        self._robust = None
+        if any(v.uncertainty for v in spec.variables.values()):   # readings are boxes
+            robust = self.robust()
+            self.decide, self.margins, self.permitted = robust.decide, robust.margins, robust.permitted
 
     # identity ----------------------------------------------------------------
     @property
@@ -80,6 +85,8 @@ class Envelope:
         """u_t: the first permitted behaviour along the candidate's fallback chain."""
         if state.__class__ is not dict or not self._varset.issuperset(state) or not plain(state):
             state = normalize(self.spec, state)
+            if has_interval(state):
+                return self.robust().decide(state, request)
         candidate = self.spec.nominal if request is None else request
         choose = self._chains.get(candidate) or self._chain(candidate)
         m, bad = self._evaluate(state)
@@ -125,17 +132,40 @@ class Envelope:
         return out
 
     def margins(self, state: dict) -> dict[str, float]:
-        m, _ = self._evaluate(self.state(state))
+        state = self.state(state)
+        if has_interval(state):
+            return self.robust().margins(state)
+        m, _ = self._evaluate(state)
         return dict(zip(self.constraint_ids, m))
 
     def permitted(self, behaviour: str, state: dict) -> bool:
-        m, _ = self._evaluate(self.state(state))
+        state = self.state(state)
+        if has_interval(state):
+            return self.robust().permitted(behaviour, state)
+        m, _ = self._evaluate(state)
         return all(m[self._index[c]] >= 0 for c in self.spec.behaviours[self.check_behaviour(behaviour)].requires)
 
-    def decide_batch(self, columns: dict, request: str | None = None) -> BatchDecision:
-        """Decisions over numpy columns (one array per variable, aligned)."""
+    # uncertainty (docs/uncertainty.md) -------------------------------------------------
+    @property
+    def uncertain(self) -> bool:
+        """Whether some variable declares an uncertainty (the controller decides over boxes)."""
+        return self._robust is not None and bool(self._robust.declared)
+
+    def robust(self):
+        """The robust controller (robust.py): decisions over boxes of readings."""
+        if self._robust is None:
+            from .robust import RobustController
+            self._robust = RobustController(self)
+        return self._robust
+
+    def decide_batch(self, columns: dict, request: str | None = None, *,
+                     points: bool = False) -> BatchDecision:
+        """Decisions over numpy columns (one array per variable, aligned). `points`: every
+        reading is exact (no box, whatever the declared uncertainties)."""
         if not isinstance(columns, dict):
             raise StateError(f"decide_batch takes a dict of columns, got {type(columns).__name__}")
+        if not points and (self.uncertain or any(isinstance(c, dict) for c in columns.values())):
+            return self.robust().decide_batch(columns, request)
         unknown = [k for k in columns if k not in self._varset]
         if unknown:
             raise StateError(f"column {unknown[0]!r} names no variable of {self.id} "

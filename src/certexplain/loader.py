@@ -16,7 +16,7 @@ from .template import placeholders
 
 SECTIONS = {"envelope", "parameters", "state", "define", "constraints", "behaviours", "policy",
             "properties", "assumptions", "lexicon"}
-VAR_KEYS = {"type", "unit", "range", "values", "actionable", "cost", "doc"}
+VAR_KEYS = {"type", "unit", "range", "values", "actionable", "cost", "doc", "uncertainty"}
 PARAM_KEYS = {"value", "unit", "range", "doc", "type"}
 CONSTRAINT_KEYS = {"holds", "says", "about", "doc"}
 BEHAVIOUR_KEYS = {"requires", "fallback", "terminal", "doc"}
@@ -319,8 +319,28 @@ class _Loader:
                     raise self.error(f"actionable must be true or false, got {_text(act)}", where, header, name)
                 full = f"{group}.{name}"
                 out[full] = Variable(full, group, t, spec.get("unit"), rng, act, float(cost),
-                                     spec.get("doc", ""))
+                                     spec.get("doc", ""), self.uncertainty(spec, kind, rng, where,
+                                                                           header, name))
         return out
+
+    def uncertainty(self, spec: dict, kind, rng, where, header, name) -> float:
+        """`uncertainty = U`: plus or minus U (a finite number >= 0; an integer for an int
+        variable), on real and int variables only."""
+        if "uncertainty" not in spec:
+            return 0.0
+        u = spec["uncertainty"]
+        if kind not in ("real", "int"):
+            raise self.error(f"uncertainty applies to real and int variables, not to a {kind} "
+                             "variable", where, header, name)
+        if isinstance(u, bool) or not isinstance(u, (int, float)) or not math.isfinite(u) or u < 0:
+            raise self.error(f"uncertainty must be a finite number >= 0, got {_text(u)}",
+                             where, header, name)
+        if kind == "int" and not float(u).is_integer():
+            raise self.error(f"the uncertainty of an int variable must be an integer, got {_text(u)}",
+                             where, header, name)
+        if abs(u) > 2 ** 53:
+            raise self.error(f"uncertainty {_text(u)} is beyond 2**53", where, header, name)
+        return float(u)
 
     def defines(self, table: dict, scope: Scope, variables_) -> tuple[dict[str, Node], dict[str, str]]:
         done: dict[str, Node] = {}

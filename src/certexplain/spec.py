@@ -16,6 +16,7 @@ class Variable:
     actionable: bool = False
     cost: float = 1.0
     doc: str = ""
+    uncertainty: float = 0.0       # plus or minus this, in the variable's unit (real/int)
 
     @property
     def domain(self) -> tuple:

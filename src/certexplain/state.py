@@ -89,16 +89,17 @@ def reading(value):
     return value
 
 
-def flatten(data: dict, prefix: str = "") -> dict:
+def flatten(data: dict, prefix: str = "", leaves=()) -> dict:
     """{"human": {"x": 1}} -> {"human.x": 1}; flat dotted keys pass through. A reading
-    given twice (flat and nested) is refused, never resolved by order."""
+    given twice (flat and nested) is refused, never resolved by order. An object under a
+    key in `leaves` (a variable) is a reading itself ({"lo", "hi"}, {"value", "pm"})."""
     out: dict = {}
     stack = [(prefix, iter(data.items()))]
     while stack:
         pre, items = stack[-1]
         for k, v in items:
             key = f"{pre}{k}"
-            if isinstance(v, dict):
+            if isinstance(v, dict) and key not in leaves:
                 if len(stack) >= MAX_NESTING:
                     raise StateError(f"objects nested more than {MAX_NESTING} deep")
                 stack.append((key + ".", iter(v.items())))
@@ -158,7 +159,8 @@ def normalize(spec, state, source: str = "state") -> dict:
         raise StateError(f"{source}: a state is a JSON object of variable values, "
                          f"got {type(state).__name__}")
     try:
-        flat = flatten(state) if any(isinstance(v, dict) for v in state.values()) else state
+        flat = flatten(state, leaves=spec.variables) \
+            if any(isinstance(v, dict) for v in state.values()) else state
     except StateError as e:
         raise StateError(f"{source}: {e}") from None
     unknown = [k for k in flat if k not in spec.variables]
@@ -211,6 +213,9 @@ def reading_problem(var, value) -> str | None:
     if value is None:
         return "missing"
     if kind in ("real", "int"):
+        if value.__class__ is dict:                  # an interval reading (readings.py)
+            from .readings import box_problem
+            return box_problem(var, value)
         if isinstance(value, Unrepresentable):
             return f"{value!r} is beyond float64 (about ±1.8e308): not a usable number"
         if not is_number(value):

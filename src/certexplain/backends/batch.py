@@ -36,6 +36,9 @@ TABLE = {
     "eq": "{0} == {1}", "ne": "{0} != {1}",
     "not": "~{0}", "implies": "~{0} | {1}", "ite": "_where({0}, {1}, {2})",
     "finite": "_isfinite({0})",
+    "down": "_nextafter({0}, -_inf)", "up": "_nextafter({0}, _inf)",   # box ends (boxes.py)
+    "down_sum": "_where({0} == 0, {0}, _nextafter({0}, -_inf))",
+    "up_sum": "_where({0} == 0, {0}, _nextafter({0}, _inf))",
 }
 _NARY = {"min": "_minimum", "max": "_maximum", "and": "&", "or": "|"}
 

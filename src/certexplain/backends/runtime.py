@@ -41,6 +41,8 @@ TABLE = {
     "lt": "{0} < {1}", "le": "{0} <= {1}", "gt": "{0} > {1}", "ge": "{0} >= {1}",
     "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
     "finite": "-_MAXF <= {0} <= _MAXF",
+    "down": "_nx({0}, _NINF)", "up": "_nx({0}, _INF)",          # box ends (ir/passes/boxes.py)
+    "down_sum": "{0} if {0} == 0 else _nx({0}, _NINF)", "up_sum": "{0} if {0} == 0 else _nx({0}, _INF)",
 }
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max"})
 
@@ -155,7 +157,7 @@ def _valid_code(var, local: str, enum_set: str) -> str:
 
 
 GLOBALS = {"_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
-           "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
+           "_nx": math.nextafter, "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
            "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str}}
 
 

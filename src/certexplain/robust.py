@@ -1,0 +1,205 @@
+"""The robust controller: decisions over boxes of readings (docs/uncertainty.md).
+
+A constraint holds only if it holds at every point of the readings' box; its status is
+`holds`, `violated` (at every point) or `uncertain`. Permission needs `holds`; the decision
+is then the first permitted behaviour along the candidate's chain, as always.
+
+One generated evaluator per set of boxed variables (backends/robust.py), built on first
+use and kept (a few sets occur in practice: the variables that declare an uncertainty,
+and those an interval reading names). With no box of width the point evaluator decides,
+so zero-width readings give exactly the decisions and margins of a spec without
+uncertainty."""
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from .decision import BatchDecision, Decision
+from .errors import StateError
+from .readings import box
+from .state import input_errors, normalize, plain
+
+_NINF = float("-inf")
+MAX_EVALUATORS = 64
+
+
+class RobustController:
+    """Robust decide / margins / decide_batch of one envelope."""
+
+    def __init__(self, env):
+        self.env = env
+        spec = env.spec
+        self.spec = spec
+        self.declared = frozenset(v for v, x in spec.variables.items() if x.uncertainty > 0)
+        self.numeric = frozenset(v for v, x in spec.variables.items() if x.type.kind in ("real", "int"))
+        self._evaluators: OrderedDict = OrderedDict()
+        self._batches: dict = {}
+        if self.declared:
+            self.evaluator(self.declared)
+
+    # readings --------------------------------------------------------------------------
+    def readings(self, state: dict) -> tuple[dict, frozenset]:
+        """(the state as the evaluator reads it, the boxed variables): an interval reading
+        becomes its (lo, hi) box, or its value where the box has no width; a number keeps
+        its place (the evaluator adds the declared uncertainty)."""
+        if state.__class__ is not dict or not self.env._varset.issuperset(state) or not plain(state):
+            state = normalize(self.spec, state)
+        if plain(state):
+            return state, self.declared
+        resolved = dict(state)
+        boxed = set()
+        variables = self.spec.variables
+        for k, v in state.items():
+            if v.__class__ is dict:
+                if k not in self.numeric:
+                    continue                      # bad reading: left for the evaluator to refuse
+                b = box(variables[k], v)
+                if b is None:
+                    continue
+                if b[0] < b[1]:
+                    resolved[k] = b
+                    boxed.add(k)
+                else:
+                    resolved[k] = b[0]
+            elif k in self.declared:
+                boxed.add(k)
+        return resolved, frozenset(boxed)
+
+    def evaluator(self, boxed: frozenset):
+        """The evaluator for one set of boxed variables (None: the point evaluator)."""
+        if not boxed:
+            return None
+        f = self._evaluators.get(boxed)
+        if f is None:
+            from .backends.robust import compile_robust
+            f, ids, _ = compile_robust(self.spec, self.env.lowering("exact"), boxed)
+            assert ids == self.env.constraint_ids
+            self._evaluators[boxed] = f
+            if len(self._evaluators) > MAX_EVALUATORS:
+                self._evaluators.popitem(last=False)
+        else:
+            self._evaluators.move_to_end(boxed)
+        return f
+
+    def evaluate(self, state: dict):
+        """(state, lows, highs, bad): margins' lower and upper bounds over the box."""
+        given = state
+        if state.__class__ is not dict or not self.env._varset.issuperset(state) or not plain(state):
+            given = normalize(self.spec, state)
+        resolved, boxed = self.readings(given)
+        f = self.evaluator(boxed)
+        if f is None:
+            m, bad = self.env._evaluate(resolved)
+            return given, m, m, bad
+        lows, highs, bad = f(resolved)
+        return given, lows, highs, bad
+
+    # the controller ----------------------------------------------------------------------
+    def decide(self, state: dict, request: str | None = None) -> Decision:
+        """u_t over the boxes of the readings (robust permission)."""
+        env = self.env
+        candidate = self.spec.nominal if request is None else request
+        choose = env._chains.get(candidate) or env._chain(candidate)
+        given, lows, highs, bad = self.evaluate(state)
+        behaviour, active, binding = choose(lows)
+        errors = self._errors(given, bad, lows, highs) if bad is not None or _NINF in lows else []
+        return Decision(behaviour, candidate, request, active, binding, env.constraint_ids, lows,
+                        given, errors, env.margin_units, highs)
+
+    def _errors(self, state, bad, lows, highs) -> list[dict]:
+        out = input_errors(self.spec, state, bad or [])
+        blamed = {c for e in out for c in e["constraints"]}
+        for cid, lo, hi in zip(self.env.constraint_ids, lows, highs):
+            if lo == _NINF and hi == _NINF and cid not in blamed:
+                out.append({"constraint": cid, "problem": "undefined here (division by zero, square "
+                            "root of a negative number, or overflow): treated as violated"})
+        return out
+
+    def margins(self, state: dict) -> dict[str, float]:
+        """Sound lower bounds of the worst-case margins over the box."""
+        _, lows, _, _ = self.evaluate(state)
+        return dict(zip(self.env.constraint_ids, lows))
+
+    def bounds(self, state: dict) -> dict[str, tuple[float, float]]:
+        """{constraint: (margin lower bound, best-case upper bound)} over the box."""
+        _, lows, highs, _ = self.evaluate(state)
+        return {c: (lo, hi) for c, lo, hi in zip(self.env.constraint_ids, lows, highs)}
+
+    def permitted(self, behaviour: str, state: dict) -> bool:
+        env = self.env
+        m = self.margins(state)
+        return all(m[c] >= 0 for c in self.spec.behaviours[env.check_behaviour(behaviour)].requires)
+
+    # batches -----------------------------------------------------------------------------
+    def decide_batch(self, columns: dict, request: str | None = None) -> BatchDecision:
+        """Decisions over columns; a column is numbers (plus or minus the declared
+        uncertainty) or an interval column {"lo": array, "hi": array} / {"value": array,
+        "pm": array or number}."""
+        env, spec = self.env, self.spec
+        if not isinstance(columns, dict):
+            raise StateError(f"decide_batch takes a dict of columns, got {type(columns).__name__}")
+        unknown = [k for k in columns if k not in env._varset]
+        if unknown:
+            raise StateError(f"column {unknown[0]!r} names no variable of {env.id} "
+                             f"(variables: {', '.join(spec.variables)})")
+        candidate = spec.nominal if request is None else env.check_behaviour(request, "request")
+        boxed = set(self.declared & columns.keys())
+        cols = {}
+        lengths = set()
+        for k, c in columns.items():
+            if isinstance(c, dict) and k in self.numeric:
+                parts = {p: np.asarray(x).reshape(-1) for p, x in c.items()}
+                lengths |= {len(x) for x in parts.values() if x.size != 1}
+                if set(c) == {"value", "pm"} and parts["pm"].size and not np.any(parts["pm"]):
+                    cols[k] = c["value"]                    # zero width: a point column
+                    boxed.discard(k)
+                    continue
+                if set(c) == {"lo", "hi"} and np.array_equal(parts["lo"], parts["hi"]):
+                    cols[k] = c["lo"]
+                    boxed.discard(k)
+                    continue
+                boxed.add(k)
+            else:
+                lengths.add(len(np.asarray(c).reshape(-1)))
+            cols[k] = c
+        if len(lengths) > 1:
+            raise StateError(f"columns have different lengths: {sorted(lengths)}")
+        boxed = frozenset(boxed)
+        if not boxed:
+            return env.decide_batch(cols, request, points=True)
+        n = lengths.pop() if lengths else 0
+        f = self._batch(boxed)
+        lows, highs, oks = f(cols, n)
+        ids = env.constraint_ids
+        margins = dict(zip(ids, lows))
+        holds = {c: m >= 0 for c, m in margins.items()}
+        requires = {b: beh.requires for b, beh in spec.behaviours.items()}
+        out = BatchDecision(None, candidate, holds, margins, requires, n,
+                            {v: ~ok for v, ok in oks.items() if not ok.all()})
+        out.margins_hi = dict(zip(ids, highs))
+        chain = spec.chain(candidate)
+        names = np.array(chain + [spec.terminal])
+        idx = np.full(n, len(chain), dtype=np.intp)
+        for i in range(len(chain) - 1, -1, -1):
+            idx[out.permitted[chain[i]]] = i
+        out.behaviour = names[idx]
+        return out
+
+    def _batch(self, boxed: frozenset):
+        f = self._batches.get(boxed)
+        if f is None:
+            from .backends.robust import compile_robust_batch
+            f, _ = compile_robust_batch(self.spec, self.env.lowering("exact"), boxed)
+            if len(self._batches) >= MAX_EVALUATORS:
+                self._batches.pop(next(iter(self._batches)))
+            self._batches[boxed] = f
+        return f
+
+
+def has_interval(state) -> bool:
+    """A state with an interval reading ({lo, hi} or {value, pm})."""
+    return isinstance(state, dict) and any(v.__class__ is dict for v in state.values())
+
+
+__all__ = ["RobustController", "has_interval"]
