@@ -239,6 +239,9 @@ class Envelope:
         out: dict[str, object] = {f"P.{p.name}": p.value for p in self.spec.parameters.values()}
         variables = self.spec.variables
         good = {k: v for k, v in state.items() if not reading_problem(variables[k], v)}
+        if has_interval(good):                   # interval readings: at their centres
+            from .readings import centres
+            good = centres(self.spec, good)
         out.update(good)
         for name, fn in self._define_fns.items():
             try:

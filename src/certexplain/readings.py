@@ -155,9 +155,13 @@ def centre(var, value):
 def half_width(var, value) -> float | int:
     """The half-width of the reading's box around its centre, rounded up (a box of this
     half-width around `centre` contains the reading's box)."""
+    if value.__class__ is not dict:
+        return int(var.uncertainty) if var.type.kind == "int" else var.uncertainty
     b = box(var, value)
     if b is None:
         return 0
+    if "pm" in value:
+        return math.floor(float(value["pm"])) if var.type.kind == "int" else float(value["pm"])
     c = centre(var, value)
     lo, hi = b
     if var.type.kind == "int":
@@ -195,8 +199,13 @@ def centres(spec, state: dict) -> dict:
     """The state with every interval reading replaced by its central value."""
     if not any(v.__class__ is dict for v in state.values()):
         return state
-    return {k: centre(spec.variables[k], v) if v.__class__ is dict else v
+    return {k: centre(spec.variables[k], v)
+            if v.__class__ is dict and k in spec.variables and _usable(spec.variables[k], v) else v
             for k, v in state.items()}
+
+
+def _usable(var, value) -> bool:
+    return var.type.kind in ("real", "int") and box_problem(var, value) is None
 
 
 def pm_text(var, value) -> str:

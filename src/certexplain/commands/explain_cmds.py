@@ -39,6 +39,8 @@ def register(sub) -> None:
     add_state(p)
     p.add_argument("--target", metavar="B", required=True, help="the behaviour to reach")
     _add_search(p)
+    p.add_argument("--robust", action="store_true",
+                   help="the whole box of the readings (same uncertainties) must permit the target")
     p.set_defaults(run=run_counterfactual)
 
 
@@ -115,7 +117,8 @@ def _cf_lines(c) -> list[str]:
 def run_counterfactual(args) -> int:
     env = envelope(args)
     s = state(args, env)
-    c = env.counterfactual(s, args.target, metric=args.metric, k=_k(args), timeout=args.timeout)
+    c = env.counterfactual(s, args.target, metric=args.metric, k=_k(args), timeout=args.timeout,
+                           robust=args.robust)
     emit(args, c.to_json(), "\n".join(_cf_lines(c)))
     return 0
 

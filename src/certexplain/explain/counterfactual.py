@@ -61,9 +61,19 @@ class _Stats:
 
 
 def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int = 1,
-                   timeout: float | None = DEFAULT_TIMEOUT, multistart: int = 4) -> CounterfactualAnswer:
+                   timeout: float | None = DEFAULT_TIMEOUT, multistart: int = 4,
+                   robust: bool = False) -> CounterfactualAnswer:
     """The closest state permitting `target`, and up to k-1 alternatives: the optima of
-    other regions (other variables moved, or another alternative of a disjunction)."""
+    other regions (other variables moved, or another alternative of a disjunction).
+    `robust`: the whole box of the readings must permit it (explain/uncertainty.py);
+    without it, box readings are taken at their central values."""
+    from ..views import _View
+    if not isinstance(env, _View):
+        from .uncertainty import is_robust
+        if robust or is_robust(env, env.state(state)):
+            from .uncertainty import routed_counterfactual
+            return routed_counterfactual(env, state, target, metric, robust=robust, k=k,
+                                         timeout=timeout, multistart=multistart)
     if metric not in METRICS:
         raise QueryError(f"metric {metric!r} is not known (metrics: {', '.join(METRICS)})")
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:

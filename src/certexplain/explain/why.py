@@ -10,6 +10,10 @@ def why(env, state: dict, request: str | None = None, *, sufficient: bool = True
         timeout: float | None = 5.0) -> WhyAnswer:
     """Explain the decision in `state` (for `request`, else the nominal candidate)."""
     state = env.state(state)
+    from .uncertainty import is_robust
+    if is_robust(env, state):                    # readings are boxes (explain/uncertainty.py)
+        from .uncertainty import robust_why
+        return robust_why(env, state, request, sufficient=sufficient, timeout=timeout)
     d = env.decide(state, request=request)
     values = env.values(state)
     margins = d.margins

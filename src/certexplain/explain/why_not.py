@@ -12,6 +12,10 @@ def why_not(env, state: dict, behaviour: str, *, cores: bool = True,
     """Explain why `behaviour` is (or is not) permitted in `state`."""
     env.check_behaviour(behaviour)
     state = env.state(state)
+    from .uncertainty import is_robust
+    if is_robust(env, state):                    # readings are boxes (explain/uncertainty.py)
+        from .uncertainty import robust_why_not
+        return robust_why_not(env, state, behaviour, cores=cores, timeout=timeout)
     d = env.decide(state)
     margins = d.margins
     values = env.values(state)
