@@ -59,6 +59,8 @@ def write(report: ProveReport, spec_file: str, out: str | Path = "proofs") -> Pa
     root = project_root(d)
     entries = []
     for o in report.outcomes:
+        if o.obligation.kind == "robust":        # over boxes: re-run by every prove (robust_prove)
+            continue
         name = file_name(o.obligation.id)
         (d / name).write_text(o.obligation.smt2, encoding="utf-8")
         o.certificate = str(d / name)
@@ -175,7 +177,7 @@ def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 
         checks.append(Check("digest", False, "stale", f"the spec changed since the certificate "
                             f"was written (certificate {str(data.get('digest'))[:12]}, spec now "
                             f"{env.digest[:12]}); re-run `certexplain prove {path}`"))
-    current = {ob.id: ob for ob in obligations(env)}
+    current = {ob.id: ob for ob in obligations(env) if ob.kind != "robust"}
     recorded = {e.get("id"): e for e in data["obligations"] if isinstance(e, dict)}
     for oid in current:
         if oid not in recorded:

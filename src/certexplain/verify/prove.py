@@ -17,6 +17,7 @@ from ..ir.passes import Lowering
 from ..ir.passes.decision import behaviour_type
 from ..solve import Deadline, Session
 from .check import claim_fails, condition_nodes, negated
+from .robust_prove import confirm as robust_confirm, is_robust, obligations as robust_obligations
 from .solvers import SolverResult, cvc5_version, run as run_solvers, z3_version
 
 PROVED, REFUTED, UNKNOWN = "proved", "refuted", "unknown"
@@ -135,6 +136,7 @@ def obligations(env) -> list[Obligation]:
                      neg_bool(low.condition(p.claim, lazy=True))])
         sc.add(low.lower(body))
         out.append(Obligation(p.id, "property", p.text, sc.text()))
+    out += robust_obligations(env, Obligation)
     return out
 
 
@@ -194,6 +196,8 @@ class _Confirm:
 
     def __call__(self, model: dict) -> dict | None:
         env, spec, ob = self.env, self.env.spec, self.ob
+        if is_robust(ob):
+            return robust_confirm(env, ob, model, lambda m: _state(env, m))
         if ob.id == CHAINS:
             c = _behaviour(env, model, "candidate")
             chain = spec.chain(c) if c else []
@@ -232,7 +236,7 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
         conf = lambda st, m: not env.permitted(t, st)
         w, _ = s.witness((s.blocked(t),), conf, conditions=condition_nodes(spec, spec.behaviours[t].requires))
         return {"state": w} if w else None
-    if ob.kind != "property":
+    if ob.kind != "property" or is_robust(ob):
         return None
     p = next(p for p in spec.properties if p.id == ob.id)
     fn = compile_expr(p.claim, spec, lazy=True)
