@@ -22,6 +22,7 @@ SEVERITY = {
     "terminal_not_always_permitted": ERROR, "unreachable_behaviour": ERROR,
     "property_violated": ERROR, "vacuous_constraint": WARNING, "redundant_requirement": WARNING,
     "non_monotone_fallback": WARNING, "unused_constraint": INFO, "shadowed_behaviour": INFO,
+    "uncertainty_too_wide": WARNING,
 }
 _ORDER = {ERROR: 0, WARNING: 1, INFO: 2}
 
@@ -213,11 +214,17 @@ class _Checker:
         steps = [("structure", self.structural), ("assumptions", self.assumptions),
                  ("units", self.units), ("constraints", self.constraints),
                  ("terminal", self.terminal), ("behaviours", self.behaviours),
-                 ("properties", self.properties)]
+                 ("properties", self.properties), ("uncertainty", self.uncertainty)]
         for i, (name, step) in enumerate(steps):
             if progress is not None:
                 progress(name, i, len(steps))
             step()
+
+    def uncertainty(self):
+        """Declared uncertainties so wide that a behaviour can never be chosen (robust_check)."""
+        from .robust_check import CHECK, too_wide
+        for b, msg, witness, details in too_wide(self.env, self.timeout_ms):
+            self.add(CHECK, b, msg, witness if details["decided"] else None, **details)
 
     def structural(self):
         seen = set()
