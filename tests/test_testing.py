@@ -9,6 +9,7 @@ from hypothesis.errors import InvalidArgument
 import certexplain.testing as testing
 from certexplain.testing import boundary_states, decisions, states
 from certexplain.state import reading_problem
+from certexplain.views import PointView
 
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -38,7 +39,7 @@ def test_boundary_states_hit_both_sides_within_width(construction):
     @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(boundary_states(construction, "proximity", width=width))
     def run(s):
-        m = construction.margins(s)["proximity"]
+        m = PointView(construction).margins(s)["proximity"]       # exact, not over the box
         assert -width <= m <= width
         assert construction.decide(s).input_errors == []
         seen.append(m >= 0)

@@ -116,7 +116,8 @@ class _Boundary:
         return out
 
     def ok(self, state: dict, cid: str, holds: bool) -> bool:
-        m = self.env.margins(state)[cid]
+        from .views import PointView
+        m = PointView(self.env).margins(state)[cid]      # the solver's margin: at the point
         return (0 <= m <= self.width) if holds else (-self.width <= m < 0)
 
     def solve(self, cid: str, holds: bool, pin: dict) -> dict | None:
