@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from z3ref import Fresh
 
 from conftest import COBOT_BASE, CONSTRUCTION_BASE
+from certexplain.views import PointView
 
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -92,9 +93,10 @@ def z3_holds(env, state, cid) -> bool:
 
 
 def assert_agree(env, state):
-    d = env.decide(state)
+    """The point backends (declared uncertainties set aside: tests/test_uncertainty.py has the box)."""
+    d = PointView(env).decide(state)
     cols = {k: np.array([v]) for k, v in state.items()}
-    b = env.decide_batch(cols)
+    b = env.decide_batch(cols, points=True)
     assert b.behaviour[0] == d.behaviour
     for cid, m in d.margins.items():
         c = env.spec.constraints[cid]
@@ -129,7 +131,8 @@ def test_exact_boundary_is_inclusive_everywhere(cobot, construction):
     assert_agree(cobot, s)
     assert cobot.decide(s).margins["wide"] == 0.0
     s = {**CONSTRUCTION_BASE, "env.visibility": 0.6}
-    assert construction.decide(s).behaviour == "continue"
+    assert PointView(construction).decide(s).behaviour == "continue"
+    assert construction.decide(s).behaviour == "slow"          # visibility 0.6 +- 0.02
     assert_agree(construction, s)
 
 

@@ -165,9 +165,17 @@ def run_demo(args) -> int:
     finally:
         if scratch is not None:
             scratch.cleanup()               # the trace is kept only when asked (--trace OUT)
+    from ..dialogue.uncertain import demo_turns           # a decision only uncertainty explains
+    coda = demo_turns(env, args.role)
     if args.json:
-        print(json.dumps({**r.to_json(), "trace": args.trace}, default=str))
+        print(json.dumps({**r.to_json(), "trace": args.trace,
+                          **({"uncertainty": [{"said": q, **a.to_json()} for q, a in coda]} if coda else {})},
+                         default=str))
     else:
+        if coda:
+            print("\n[after the run | the worker stands 1.55 m in front, position known to within 0.1 m]")
+            for q, a in coda:
+                print(f"  Human: {q}\n  Robot: {a.text}")
         print("\nDecisions over the run: " + " -> ".join(f"{c['behaviour']}@{c['t']:g}s" for c in r.changes))
         print(f"Trace: {out}\nAsk more:  certexplain chat {shipped('construction.toml')} --trace {out}"
               if args.trace else "Keep the trace with `certexplain demo --trace FILE` and ask "

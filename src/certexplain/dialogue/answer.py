@@ -407,3 +407,13 @@ def _refused(s, rec, e: Refused) -> Answer:
 
 def _ask_back(s, rec, question: str, intent: str = "what_if") -> Answer:
     return Answer(intent, rec["t"], rec["behaviour"], {"ask_back": question})
+
+
+def sure(s, q: Query, rec: dict) -> Answer:
+    from .uncertain import sure as _sure           # docs/uncertainty.md
+    return _sure(s, q, rec)
+
+
+def sharper(s, q: Query, rec: dict) -> Answer:
+    from .uncertain import sharper as _sharper
+    return _sharper(s, q, rec)

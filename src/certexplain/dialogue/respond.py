@@ -141,6 +141,11 @@ class Speaker:
             held = join([x.condition() for x in v.clauses(focus, values)])
             plan = "you asked me to" if c.get("request") == a.behaviour else "it is my normal task"
             return lead + f"I {said}: {plan}, and everything it needs holds" + (f", since {held}." if held else ".")
+        if c["level"] == 0 and getattr(a.result, "boxes", None):
+            from .uncertain import why_words            # uncertain, not violated
+            words = why_words(self.v, a.result, focus)
+            if words:
+                return lead + f"I {said} because " + words + "."
         if c["level"] == 0:
             cause = v.cause(focus, values)
             return lead + f"I {said} because " + join([v.threshold(x, values) for x in focus]) \
@@ -332,6 +337,12 @@ class Speaker:
             and hi <= 1.0 < r["value"] <= 100 else ""
         return (f"I can't answer that what-if: {num(r['value'])} is outside the range of {whose(x)}, "
                 f"which is {num(lo)} to {num(hi)}{hint}, and I don't guess what you meant.")
+
+    def _worker_sure(self, a: Answer) -> str:          # dialogue/uncertain.py
+        return a.content["words"] + "."
+
+    def _worker_sharper(self, a: Answer) -> str:
+        return a.content["words"] + "."
 
     def _worker_unknown(self, a: Answer) -> str:
         return "I answer questions about my safety decisions; you can ask: " + "; ".join(a.content["examples"]) + "."

@@ -13,7 +13,7 @@ from .lexicon import Lexicon
 from .steps import Mention, Step, qualified, steps_of
 from .words import Quantity, normalise, quantities, stem, tokens
 
-INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown")
+INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "unknown", "sure", "sharper")
 
 
 @dataclass
@@ -159,6 +159,7 @@ def _why(q: Query, u: _Utterance) -> str | None:
 
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
+    lambda q, u: _uncertainty_intent(q.text),
     _what_if,
     ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
     ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
@@ -169,6 +170,11 @@ _RULES = [
     ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
     ("clarify", lambda q, u: q.entities),
 ]
+
+
+def _uncertainty_intent(text: str) -> str | None:
+    from .uncertain import intent          # "how sure are you?" (docs/uncertainty.md)
+    return intent(text)
 
 
 def understand(text: str, lex: Lexicon) -> Query:
