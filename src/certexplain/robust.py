@@ -35,8 +35,9 @@ class RobustController:
         self.numeric = frozenset(v for v, x in spec.variables.items() if x.type.kind in ("real", "int"))
         self._evaluators: OrderedDict = OrderedDict()
         self._batches: dict = {}
+        self._declared_f = None
         if self.declared:
-            self.evaluator(self.declared)
+            self._declared_f = self.evaluator(self.declared)
 
     # readings --------------------------------------------------------------------------
     def readings(self, state: dict) -> tuple[dict, frozenset]:
@@ -84,6 +85,10 @@ class RobustController:
 
     def evaluate(self, state: dict):
         """(state, lows, highs, bad): margins' lower and upper bounds over the box."""
+        if state.__class__ is dict and self._declared_f is not None and \
+                self.env._varset.issuperset(state) and plain(state):
+            lows, highs, bad = self._declared_f(state)        # numbers: the declared boxes
+            return state, lows, highs, bad
         given = state
         if state.__class__ is not dict or not self.env._varset.issuperset(state) or not plain(state):
             given = normalize(self.spec, state)
