@@ -97,7 +97,7 @@ def conservativeness(env, make_state, n):
             exact = float(e.reached)
             if lo > exact + 1e-9:
                 raise AssertionError(f"unsound bound: {c} {s} runtime {lo} > exact {exact}")
-            gaps[c].append(exact - lo)
+            gaps[c].append((exact - lo, float(e.bound) - lo))
             checked += 1
             wrong_status += (lo < 0 <= exact)
     return gaps, checked, wrong_status, open_
@@ -139,8 +139,10 @@ def main():
         gaps, checked, wrong, open_ = conservativeness(e, make, n)
         for c, g in gaps.items():
             if g:
-                print(f"   {name} {c:16} gap median {statistics.median(g):.3g}  max {max(g):.3g}  "
-                      f"(exact worst case - runtime bound; {len(g)} boxes)")
+                up = [a for a, _ in g]
+                print(f"   {name} {c:16} exact worst case - runtime bound: median {statistics.median(up):.3g}, "
+                      f"max {max(up):.3g} ({len(g)} boxes; upper estimates: the solver's bisection stops at a "
+                      f"relative 1e-9; largest gap proved: {max(b for _, b in g):.3g})")
         print(f"   {name}: {checked} bounds checked, all sound; runtime says uncertain where the exact "
               f"worst case holds: {wrong} ({wrong / max(checked, 1):.1%}); solver open: {open_}")
 

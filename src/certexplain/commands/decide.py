@@ -24,7 +24,10 @@ def render(env, d) -> str:
         c = env.spec.constraints[cid]
         unit = d.unit(cid)
         shown = fmt(m) + (f" {unit}" if unit else "") if m != float("-inf") else "-"
-        rows.append([cid, "holds" if m >= 0 else "VIOLATED", shown, c.text])
+        status = "holds" if m >= 0 else "VIOLATED"
+        if d.highs and d.status[cid] == "uncertain":     # over the readings' box
+            status = "UNCERTAIN"
+        rows.append([cid, status, shown, c.text])
     lines += ["", table(rows, ["constraint", "status", "margin", "condition"])]
     for e in d.input_errors:
         what = e.get("variable") or e.get("constraint")
