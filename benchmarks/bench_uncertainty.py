@@ -123,19 +123,19 @@ def ssm_state(env):
 
 
 def main():
-    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    env = certexplain.load(ROOT / "specs" / "construction_noisy.toml")
     r = random.Random(3)
     states = [construction_state(r) for _ in range(2000 if QUICK else 20000)]
     bench_decide(env, states)
     bench_batch(env, 20000 if QUICK else 200000)
     n = 20 if QUICK else 100
     print(f"3. runtime bound vs the solver's exact worst case ({n} random states per spec):")
-    for name in ("construction.toml", "ssm_iso15066.toml"):
+    for name in ("construction_noisy.toml", "construction.toml", "ssm_iso15066.toml"):
         e = certexplain.load(ROOT / "specs" / name, lenient=True)
         if not any(v.uncertainty for v in e.spec.variables.values()):
             print(f"   {name}: declares no uncertainty (skipped)")
             continue
-        make = construction_state if name == "construction.toml" else ssm_state(e)
+        make = construction_state if name.startswith("construction") else ssm_state(e)
         gaps, checked, wrong, open_ = conservativeness(e, make, n)
         for c, g in gaps.items():
             if g:

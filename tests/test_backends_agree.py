@@ -131,8 +131,7 @@ def test_exact_boundary_is_inclusive_everywhere(cobot, construction):
     assert_agree(cobot, s)
     assert cobot.decide(s).margins["wide"] == 0.0
     s = {**CONSTRUCTION_BASE, "env.visibility": 0.6}
-    assert PointView(construction).decide(s).behaviour == "continue"
-    assert construction.decide(s).behaviour == "slow"          # visibility 0.6 +- 0.02
+    assert construction.decide(s).behaviour == "continue"
     assert_agree(construction, s)
 
 

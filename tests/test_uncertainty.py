@@ -18,7 +18,7 @@ from certexplain.verify.robust_prove import NEVER_EARLIER
 from certexplain.views import PointView
 
 ROOT = Path(__file__).resolve().parent.parent
-CONSTRUCTION = ROOT / "specs" / "construction.toml"
+CONSTRUCTION = ROOT / "specs" / "construction_noisy.toml"
 
 NOISY = """
 [envelope]

@@ -166,14 +166,16 @@ def run_demo(args) -> int:
         if scratch is not None:
             scratch.cleanup()               # the trace is kept only when asked (--trace OUT)
     from ..dialogue.uncertain import demo_turns           # a decision only uncertainty explains
-    coda = demo_turns(env, args.role)
+    from ..resources import spec_path
+    coda = demo_turns(load(spec_path("construction_noisy.toml")), args.role)
     if args.json:
         print(json.dumps({**r.to_json(), "trace": args.trace,
                           **({"uncertainty": [{"said": q, **a.to_json()} for q, a in coda]} if coda else {})},
                          default=str))
     else:
         if coda:
-            print("\n[after the run | the worker stands 1.55 m in front, position known to within 0.1 m]")
+            print("\n[after the run, under specs/construction_noisy.toml (positions known to within 0.1 m, "
+                  "visibility to within 0.02) | the worker stands 1.55 m in front]")
             for q, a in coda:
                 print(f"  Human: {q}\n  Robot: {a.text}")
         print("\nDecisions over the run: " + " -> ".join(f"{c['behaviour']}@{c['t']:g}s" for c in r.changes))

@@ -171,7 +171,9 @@ def demo_state(env) -> dict:
 
 
 def demo_turns(env, role: str = "worker") -> list:
-    """(question, Answer) for the coda; [] when the envelope declares no uncertainty."""
+    """(question, Answer) for the coda, asked of `env` (the demo passes the construction
+    envelope with its uncertainties declared, specs/construction_noisy.toml); [] when the
+    envelope declares no uncertainty."""
     if not any(v.uncertainty for v in env.spec.variables.values()) or \
             not {"human.x", "robot.x"} <= set(env.spec.variables):
         return []
