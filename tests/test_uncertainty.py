@@ -3,6 +3,7 @@ robust code did not compute: the point controller sampled across the box, the so
 exact extreme, and a hand-written noisy controller."""
 from __future__ import annotations
 
+import json
 import random
 from pathlib import Path
 
@@ -196,3 +197,47 @@ def test_check_warns_when_an_uncertainty_is_too_wide(tmp_path):
     assert f[0].witness["human.dist"] >= 1.2                 # exactly, it is permitted there
     fine = check(noisy(tmp_path, u="0.1", rng="5"))
     assert not [x for x in fine.findings if x.check == "uncertainty_too_wide"]
+
+
+def _hostile(env):
+    from hypothesis import strategies as st
+    from fuzzkit.envelopes import HOSTILE_NUMBERS
+    names = list(env.spec.variables)
+    valid = {}
+    for n, var in env.spec.variables.items():
+        k = var.type.kind
+        if k in ("real", "int"):
+            lo, hi = var.range
+            valid[n] = st.floats(lo, hi, allow_nan=False) | st.builds(
+                lambda v, w: {"value": v, "pm": w}, st.floats(lo, hi, allow_nan=False),
+                st.sampled_from([0, 0.05, 0.1, -1, float("nan"), 10 ** 400, "x"]))
+        elif k == "bool":
+            valid[n] = st.booleans()
+        else:
+            valid[n] = st.sampled_from(var.type.values)
+    reading = {n: valid[n] | st.sampled_from(HOSTILE_NUMBERS) for n in names}
+    return st.fixed_dictionaries({}, optional=reading)
+
+
+def test_hostile_readings_fail_safe_and_engines_answer_or_refuse(construction):
+    from hypothesis import HealthCheck, given, settings, strategies as st
+    from certexplain.errors import CertexplainError
+    env = construction
+
+    @settings(deadline=None, derandomize=True, database=None, max_examples=25,
+              suppress_health_check=list(HealthCheck))
+    @given(st.data())
+    def run(data):
+        s = data.draw(_hostile(env))
+        d = env.decide(s)
+        centred = {k: (v.get("value") if isinstance(v, dict) else v) for k, v in s.items()}
+        chain = env.spec.chain(d.candidate)
+        assert chain.index(d.behaviour) >= chain.index(PointView(env).decide(centred).behaviour)
+        json.dumps(d.to_json())
+        for ask in (lambda: env.decide(s), lambda: env.why(s), lambda: env.why_not(s, "continue"),
+                    lambda: env.counterfactual(s, "continue", metric="l1", timeout=2)):
+            try:
+                ask()
+            except CertexplainError:
+                pass
+    run()

@@ -127,9 +127,9 @@ def box(var, value) -> tuple | None:
             u = int(var.uncertainty)
             lo, hi = v - u, v + u
         else:
-            v = float(value)
-            if not rlo <= v <= rhi:              # NaN fails too
+            if not rlo <= value <= rhi:          # NaN fails too; a huge int before float()
                 return None
+            v = float(value)
             u = var.uncertainty
             lo, hi = (sub_down(v, u), add_up(v, u)) if u else (v, v)
     if kind == "int":

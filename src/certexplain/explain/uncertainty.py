@@ -218,6 +218,8 @@ def worst_cases(env, readings: dict, cid: str, deadline: Deadline | None = None)
     for q, name, th, low_side, th_name in _quantities(base, cid):
         if not set(variables(q)) & bx.keys():
             continue
+        if not all(v in readings and box(spec.variables[v], readings[v]) is not None for v in variables(q)):
+            continue                               # a missing or bad reading: no worst case to give
         c = values.get(name)
         if c is None:
             try:
