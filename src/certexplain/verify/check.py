@@ -214,7 +214,9 @@ class _Checker:
         steps = [("structure", self.structural), ("assumptions", self.assumptions),
                  ("units", self.units), ("constraints", self.constraints),
                  ("terminal", self.terminal), ("behaviours", self.behaviours),
-                 ("properties", self.properties), ("uncertainty", self.uncertainty)]
+                 ("properties", self.properties)]
+        if any(v.uncertainty for v in self.spec.variables.values()):
+            steps.append(("uncertainty", self.uncertainty))       # robust_check
         for i, (name, step) in enumerate(steps):
             if progress is not None:
                 progress(name, i, len(steps))
