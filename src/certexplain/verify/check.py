@@ -226,7 +226,10 @@ class _Checker:
         """Declared uncertainties so wide that a behaviour can never be chosen (robust_check)."""
         from .robust_check import CHECK, too_wide
         for b, msg, witness, details in too_wide(self.env, self.timeout_ms):
-            self.add(CHECK, b, msg, witness if details["decided"] else None, **details)
+            if details["decided"]:
+                self.add(CHECK, b, msg, witness, **details)
+            else:
+                self.inconclusive(b, f"whether the declared uncertainties leave {b} possible", CHECK)
 
     def structural(self):
         seen = set()

@@ -17,6 +17,7 @@ SUBJECT = {
     "fallback_dangling": "behaviour", "fallback_cycle": "behaviour",
     "terminal_not_always_permitted": "behaviour", "unreachable_behaviour": "behaviour",
     "shadowed_behaviour": "behaviour", "non_monotone_fallback": "behaviour",
+    "uncertainty_too_wide": "behaviour",
     "redundant_requirement": "requirement", "parameter_out_of_range": "parameter",
     "assumption_violated": "assumption", "property_violated": "property",
     "unit_mismatch": "expression",
