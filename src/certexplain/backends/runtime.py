@@ -49,6 +49,8 @@ TABLE = {
     "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
     "finite": "-_MAXF <= {0} <= _MAXF",
     "guard": "{1} if {0} else _undefined()",
+    "down": "_nx({0}, _NINF)", "up": "_nx({0}, _INF)",          # box ends (ir/passes/boxes.py)
+    "down_sum": "{0} if {0} == 0 else _nx({0}, _NINF)", "up_sum": "{0} if {0} == 0 else _nx({0}, _INF)",
 }
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max", "qmin", "qmax"})
 _INIT = {"all": "True", "any": "False", "count": "0", "qmin": "_INF", "qmax": "_NINF"}
@@ -212,7 +214,7 @@ def _undefined():
 
 
 GLOBALS = {"_NONE": [], "_undefined": _undefined, "_sqrt": math.sqrt, "_MAXF": 1.7976931348623157e308, "_E": EVAL_ERRORS, "_NINF": NEG_INF, "_INF": float("inf"),
-           "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
+           "_nx": math.nextafter, "_num": is_number, "_int": is_integral, "_M": _MISSING, "_Undefined": Undefined,
            "__builtins__": {"abs": abs, "zip": zip, "float": float, "int": int, "str": str,
                             "len": len, "range": range, "list": list, "dict": dict}}
 

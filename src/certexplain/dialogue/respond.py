@@ -152,6 +152,11 @@ class Speaker:
             held = join([x.condition() for x in v.clauses(focus, values)])
             plan = "you asked me to" if c.get("request") == a.behaviour else "it is my normal task"
             return lead + f"I {said}: {plan}, and everything it needs holds" + (f", since {held}." if held else ".")
+        if c["level"] == 0 and getattr(a.result, "boxes", None):
+            from .uncertain import why_words            # uncertain, not violated
+            words = why_words(self.v, a.result, focus)
+            if words:
+                return lead + f"I {said} because " + words + "."
         if c["level"] == 0:
             cause = v.cause(focus, values)
             return lead + f"I {said} because " + join([v.threshold(x, values) for x in focus]) \
@@ -383,6 +388,12 @@ class Speaker:
     def _worker_who(self, a: Answer) -> str:
         from .crowd import who_words
         return who_words(self.v, a)
+
+    def _worker_sure(self, a: Answer) -> str:          # dialogue/uncertain.py
+        return a.content["words"] + "."
+
+    def _worker_sharper(self, a: Answer) -> str:
+        return a.content["words"] + "."
 
     def _worker_unknown(self, a: Answer) -> str:
         return "I answer questions about my safety decisions; you can ask: " + "; ".join(a.content["examples"]) + "."

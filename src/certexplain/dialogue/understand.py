@@ -13,7 +13,8 @@ from .lexicon import Lexicon
 from .steps import Mention, Step, qualified, steps_of
 from .words import Quantity, normalise, quantities, stem, tokens
 
-INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "when", "unknown", "who")
+INTENTS = ("why", "why_not", "what_if", "clarify", "command", "status", "when", "unknown", "who",
+           "sure", "sharper")
 
 
 @dataclass
@@ -162,6 +163,7 @@ def _why(q: Query, u: _Utterance) -> str | None:
 
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
+    lambda q, u: _uncertainty_intent(q.text),
     _what_if,
     ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
     ("when", lambda q, u: _WHEN.search(u.plain)),
@@ -174,6 +176,11 @@ _RULES = [
     ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
     ("clarify", lambda q, u: q.entities),
 ]
+
+
+def _uncertainty_intent(text: str) -> str | None:
+    from .uncertain import intent          # "how sure are you?" (docs/uncertainty.md)
+    return intent(text)
 
 
 def understand(text: str, lex: Lexicon) -> Query:

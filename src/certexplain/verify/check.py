@@ -23,7 +23,7 @@ SEVERITY = {
     "terminal_not_always_permitted": ERROR, "unreachable_behaviour": ERROR,
     "property_violated": ERROR, "vacuous_constraint": WARNING, "redundant_requirement": WARNING,
     "non_monotone_fallback": WARNING, "unused_constraint": INFO, "shadowed_behaviour": INFO,
-    "dwell_exceeds_window": ERROR, "never_resumed": ERROR,
+    "dwell_exceeds_window": ERROR, "never_resumed": ERROR, "uncertainty_too_wide": WARNING,
 }
 _ORDER = {ERROR: 0, WARNING: 1, INFO: 2}
 
@@ -218,10 +218,21 @@ class _Checker:
                  ("units", self.units), ("constraints", self.constraints),
                  ("terminal", self.terminal), ("behaviours", self.behaviours),
                  ("properties", self.properties)]
+        if any(v.uncertainty for v in self.spec.variables.values()):
+            steps.append(("uncertainty", self.uncertainty))       # robust_check
         for i, (name, step) in enumerate(steps):
             if progress is not None:
                 progress(name, i, len(steps))
             step()
+
+    def uncertainty(self):
+        """Declared uncertainties so wide that a behaviour can never be chosen (robust_check)."""
+        from .robust_check import CHECK, too_wide
+        for b, msg, witness, details in too_wide(self.env, self.timeout_ms):
+            if details["decided"]:
+                self.add(CHECK, b, msg, witness, **details)
+            else:
+                self.inconclusive(b, f"whether the declared uncertainties leave {b} possible", CHECK)
 
     def structural(self):
         seen = set()
