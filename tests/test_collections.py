@@ -329,3 +329,18 @@ def test_the_construction_crowd_certificate_verifies():
     env = certexplain.load(SPECS / "construction-crowd.toml")
     v = certificate.verify(ROOT / "proofs" / env.id, timeout_ms=60000)
     assert v.ok, v.text()
+
+
+def test_far_members_are_not_moved_sideways():
+    """linf leaves every coordinate free up to the largest move, and IPOPT moves them all;
+    the answer puts back each one that need not change (the far humans stay put)."""
+    from pathlib import Path
+    ssm = certexplain.load(Path(__file__).resolve().parent.parent / "specs" / "ssm_multi_human.toml")
+    h = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.2,
+         "humans": [{"id": f"h{i}", "x": x, "y": y, "speed": 0.0} for i, (x, y) in
+                    enumerate([(0.6, 0.3), (-0.5, 0.6), (4, 4), (-5, 2), (3, -6)], 1)]}
+    a = ssm.counterfactual(h, "full_speed", metric="linf", timeout=5)
+    assert a.status == "optimal"
+    moved = {k.split("]")[0] + "]" for k in a.changes if k.startswith("humans")}
+    assert moved == {"humans[h1]", "humans[h2]"}
+    assert ssm.decide(a.state).behaviour == "full_speed"

@@ -204,6 +204,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
         return _Result("unknown", reason="the solver timed out before a state that re-checks "
                                          "was printed")
     full, cost = printed
+    full, cost = _keep_unneeded(prob, full, cost)
     status = "optimal" if proven and cost - lower <= tolerance(cost) else "feasible"
     changed = prob.changed(full)
     lb = lower if proven else None
@@ -215,6 +216,24 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                   else "the printed state is further from the bound than the tolerance")
     return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
                    changed, reason, _signature(prob, full))
+
+
+def _keep_unneeded(prob: Problem, full: dict, cost):
+    """No sideways moves: each changed variable whose own value still re-checks, at no
+    greater cost, is put back (a local optimiser moves what linf or l2 leave free)."""
+    changed = prob.changed(full)
+    if len(changed) < 2:
+        return full, cost
+    for v in sorted(changed, key=lambda v: abs(Fraction(full[v]) - Fraction(prob.state[v]))
+                    if prob.spec.variables[v].type.numeric else 0):
+        vals = {x: full[x] for x in prob.free}
+        vals[v] = prob.state[v]
+        c = prob.cost_of(vals)
+        if c <= cost:
+            trial = prob.full(vals)
+            if verified(prob.env, trial, prob.requirements):
+                full, cost = trial, c
+    return full, cost
 
 
 def _min_count(prob: Problem, search: Search, best: dict):
