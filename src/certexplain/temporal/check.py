@@ -117,8 +117,12 @@ def _properties(model, env, timeout_ms: int) -> list[Finding]:
     for oid, kind, text, claim_of, claim in parts:
         if kind != "property":
             continue
-        for k in range(1, _bmc_ticks(model) + 1):
-            base = script(env, model, claim_of, k, f"{model.spec.id}: check {oid}", ("base",))
+        # one question: a base case of k ticks asks for a violation at any of them, so the
+        # longest run covers every shorter one; asked in exact reals (fast), and a run found
+        # counts only once the runtime replays it to the violation
+        for k in (_bmc_ticks(model),):
+            base = script(env, model, claim_of, k, f"{model.spec.id}: check {oid}", ("base",),
+                          mode="exact")
             r = run_solvers(("z3",), base, timeout_ms)["z3"]
             if r.result == "sat":
                 ce = Temporal(model, claim_of, claim, k, env).confirm(r.model or {})
@@ -165,9 +169,19 @@ def _never_resumed(model, env, timeout_ms: int, blocked=frozenset()) -> list[Fin
             return neg_bool(conj([started, cmp("ne", prev, bn), cmp("eq", dec, bn)]))
 
         for k in range(1, K_MAX + 1):
+            # each case asked in exact reals first (fast; a run there means no finding), and
+            # only what is unsatisfiable there is asked again in the float model
+            fast = script(env, model, claim_of, k, f"{spec.id}: check never_resumed {b}", ("base",),
+                          mode="exact")
+            if run_solvers(("z3",), fast, timeout_ms)["z3"].result != "unsat":
+                break                                   # resumed (or not decided): no finding
             base = script(env, model, claim_of, k, f"{spec.id}: check never_resumed {b}", ("base",))
             if run_solvers(("z3",), base, timeout_ms)["z3"].result != "unsat":
-                break                                   # resumed (or not decided): no finding
+                break
+            exact = script(env, model, claim_of, k, f"{spec.id}: check never_resumed {b}", ("step",),
+                           mode="exact")
+            if run_solvers(("z3",), exact, timeout_ms)["z3"].result == "sat":
+                continue            # not inductive at k even in exact reals: no finding here
             step = script(env, model, claim_of, k, f"{spec.id}: check never_resumed {b}", ("step",))
             rs = run_solvers(("z3", "cvc5"), step, timeout_ms)
             if all(r.result == "unsat" for r in rs.values()):

@@ -139,9 +139,11 @@ def step_case(tick: Tick, claim: Node, k: int) -> tuple[list[Node], Node]:
     return defs, conj(props[:-1] + [neg_bool(props[-1])])
 
 
-def script(env, model: TemporalModel, claim_of, k: int, comment: str, parts=("base", "step")) -> str:
-    """One SMT-LIB2 script: base(k) or step(k) (or just one of them), float model."""
-    tick = Tick(model, "float")
+def script(env, model: TemporalModel, claim_of, k: int, comment: str, parts=("base", "step"),
+           mode: str = "float") -> str:
+    """One SMT-LIB2 script: base(k) or step(k) (or just one of them), in the float model (what
+    a proof needs) or in exact reals (`check`'s search for runs the runtime then replays)."""
+    tick = Tick(model, mode)
     claim = claim_of(tick)
     defs, viol = [], []
     if "base" in parts:
