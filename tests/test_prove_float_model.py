@@ -12,6 +12,7 @@ from certexplain import Envelope
 from certexplain.backends.smtlib import Script
 from certexplain.ir import cmp, conj, const, neg_bool
 from certexplain.ir.passes import Lowering
+from certexplain.ir.passes.temporal import uses_time
 from certexplain.loader import load_text
 from certexplain.verify.prove import prove
 
@@ -57,7 +58,8 @@ def test_every_float_execution_is_a_behaviour_of_the_model(construction):
         s["human.side"] = rng.choice(["left", "right"])
         margins = construction.margins(s)
         low = Lowering(spec, "float")
-        verdicts = [low.holds(c) if m >= 0 else neg_bool(low.holds(c)) for c, m in margins.items()]
+        verdicts = [low.holds(c) if m >= 0 else neg_bool(low.holds(c)) for c, m in margins.items()
+                    if not uses_time(spec.constraints[c].holds)]    # a tick's own readings
         pins = [cmp("eq", low.var(k), const(v, spec.variables[k].type)) for k, v in s.items()]
         sc = Script(spec)
         sc.add(low.lower(conj(pins + verdicts)))
