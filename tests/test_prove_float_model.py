@@ -44,9 +44,12 @@ def test_rounding_only_constraint_is_refuted_with_a_runtime_counterexample():
     assert ob["status"] == "refuted" and ob["counterexample"] is not None
 
 
-def test_every_float_execution_is_a_behaviour_of_the_model(construction):
+def test_every_float_execution_is_a_behaviour_of_the_model():
     """Pin random (and boundary) states; the runtime's verdict on every constraint must be
     consistent with the float model (sat), while contradicting it must not be forced."""
+    import certexplain
+    from conftest import CONSTRUCTION
+    construction = certexplain.load(CONSTRUCTION)        # fresh: no engine state of others
     rng = random.Random(3)
     spec = construction.spec
     for i in range(25):
@@ -64,7 +67,8 @@ def test_every_float_execution_is_a_behaviour_of_the_model(construction):
         sc = Script(spec)
         sc.add(low.lower(conj(pins + verdicts)))
         text = sc.text()
-        solver = z3.Solver()
+        solver = z3.SolverFor("QF_NRA")      # nlsat: every reading is pinned
+        solver.set("timeout", 60000)          # a hang is a failure here, not a stuck suite
         solver.from_string(text)
         assert solver.check() == z3.sat, (s, margins)
 
