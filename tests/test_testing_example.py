@@ -22,12 +22,15 @@ def test_manual_follow_only_with_a_guide_on_the_right():
     """Requested manual follow, with the robot slow, the site visible and the worker within
     reach, so that manual follow is chosen often enough for the claim to be tested (and the
     test says so if it never is)."""
+    import math
     from hypothesis import strategies as st
     from certexplain.testing import states
     near = states(env, fixed={"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.1,
                               "env.visibility": 0.9}).flatmap(
-        lambda s: st.tuples(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2)).map(
-            lambda xy: {**s, "human.x": xy[0], "human.y": xy[1]}))
+        lambda s: st.tuples(st.floats(0.3, 1.2), st.floats(-3.2, 3.2), st.booleans(),
+                            st.sampled_from(["right", "right", "left", "front", "back"])).map(
+            lambda p: {**s, "human.x": p[0] * math.cos(p[1]), "human.y": p[0] * math.sin(p[1]),
+                       "human.guiding": p[2], "human.side": p[3]}))
     followed = []
 
     @settings(max_examples=120, deadline=None)
