@@ -445,29 +445,7 @@ class _Loader:
                                  "define", name)
 
         # parse in dependency order (iteratively: a long chain of definitions costs no stack)
-        uses = {name: names_used(table[name]) & table.keys() for name in table}
-        order: list[str] = []
-        state: dict[str, int] = {}                  # 1: on the path, 2: done
-        for start in table:
-            if state.get(start):
-                continue
-            path = [(start, iter(sorted(uses[start])))]
-            state[start] = 1
-            while path:
-                name, it = path[-1]
-                nxt = next(it, None)
-                if nxt is None:
-                    path.pop()
-                    state[name] = 2
-                    order.append(name)
-                elif state.get(nxt) == 1:
-                    names = [p[0] for p in path]
-                    cycle = " -> ".join(names[names.index(nxt):] + [nxt])
-                    raise self.error(f"definition refers to itself ({cycle})", f"[define].{nxt}",
-                                     "define", nxt, expr=table[nxt])
-                elif not state.get(nxt):
-                    state[nxt] = 1
-                    path.append((nxt, iter(sorted(uses[nxt]))))
+        order = self.order({name: names_used(table[name]) for name in table}, table, "define")
         sub = Scope(scope.variables, scope.parameters, done.get, collections=scope.collections)
         for name in order:
             done[name] = self.expr(table[name], sub, f"[define].{name}", "define", name)
