@@ -201,7 +201,8 @@ class _Loader:
                   for c in constraints.values()]
         items += [(f"[[properties]] ({p.id}) claim", "properties", "claim", p.claim) for p in properties]
         values = {p.name: p.value for p in params.values()}
-        timed = [it for it in items if uses_time(it[3])]
+        seen: dict = {}
+        timed = [it for it in items if uses_time(it[3], seen)]
         for where, header, key, node in timed:
             for op, value in durations(node, values):
                 if value is None or not (math.isfinite(value) and value >= 0):

@@ -110,7 +110,7 @@ class RobustController:
         behaviour, active, binding = choose(lows)
         errors = self._errors(given, bad, lows, highs) if bad is not None or _NINF in lows else []
         return Decision(behaviour, candidate, request, active, binding, env.constraint_ids, lows,
-                        given, errors, env.margin_units, highs)
+                        given, errors, env.margin_units, highs=highs)
 
     def _errors(self, state, bad, lows, highs) -> list[dict]:
         out = input_errors(self.spec, state, bad or [])

@@ -126,7 +126,18 @@ class TemporalCounterfactualAnswer(CounterfactualAnswer):
         return out
 
 
+_MIXED: dict[tuple[type, type], type] = {}
+
+
 def _lift(cls, base, **extra):
+    """`base` (a single-state answer, possibly a robust one) with the temporal fields: an
+    answer to a question about interval readings at a tick is both, and keeps both."""
+    if type(base) is not cls.__mro__[1]:
+        key = (cls, type(base))
+        if key not in _MIXED:
+            _MIXED[key] = dataclass(type(type(base).__name__.replace("Robust", "RobustTemporal"),
+                                         (cls, type(base)), {}))
+        cls = _MIXED[key]
     return cls(**{f.name: getattr(base, f.name) for f in fields(base)}, **extra)
 
 

@@ -20,8 +20,9 @@ from ..spec import Constraint, Property, Spec, Variable
 def is_temporal(spec: Spec) -> bool:
     """Whether the controller of this spec keeps memory (a constraint or a definition reads
     the state over time)."""
-    return any(uses_time(c.holds) for c in spec.constraints.values()) or \
-        any(uses_time(d) for d in spec.defines.values())
+    seen: dict = {}
+    return any(uses_time(c.holds, seen) for c in spec.constraints.values()) or \
+        any(uses_time(d, seen) for d in spec.defines.values())
 
 
 def has_temporal_claims(spec: Spec) -> bool:

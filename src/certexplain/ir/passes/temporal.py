@@ -43,9 +43,22 @@ _ZERO = const(0.0)
 _ONE = const(1.0)
 
 
-def uses_time(node: Node) -> bool:
-    """Whether an expression reads the state over time."""
-    return any(n.op in OPS or (n.op == "var" and n.value == PREVIOUS) for n in iter_nodes(node))
+def uses_time(node: Node, memo: dict[Node, bool] | None = None) -> bool:
+    """Whether an expression reads the state over time. `memo` (shared across calls) keeps
+    the answer for every subterm, so many expressions over shared definitions cost one walk."""
+    memo = {} if memo is None else memo
+    stack = [(node, False)]
+    while stack:
+        n, ready = stack.pop()
+        if n in memo:
+            continue
+        if ready or not n.args:
+            memo[n] = n.op in OPS or (n.op == "var" and n.value == PREVIOUS) or \
+                any(memo[a] for a in n.args)
+        else:
+            stack.append((n, True))
+            stack.extend((a, False) for a in n.args if a not in memo)
+    return memo[node]
 
 
 def durations(node: Node, params: dict) -> list[tuple[Node, float | None]]:
@@ -134,7 +147,9 @@ class Temporal:
             self._collect(r, claim=False)
         for r in claims:
             self._collect(r, claim=True)
-        if any(n.op == "var" and n.value == PREVIOUS for r in roots + claims for n in iter_nodes(r)):
+        walked: set = set()
+        if any(n.op == "var" and n.value == PREVIOUS
+               for r in roots + claims for n in iter_nodes(r, walked)):
             self.previous = Cell(PREVIOUS, behaviour_type, spec.terminal)
         for op in self.operators:
             op.argument = self.rewrite(op.arg)
