@@ -7,6 +7,7 @@ read (its state and memory), exactly as an explanation of the same trace record 
 from __future__ import annotations
 
 from ..decision import Decision
+from ..robust import has_interval
 from ..state import plain
 
 _NINF = float("-inf")
@@ -48,12 +49,15 @@ class Controller:
         choose = env._chains.get(candidate) or env._chain(candidate)
         memory = self._mem
         m, bad, okt, nxt = env._step(state, memory)
+        highs = ()
+        if env._uncertain or has_interval(state):        # readings are boxes (boxes.py)
+            m, highs, bad, nxt = env.boxed(state, memory, okt, bad)
         behaviour, active, binding = choose(m)
         errors = env.tick_errors(state, bad, okt, m, memory) \
             if bad is not None or not okt or _NINF in m else []
         self._mem = nxt + (behaviour,) if env._previous else nxt
         d = Decision(behaviour, candidate, request, active, binding, env.constraint_ids, m, state,
-                     errors, env.margin_units, memory, env._cell_names)
+                     errors, env.margin_units, memory, env._cell_names, highs)
         self.last = d
         return d
 

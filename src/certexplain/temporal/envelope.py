@@ -17,6 +17,7 @@ from ..decision import Decision
 from ..envelope import Envelope
 from ..errors import StateError
 from ..ir.passes.temporal import MEMORY, PREVIOUS, T_MAX
+from ..robust import has_interval
 from ..state import input_errors, normalize, plain, reading, reading_problem, show
 from .model import TemporalModel
 from .runtime import compile_step
@@ -56,6 +57,10 @@ class TemporalEnvelope(Envelope):
         self._keys = self._varset | {"t"}
         self._at: OrderedDict = OrderedDict()
         self._timed = tuple(c for c in self.constraint_ids if c in model.timed)
+        for name in ("decide", "margins", "permitted"):   # the point overrides of an envelope
+            self.__dict__.pop(name, None)                 # with uncertainty: ticks decide here
+        self._boxes = None                                # the tick over boxes, on first use
+        self._uncertain = any(v.uncertainty > 0 for v in spec.variables.values())
 
     def __repr__(self) -> str:
         return f"<TemporalEnvelope {self.id} {self.version} {self.digest[:12]}>"
@@ -115,13 +120,29 @@ class TemporalEnvelope(Envelope):
         candidate = self.spec.nominal if request is None else request
         choose = self._chains.get(candidate) or self._chain(candidate)
         m, bad, okt, nxt = self._step(run, memory)
+        highs = ()
+        if self._uncertain or has_interval(s):            # readings are boxes (boxes.py)
+            m, highs, bad, nxt = self.boxed(run, memory, okt, bad)
         behaviour, active, binding = choose(m)
         errors = self.tick_errors(s, bad, okt, m, memory) if bad is not None or not okt or _NINF in m else []
         after = nxt + (behaviour,) if self._previous else nxt
         d = Decision(behaviour, candidate, request, active, binding, self.constraint_ids, m, s,
                      errors, self.margin_units, () if first else memory,
-                     () if first else self._cell_names)
+                     () if first else self._cell_names, highs)
         return Tick({k: v for k, v in s.items() if k != "t"}, run.get("t"), memory, okt, d, after)
+
+    def boxed(self, run: dict, memory: tuple, okt: bool, bad) -> tuple:
+        """(lows, highs, bad, next memory) of a tick over the readings' boxes; `bad` the
+        point step's (it names an unusable t)."""
+        if self._boxes is None:
+            from .boxes import RobustTick
+            self._boxes = RobustTick(self.temporal)
+        t = run.get("t")
+        readings, boxed = self.robust().readings({k: v for k, v in run.items() if k != "t"})
+        lows, highs, rbad, nxt = self._boxes(readings, boxed, t, memory, okt)
+        if bad is not None and "t" in bad:
+            rbad = (rbad or []) + ["t"]
+        return lows, highs, rbad, nxt
 
     def decide(self, state: dict, request: str | None = None) -> Decision:
         """The decision for one tick (see the module doc: without memory, a first tick)."""

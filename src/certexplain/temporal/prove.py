@@ -326,6 +326,37 @@ def obligations(env, depths: dict) -> list:
                 sc, low = _script(env.spec, f"{spec.id}: assumption {a.id}: {a.text}")
                 sc.add(low.lower(neg_bool(low.condition(a.holds))))
                 out.append(Obligation(f"assumption.{a.id}", "assumption", a.text, sc.text()))
+    return out + tick_robust_obligations(env)
+
+
+def tick_envelope(env):
+    """The tick spec as an ordinary envelope (memory, t and ~okt its exact variables, no
+    properties): what a tick over boxes is judged by (temporal/boxes.py)."""
+    tick = getattr(env, "_tick_envelope", None)
+    if tick is None:
+        from dataclasses import replace
+        from ..envelope import Envelope
+        tick = Envelope(replace(model_of(env).tick, properties=[]))
+        env._tick_envelope = tick
+    return tick
+
+
+def tick_robust_obligations(env) -> list:
+    """For a spec that declares an uncertainty: `builtin.robust-never-earlier` at one tick,
+    from any memory (the memory, t and ~okt free): the robust decision over the readings' box
+    is never earlier in the chain than the exact decision at any point of it, with the same
+    memory. Claims over runs are proved for exact readings (docs/uncertainty.md)."""
+    from ..verify.prove import Obligation
+    from ..verify.robust_prove import NEVER_EARLIER, obligations as robust
+    if not any(v.uncertainty > 0 for v in model_of(env).spec.variables.values()):
+        return []
+    out = []
+    for ob in robust(tick_envelope(env), Obligation):
+        if ob.id == NEVER_EARLIER:
+            ob.claim = ("at every tick, whatever the controller's memory: the robust decision is "
+                        "never earlier in the candidate's chain than the exact decision at any "
+                        "point of the box")
+            out.append(ob)
     return out
 
 
@@ -377,8 +408,8 @@ def prove(env, *, timeout_ms: int = 10000, progress=None):
     for i, ob in enumerate(obs):
         if progress is not None:
             progress(ob.id, i, len(obs))
-        outs.append(search(env, ob, timeout_ms) if ob.temporal is not None
-                    else discharge(env, ob, timeout_ms))
+        outs.append(search(env, ob, timeout_ms) if ob.temporal is not None else
+                    discharge(tick_envelope(env) if ob.kind == "robust" else env, ob, timeout_ms))
     return ProveReport(env.id, env.version, env.digest, outs,
                        {"z3": z3_version(), "cvc5": cvc5_version()})
 

@@ -147,9 +147,54 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
     return ns["step"], source
 
 
+def compile_update(model, lowering: Lowering | None = None):
+    """`update(s, M, okt, statuses) -> M'` (without previous_decision): the memory update of
+    the controller's step with the arguments' statuses given rather than computed - one
+    (kt, ku) pair per held_for / within and one (x, xk) per rate, in operator order. The
+    robust controller (temporal/boxes.py) computes them over the readings' boxes."""
+    spec = model.tick
+    low = lowering or Lowering(spec, "exact")
+    temporal = model.lowering
+    cells = temporal.cells()
+    ops = [op for op in temporal.operators if not op.claim_only]
+    loc: dict[str, str] = {TIME: "vt", OKT: "okt", OK_T: "okT"}
+    for j, c in enumerate(cells):
+        loc[MEMORY + c.name] = f"c{j}"
+    names = []
+    for op in ops:
+        pair = ("x", "xk") if op.kind == "rate" else ("kt", "ku")
+        for what in pair:
+            loc[op.status(what).value] = f"{what}{op.index}"
+            names.append(f"{what}{op.index}")
+    gen = _Codegen(loc, _guard(low), lazy=False)
+    lines = gen.lines
+    lines += ["def update(s, M, okt, S):", "    vt = s.get('t', _M)",
+              f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
+              f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
+              "    if not okT:", "        vt = 0.0"]
+    if cells:
+        lines.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
+    if names:
+        lines.append(f"    {', '.join(names)}, = S")
+    update = temporal.update()
+    nxt = []
+    pool: dict[Node, str] = {}
+    for j, c in enumerate(cells):
+        if c.name == PREVIOUS:
+            continue
+        nm = gen.value(low.prepare(update[c.name]), pool, "    ")
+        lines.append(f"    n{j} = {nm}")
+        nxt.append(f"n{j}")
+    lines.append(f"    return ({', '.join(nxt)}{',' if len(nxt) == 1 else ''})")
+    source = "\n".join(lines)
+    ns = dict(GLOBALS)
+    exec(compile(source, f"<certexplain-update:{model.spec.id}>", "exec"), ns)
+    return ns["update"], source
+
+
 def _reads_decision(node: Node) -> bool:
     vs = variables(node)
     return "decision" in vs or "candidate" in vs
 
 
-__all__ = ["compile_step"]
+__all__ = ["compile_step", "compile_update"]

@@ -13,6 +13,7 @@ computed exactly as the controller computes it at a point.
   a / b  the corner quotients, ok where b's box excludes 0
   sqrt   [sqrt al, sqrt ah], ok where al >= 0     abs / min / max / strict: monotone
   c ? a : b   the branch c must take, else the hull of both
+  guard(c, a) a's bounds, defined where c must hold (undefined elsewhere: fail-safe)
   a >= b must: al >= bh, may: ah >= bl (and so on for the other comparisons)
 
 `outward=True` (the runtime, float64): each real rounding operation's lower end is rounded
@@ -243,6 +244,11 @@ class Boxes:
         return Box(_n("max", tuple(x.lo for x in a), t), _n("max", tuple(x.hi for x in a), t),
                    self._oks(*a))
 
+    def _guard(self, n, c, a):
+        """guard(c, v): v where c holds, undefined elsewhere - defined over the box only
+        where c must hold (a condition of the temporal pass, ir/passes/temporal.py)."""
+        return Box(a.lo, a.hi, conj([c.ok, c.must, a.ok]))
+
     def _strict(self, n, a):
         t = n.type
         return Box(_n("strict", (a.lo,), t), _n("strict", (a.hi,), t), a.ok)
@@ -283,6 +289,9 @@ class Boxes:
             p, q = a
             return Cond(disj([neg_bool(p.may), q.must]), disj([neg_bool(p.must), q.may]),
                         self._oks(p, q))
+        if op == "guard":
+            c, p = a
+            return Cond(p.must, p.may, conj([c.ok, c.must, p.ok]))
         if op == "ite":
             c, p, q = a
             must = disj([conj([c.must, p.must]), conj([neg_bool(c.may), q.must]), conj([p.must, q.must])])
