@@ -433,6 +433,12 @@ class _Loader:
                                      f"{header}.vars", "id")
             fields_ = self.variables({name: vars_}, lambda g: f"collections.{g}.vars")
             fields_ = {v.name.split(".", 1)[1]: v for v in fields_.values()}
+            for f, v in fields_.items():
+                if v.uncertainty:
+                    raise self.error("uncertainty on a member's field is not supported (the "
+                                     "robust controller boxes the spec's own readings only); "
+                                     "declare it on a state variable", f"[{header}.vars].{f}",
+                                     f"{header}.vars", f)
             mscopes[name] = MemberScope({f: v.type for f, v in fields_.items()})
             out[name] = Collection(name, size, fields_, {}, {}, spec.get("doc", ""), absent)
         for name, spec in table.items():         # every collection's fields are known now

@@ -144,6 +144,11 @@ class RobustController:
         env, spec = self.env, self.spec
         if not isinstance(columns, dict):
             raise StateError(f"decide_batch takes a dict of columns, got {type(columns).__name__}")
+        if spec.collections and spec.layout is None:
+            from .errors import QueryError
+            raise QueryError(f"{env.id} has collections and declared uncertainties: decide_batch "
+                             "over boxes of member columns is not supported; decide each state "
+                             "(env.decide), or pass points=True for exact readings")
         unknown = [k for k in columns if k not in env._varset]
         if unknown:
             raise StateError(f"column {unknown[0]!r} names no variable of {env.id} "

@@ -22,6 +22,7 @@ from typing import Callable
 import numpy as np
 
 from ..ir import Node, variables
+from ..ir.parse import may_be_infinite
 from ..ir.nodes import REAL, TRUE, var
 from ..ir.passes import Lowering
 from ..ir.passes.boxes import Box, BoxIntervals, Boxes
@@ -30,7 +31,9 @@ from ..ir.passes.float_model import ROUNDING
 from ..ir.passes.intervals import may_overflow
 from ..ir.walk import iter_nodes
 from . import batch as _batch
-from .runtime import GLOBALS, _Codegen, _shared, _strict_nodes, _valid_code
+from ..state import reading
+from .runtime import GLOBALS, _Codegen, _ids_ok, _member_deps, _shared, _strict_nodes, _unknown, _valid_code
+from .runtime import _reader as _members_reader
 
 
 def end_names(name: str) -> tuple[str, str]:
@@ -113,8 +116,17 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     okname = {name: f"ok{i}" for i, name in enumerate(names)}
     boxes = Boxes(endv, lowering.intervals, outward=True)
     static = BoxIntervals(box_ranges(spec, boxed), lowering.params)
+    colls = spec.collections if spec.layout is None else {}
+    columns, sizes, readers = {}, {}, []
+    for k, (cname, coll) in enumerate(colls.items()):    # members: as the runtime reads them
+        okname[cname] = f"okc{k}"
+        sizes[cname] = f"n{k}"
+        for j, f in enumerate(coll.fields):
+            columns[(cname, f)] = f"q{k}_{j}"
+            okname[f"{cname}.{f}"] = f"okq{k}_{j}"
+        readers.append(_members_reader(spec, k, coll))
     gen = _Codegen(locals_, lambda n: n.type.numeric and may_overflow(static.walk(n)), lazy=False,
-                   literal=_literal)
+                   literal=_literal, columns=columns, sizes=sizes)
     lines = gen.lines
     lines += ["def evaluate(s):", "    g = s.get"]
     for i, name in enumerate(names):
@@ -124,9 +136,16 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
             lines += _reader(spec.variables[name], i, v, f"a{i}", f"b{i}")
         else:
             lines.append(f"    {okname[name]} = {_valid_code(spec.variables[name], v, f'_S{i}')}")
-    oks = [okname[n] for n in names]
+    checked = list(names)
+    for k, (cname, coll) in enumerate(colls.items()):
+        fs = list(coll.fields)
+        lines.append(f"    okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(len(fs)))}), "
+                     f"({''.join(f'okq{k}_{j}, ' for j in range(len(fs)))}) = "
+                     f"_R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
+        checked += [cname] + [f"{cname}.{f}" for f in fs]
+    oks = [okname[n] for n in checked]
     lines.append(f"    bad = None if ({' and '.join(oks)}) else "
-                 f"[n for n, k in zip({tuple(names)!r}, ({', '.join(oks)},)) if not k]")
+                 f"[n for n, k in zip({tuple(checked)!r}, ({', '.join(oks)},)) if not k]")
     results: dict[str, Box] = {}
     for cid, c in spec.constraints.items():
         results[cid] = boxes(lowering.margin(c.holds))
@@ -136,7 +155,7 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     avail: dict[Node, str] = {}
     flags: dict[Node, str] = {}
     for j, node in enumerate(shared):
-        deps = [okname[_base(v)] for v in sorted(variables(node))]
+        deps = [okname[_base(v)] for v in sorted(variables(node))] + _member_deps(node, okname)
         deps += [flags[h] for h in shared[:j] if h in _strict_nodes(node)]
         flag = f"h{j}"
         lines.append(f"    if {' and '.join(dict.fromkeys(deps)) or 'True'}:")
@@ -151,14 +170,16 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     for k, (cid, b) in enumerate(results.items()):
         strict = _strict_nodes(roots[cid])
         deps = [okname[v] for v in sorted(spec.constraints[cid].variables)]
+        deps += _member_deps(roots[cid], okname)
         deps += [flags[h] for h in shared if h in strict]
-        lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:"]
+        lines += [f"    if {' and '.join(dict.fromkeys(deps)) or 'True'}:", "        try:"]
         inner = {h: avail[h] for h in shared if h in strict}
         ind = "            "
         lo = gen.value(b.lo, inner, ind)
+        top = "<=" if may_be_infinite(lowering.margin(spec.constraints[cid].holds)) else "<"
         if b.point:
             lines += [f"{ind}l{k} = u{k} = {lo}", "        except _E:", f"            l{k} = u{k} = _NINF",
-                      f"        if not -_INF < l{k} < _INF:", f"            l{k} = u{k} = _NINF"]
+                      f"        if not -_INF < l{k} {top} _INF:", f"            l{k} = u{k} = _NINF"]
         else:
             hi = gen.value(b.hi, inner, ind)
             if b.ok is TRUE:
@@ -167,7 +188,7 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
                 ok = gen.value(b.ok, inner, ind)
                 lines.append(f"{ind}l{k} = {lo} if {ok} else _NINF")
             lines += [f"{ind}u{k} = {hi}", "        except _E:", f"            l{k} = _NINF",
-                      f"            u{k} = _INF", f"        if not -_INF < l{k} < _INF:",
+                      f"            u{k} = _INF", f"        if not -_INF < l{k} {top} _INF:",
                       f"            l{k} = _NINF", f"        if u{k} != u{k}:", f"            u{k} = _INF"]
         lines += ["    else:", f"        l{k} = u{k} = _NINF"]
         lows.append(f"l{k}")
@@ -179,7 +200,13 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     for i, name in enumerate(names):
         if spec.variables[name].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[name].type.values)
+    for k, (text, rns) in enumerate(readers):
+        local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
+        exec(compile(text, f"<certexplain-members:{spec.id}:{k}>", "exec"), local)
+        ns[f"_R{k}"] = local[f"_R{k}"]
     exec(compile(source, f"<certexplain-robust:{spec.id}>", "exec"), ns)
+    for text, _ in readers:
+        source += "\n\n" + text
     return ns["evaluate"], tuple(results), source
 
 

@@ -68,16 +68,16 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
     `robust`: the whole box of the readings must permit it (explain/uncertainty.py);
     without it, box readings are taken at their central values."""
     from ..views import _View
+    if env.spec.collections and env.spec.layout is None:      # on this state's instance
+        from ..members import counterfactual as on_members
+        return on_members(env, state, target, metric=metric, k=k, timeout=timeout,
+                          multistart=multistart, robust=robust)
     if not isinstance(env, _View):
         from .uncertainty import is_robust
         if robust or is_robust(env, env.state(state)):
             from .uncertainty import routed_counterfactual
             return routed_counterfactual(env, state, target, metric, robust=robust, k=k,
                                          timeout=timeout, multistart=multistart)
-    if env.spec.collections and env.spec.layout is None:      # on this state's instance
-        from ..members import counterfactual as on_members
-        return on_members(env, state, target, metric=metric, k=k, timeout=timeout,
-                          multistart=multistart)
     if metric not in METRICS:
         raise QueryError(f"metric {metric!r} is not known (metrics: {', '.join(METRICS)})")
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:

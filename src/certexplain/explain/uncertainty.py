@@ -70,8 +70,10 @@ class WorstCase:
         if self.worst is None:
             return f"{self.quantity} cannot be bounded over the readings' box"
         side = "low" if self.low else "high"
+        past = self.threshold is not None and self.worst is not None and \
+            (self.worst < self.threshold if self.low else self.worst > self.threshold)
         th = f" ({'below' if self.low else 'above'} {self.threshold_name or 'the threshold'} = " \
-             f"{_g(self.threshold)}{u})" if self.threshold is not None else ""
+             f"{_g(self.threshold)}{u})" if past else ""
         base = f"{self.quantity} could be as {side} as {_g(self.worst)}{u}"
         if self.centre is not None:
             base += f": {_g(self.centre)}{u} plus or minus {_g(self.pm)}"
@@ -216,8 +218,8 @@ def worst_cases(env, readings: dict, cid: str, deadline: Deadline | None = None)
     values = base.values(centres(spec, readings))
     out = []
     for q, name, th, low_side, th_name in _quantities(base, cid):
-        if not set(variables(q)) & bx.keys():
-            continue
+        if not set(variables(q)) & bx.keys() or any(n.op in ("field", "guard") for n in iter_nodes(q)):
+            continue                     # a member's quantity, or the memory's: no worst case in words
         if not all(v in readings and box(spec.variables[v], readings[v]) is not None for v in variables(q)):
             continue                               # a missing or bad reading: no worst case to give
         c = values.get(name)
@@ -384,12 +386,17 @@ def robust_why(env, state: dict, request: str | None = None, *, sufficient: bool
     exact = PointView(env).decide(state, request).behaviour if not d.input_errors else None
     reason, minimal, note = None, False, "not requested"
     if sufficient:
-        view, mid = BoxView.of(env, state)
+        if spec.collections and spec.layout is None:     # the solver: this state's instance
+            from ..members import instance, slot_state
+            view, mid = BoxView.of(instance(env, state), slot_state(env, state))
+        else:
+            view, mid = BoxView.of(env, state)
         r = sufficient_reason(view, mid, d.candidate, d.behaviour, timeout=deadline.left()
                               if deadline.left() != math.inf else None)
         reason, minimal, note = r.facts, r.minimal, r.note
         if reason:
-            reason = {v: reading_like(spec.variables[v], state.get(v), x) for v, x in reason.items()}
+            reason = {v: reading_like(spec.variables[v], state.get(v), x) if v in spec.variables
+                      else x for v, x in reason.items()}
     binding = [facts[c] for c in d.binding]
     active = [facts[c] for c in d.active]
     text = _why_text(env, d, binding, exact, previous(env, d.candidate, d.behaviour), facts)

@@ -90,8 +90,9 @@ class RobustTick:
             else:
                 statuses += [lo >= 0, lo == _NINF or (lo < 0 <= hi)]
         nxt = self.update({"t": t} if t is not None else {}, memory, okt, tuple(statuses))
-        if bad is not None:
-            bad = [b for b in bad if b in model.spec.variables]
+        if bad is not None:                      # readings and member lists, not t or memory
+            known = model.spec.variables.keys() | model.spec.collections.keys()
+            bad = [b for b in bad if b in known or b.split(".", 1)[0] in model.spec.collections]
         return lows[:n], highs[:n], bad or None, nxt
 
 

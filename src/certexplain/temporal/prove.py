@@ -35,7 +35,18 @@ TERMINAL = "builtin.terminal-always-permitted"
 
 
 def model_of(env) -> TemporalModel:
-    return getattr(env, "temporal", None) or TemporalModel(env.spec)
+    """The temporal model proofs and checks reason over: with collections, over every member
+    count 0..max (member slots and counts as readings, as for a memoryless spec)."""
+    model = getattr(env, "temporal", None)
+    spec = model.spec if model is not None else env.spec
+    if spec.collections and spec.layout is None:
+        cached = getattr(env, "_slot_model", None)
+        if cached is None:
+            from ..members import instance_spec, slots_layout
+            cached = TemporalModel(instance_spec(spec, slots_layout(spec)))
+            env._slot_model = cached
+        return cached
+    return model or TemporalModel(env.spec)
 
 
 def _ok(name: str) -> Node:
@@ -242,11 +253,21 @@ class Temporal:
                 rep = monitor.replay(sched)
                 if rep and rep[-1]["verdicts"][0] is False:
                     return {"run": [{"t": tk["state"].get(TIME),
-                                     "state": {x: y for x, y in tk["state"].items() if x != TIME},
+                                     "state": _members_listed(self.model.spec, {
+                                         x: y for x, y in tk["state"].items() if x != TIME}),
                                      "request": tk["request"], "decision": r["behaviour"]}
                                     for tk, r in zip(sched, rep)],
                             "ticks": len(sched)}
         return None
+
+
+def _members_listed(spec, state: dict) -> dict:
+    """A state of the slot model (member slots and counts) with member lists, as users and
+    `ctl.step` write it."""
+    if spec.layout is None:
+        return state
+    from ..members import listed
+    return listed(spec, state)
 
 
 def schedules(model: TemporalModel, run: list[dict]):

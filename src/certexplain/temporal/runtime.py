@@ -13,8 +13,12 @@ claim's verdict (None where a reading it needs is unusable) and keeps the memory
 claims' own operators: it replays counterexample runs exactly as the controller runs."""
 from __future__ import annotations
 
-from ..backends.runtime import GLOBALS, _Codegen, _guard, _shared, _strict_nodes, _valid_code
+from ..backends.runtime import (GLOBALS, _Codegen, _guard, _ids_ok, _member_deps, _shared,
+                                _strict_nodes, _unknown, _valid_code)
+from ..backends.runtime import _reader as _members_reader
+from ..state import reading
 from ..ir import Node, variables
+from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
 from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME, T_MAX
 
@@ -38,18 +42,33 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
         for what in ("kt", "ku", "x", "xk"):
             loc[op.status(what).value] = f"{what}{op.index}"
     loc["decision"], loc["candidate"] = "dec", "cand"
-    gen = _Codegen(loc, _guard(low), lazy=False)
+    colls = spec.collections if spec.layout is None else {}
+    columns, sizes, readers = {}, {}, []
+    for k, (cname, coll) in enumerate(colls.items()):    # members: as the runtime reads them
+        ok[cname] = f"okc{k}"
+        sizes[cname] = f"n{k}"
+        for j, f in enumerate(coll.fields):
+            columns[(cname, f)] = f"q{k}_{j}"
+            ok[f"{cname}.{f}"] = f"okq{k}_{j}"
+        readers.append(_members_reader(spec, k, coll))
+    gen = _Codegen(loc, _guard(low), lazy=False, columns=columns, sizes=sizes)
     lines = gen.lines
     lines += ["def step(s, M, dec=None, cand=None):", "    g = s.get"]
     for i, r in enumerate(readings):
         lines.append(f"    v{i} = g({r!r}, _M)")
         lines.append(f"    ok{i} = {_valid_code(spec.variables[r], f'v{i}', f'_S{i}')}")
+    for k, (cname, coll) in enumerate(colls.items()):
+        fs = list(coll.fields)
+        lines.append(f"    okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(len(fs)))}), "
+                     f"({''.join(f'okq{k}_{j}, ' for j in range(len(fs)))}) = "
+                     f"_R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
     lines += ["    vt = g('t', _M)",
               f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
               f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
               "    if not okT:", "        vt = 0.0"]
-    oks = [ok[r] for r in readings] + ["okT"]
-    names = tuple(readings) + ("t",)
+    members = [n for cname, coll in colls.items() for n in [cname] + [f"{cname}.{f}" for f in coll.fields]]
+    oks = [ok[r] for r in readings] + [ok[n] for n in members] + ["okT"]
+    names = tuple(readings) + tuple(members) + ("t",)
     lines.append(f"    bad = None if ({' and '.join(oks)}) else "
                  f"[n for n, k in zip({names!r}, ({', '.join(oks)},)) if not k]")
     if cells:
@@ -59,7 +78,7 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
     lines += [f"        okt = {name}", "    else:", "        okt = False"]
 
     def deps(node: Node) -> list[str]:
-        return [ok[v] for v in sorted(variables(node)) if v in ok]
+        return [ok[v] for v in sorted(variables(node)) if v in ok] + _member_deps(node, ok)
 
     margins = {cid: low.margin(c.holds) for cid, c in spec.constraints.items()}
     hidden: dict[str, Node] = {}
@@ -90,8 +109,9 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
         pool = {h: avail[h] for h in shared if h in strict} if use_shared else {}
         nm = gen.value(node, pool, "            ")
         lines.extend([f"            {target} = {nm}", "        except _E:", f"            {target} = {fail}"])
-        if finite:
-            lines.extend([f"        if not -_INF < {target} < _INF:", f"            {target} = {fail}"])
+        if finite:                        # an empty all() / min() over members is +inf: it holds
+            top = "<=" if may_be_infinite(node) else "<"
+            lines.extend([f"        if not -_INF < {target} {top} _INF:", f"            {target} = {fail}"])
         lines.extend(["    else:", f"        {target} = {fail}"])
 
     outs = []
@@ -143,6 +163,10 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
     for i, r in enumerate(readings):
         if spec.variables[r].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[r].type.values)
+    for k, (text, rns) in enumerate(readers):
+        local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
+        exec(compile(text, f"<certexplain-members:{model.spec.id}:{k}>", "exec"), local)
+        ns[f"_R{k}"] = local[f"_R{k}"]
     exec(compile(source, f"<certexplain-tick:{model.spec.id}>", "exec"), ns)
     return ns["step"], source
 

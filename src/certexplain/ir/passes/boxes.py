@@ -14,6 +14,8 @@ computed exactly as the controller computes it at a point.
   sqrt   [sqrt al, sqrt ah], ok where al >= 0     abs / min / max / strict: monotone
   c ? a : b   the branch c must take, else the hull of both
   guard(c, a) a's bounds, defined where c must hold (undefined elsewhere: fail-safe)
+  all / any / count / qmin / qmax over members: the same quantifier of the body's bounds
+  (members' fields are points); a real sum over members of boxes has no bound
   a >= b must: al >= bh, may: ah >= bl (and so on for the other comparisons)
 
 `outward=True` (the runtime, float64): each real rounding operation's lower end is rounded
@@ -249,6 +251,32 @@ class Boxes:
         where c must hold (a condition of the temporal pass, ir/passes/temporal.py)."""
         return Box(a.lo, a.hi, conj([c.ok, c.must, a.ok]))
 
+    # quantifiers: member fields are points, a body may read boxed readings --------------
+    def _q(self, n, op, body: Node) -> Node:
+        return Node(op, (body,), n.value, n.type if op not in ("all", "any") else BOOL)
+
+    def _members_ok(self, n, a) -> Node:
+        return TRUE if a.ok is TRUE else Node("all", (a.ok,), n.value, BOOL)
+
+    def _qmin(self, n, a):
+        return Box(self._q(n, "qmin", a.lo), self._q(n, "qmin", a.hi), self._members_ok(n, a))
+
+    def _qmax(self, n, a):
+        return Box(self._q(n, "qmax", a.lo), self._q(n, "qmax", a.hi), self._members_ok(n, a))
+
+    def _count(self, n, a):
+        return Box(Node("count", (a.must,), n.value, n.type), Node("count", (a.may,), n.value, n.type),
+                   self._members_ok(n, a))
+
+    def _sum(self, n, a):
+        """A sum over members of boxes: not bounded (its float64 rounding accumulates over
+        the members): no lower bound, the constraints that read it never hold robustly."""
+        t = n.type
+        inf = const(math.inf) if t.kind == "real" else None
+        if inf is None:
+            return Box(self._q(n, "sum", a.lo), self._q(n, "sum", a.hi), self._members_ok(n, a))
+        return Box(const(-math.inf), inf, FALSE)
+
     def _strict(self, n, a):
         t = n.type
         return Box(_n("strict", (a.lo,), t), _n("strict", (a.hi,), t), a.ok)
@@ -289,6 +317,10 @@ class Boxes:
             p, q = a
             return Cond(disj([neg_bool(p.may), q.must]), disj([neg_bool(p.must), q.may]),
                         self._oks(p, q))
+        if op in ("all", "any"):
+            b = a[0]
+            return Cond(Node(op, (b.must,), n.value, BOOL), Node(op, (b.may,), n.value, BOOL),
+                        self._members_ok(n, b))
         if op == "guard":
             c, p = a
             return Cond(p.must, p.may, conj([c.ok, c.must, p.ok]))

@@ -1,0 +1,160 @@
+"""Collections, time and uncertainty together (docs/collections.md "With time and
+uncertainty"): each pair on a small envelope, against references written here (a loop over
+the members, the whole history re-read at every tick, points sampled inside the boxes)."""
+from __future__ import annotations
+
+import random
+import subprocess
+import sys
+
+import pytest
+
+import certexplain
+from certexplain import SpecError
+from certexplain.verify.prove import prove
+
+from conftest import ENVELOPES
+
+CREW_DWELL = ENVELOPES / "crew_dwell.toml"
+CREW_NOISY = ENVELOPES / "crew_noisy.toml"
+CHAIN = ["full_speed", "reduced", "stop"]
+
+
+# collections and time ---------------------------------------------------------------------
+def dwell_reference(run: list[dict]) -> list[str]:
+    """crew_dwell.toml, every decision recomputed from the whole history."""
+    out = []
+    for n, s in enumerate(run):
+        ws = s.get("workers", [])
+        bad = any(not isinstance(w.get("dist"), (int, float)) or not 0 <= w["dist"] <= 20 for w in ws)
+        conf = s["env.camera_conf"]
+        start = n
+        while start > 0 and run[start - 1]["env.camera_conf"] >= 0.6:
+            start -= 1
+        settled = conf >= 0.6 and s["t"] - run[start]["t"] >= 0.5
+        not_close = not bad and all(w["dist"] >= 0.5 for w in ws)
+        clear = not bad and all(w["dist"] >= 1.0 for w in ws)
+        out.append("full_speed" if settled and clear and not_close else
+                   "reduced" if not_close else "stop")
+    return out
+
+
+def crew_run(rng: random.Random, n: int) -> list[dict]:
+    t, conf, out = 0.0, 0.7, []
+    for _ in range(n):
+        conf = min(1.0, max(0.0, conf + rng.choice([-0.15, 0.0, 0.05, 0.1])))
+        ws = [{"id": f"w{i}", "dist": rng.choice([0.3, 0.7, 1.0, 2.5, rng.uniform(0, 4)])}
+              for i in range(rng.randint(0, 3))]
+        if rng.random() < 0.03 and ws:
+            ws[0]["dist"] = "far"                       # a bad field: fail-safe
+        s = {"env.camera_conf": conf, "t": t}
+        if ws or rng.random() < 0.5:
+            s["workers"] = ws
+        out.append(s)
+        t += rng.choice([0.05, 0.1, 0.25])
+    return out
+
+
+def test_the_controller_with_members_agrees_with_the_whole_history_reference():
+    env = certexplain.load(CREW_DWELL)
+    seen = set()
+    for seed in range(5):
+        run = crew_run(random.Random(seed), 150)
+        ctl = env.controller()
+        got = [ctl.step(s).behaviour for s in run]
+        assert got == dwell_reference(run)
+        seen |= set(got)
+    assert seen == set(CHAIN)
+
+
+def test_a_bad_member_is_named_and_fails_safe_at_a_tick():
+    ctl = certexplain.load(CREW_DWELL).controller()
+    d = ctl.step({"env.camera_conf": 0.9, "t": 0.0, "workers": [{"id": "w1", "dist": "far"}]})
+    assert d.behaviour == "stop"
+    assert any("workers" in e.get("variable", "") for e in d.input_errors)
+
+
+def test_prove_over_runs_with_members_proves_and_refutes_with_a_run_of_members():
+    env = certexplain.load(CREW_DWELL)
+    report = prove(env)
+    status = {o.obligation.id: o for o in report.outcomes}
+    assert status["full-speed-only-when-settled-and-clear"].status == "proved"
+    bad = status["two-near-workers-never-slow-down"]
+    assert bad.status == "refuted"
+    run = bad.counterexample["run"]
+    ctl = env.controller()
+    for tk in run:                        # the run as users write it replays to its decisions
+        state = {**tk["state"], "t": tk["t"]}
+        assert isinstance(state.get("workers", []), list)
+        assert ctl.step(state, tk["request"]).behaviour == tk["decision"]
+    last = {**run[-1]["state"]}
+    near = sum(1 for w in last.get("workers", []) if w["dist"] < 1.0)
+    assert near >= 2 and run[-1]["decision"] != "full_speed"
+
+
+def test_check_over_runs_with_members_finds_the_false_property_only():
+    report = certexplain.load(CREW_DWELL).check()
+    errors = [f for f in report.findings if f.severity == "error"]
+    assert [(f.check, f.subject) for f in errors] == [("property_violated",
+                                                       "two-near-workers-never-slow-down")]
+
+
+# collections and uncertainty --------------------------------------------------------------
+def _noisy_exact(x: float, ws: list[float]) -> str:
+    d = [abs(w - x) for w in ws]
+    not_close = min(d, default=float("inf")) >= 0.5
+    clear = all(v >= 1.0 for v in d) and sum(v < 2.0 for v in d) <= 1
+    return "full_speed" if clear and not_close else "reduced" if not_close else "stop"
+
+
+def test_robust_decisions_over_members_never_earlier_than_any_point_of_the_box():
+    env = certexplain.load(CREW_NOISY)
+    rng = random.Random(7)
+    later = 0
+    for _ in range(400):
+        x = rng.uniform(-3, 3)
+        ws = [rng.choice([x + rng.choice([-1, 1]) * rng.uniform(0.4, 2.2), rng.uniform(-5, 5)])
+              for _ in range(rng.randint(0, 3))]
+        d = env.decide({"robot.x": x, "workers": [{"x": w} for w in ws]})
+        assert d.robust
+        for p in (x - 0.05, x + 0.05, rng.uniform(x - 0.05, x + 0.05)):
+            e = _noisy_exact(p, ws)
+            assert CHAIN.index(d.behaviour) >= CHAIN.index(e), (x, ws, p)
+        later += CHAIN.index(d.behaviour) > CHAIN.index(_noisy_exact(x, ws))
+        if not ws:
+            assert d.behaviour == "full_speed" and d.status["not_close"] == "holds"
+    assert later > 0
+
+
+def test_robust_why_over_members_names_the_member():
+    env = certexplain.load(CREW_NOISY)
+    s = {"robot.x": 0.0, "workers": [{"id": "w1", "x": 1.02}, {"id": "w2", "x": 5.0}]}
+    w = env.why(s)
+    assert w.behaviour == "reduced" and w.constraints["clear"].status == "uncertain"
+    assert "Proved" in w.text and "workers[w1].x" in w.text
+    wn = env.why_not(s, "full_speed")
+    assert [f.id for f in wn.violated] == ["clear"]
+    cf = env.counterfactual(s, "full_speed", robust=True)
+    assert cf.state is not None and env.decide(cf.state).behaviour == "full_speed"
+
+
+def test_uncertainty_on_a_member_field_is_refused_with_its_place(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(CREW_NOISY.read_text().replace(
+        'x = { type = "real", unit = "m", range = [-20, 20], actionable = true }',
+        'x = { type = "real", unit = "m", range = [-20, 20], actionable = true, uncertainty = 0.1 }'))
+    with pytest.raises(SpecError, match=r"collections\.workers\.vars\]\.x.*uncertainty"):
+        certexplain.load(p)
+    r = subprocess.run([sys.executable, "-m", "certexplain", "check", str(p)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "bad.toml" in r.stderr
+
+
+def test_a_robust_batch_over_members_is_refused_clearly_and_points_still_batch():
+    import numpy as np
+    from certexplain import QueryError
+    env = certexplain.load(CREW_NOISY)
+    with pytest.raises(QueryError, match="decide each state"):
+        env.decide_batch({"robot.x": np.array([0.0, 1.0])})
+    b = env.decide_batch({"robot.x": np.array([0.0, 1.0])}, points=True)
+    assert list(b.behaviour) == ["full_speed", "full_speed"]          # no workers present
