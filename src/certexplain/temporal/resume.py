@@ -5,7 +5,11 @@ same readings, ticking as early as [time] dt allows: every dt_min seconds while 
 counts ticks (previous_decision, rate) settles, and otherwise straight to the next timer
 threshold (a held_for's start + T, a within's last + T), landing on it exactly when
 intervals in dt can. Once no threshold lies ahead and the count-driven memory has settled,
-nothing more can change with the readings fixed: the answer is then None (never)."""
+nothing more can change with the readings fixed: the answer is then None (never). The same
+holds once the longest window has passed since the tick (every window then sees only these
+readings) and the count-driven memory has had its ticks to settle: the run stops there too,
+so a condition that keeps re-stamping a window (a `within` whose C holds at every tick)
+costs a few hundred ticks, not the limit."""
 from __future__ import annotations
 
 import math
@@ -73,7 +77,10 @@ def resume_at(env, tick, behaviour: str) -> float | None:
     settle = 0
     request = tick.decision.request
     readings = tick.readings
+    horizon = tau + max(T.values(), default=0.0) + (settle_n + 2) * hi
     for _ in range(LIMIT):
+        if tau > horizon:
+            return None
         ahead = [x for x in thresholds(env, mem, T) if x > tau]
         nxt = min(ahead) if ahead else None
         if nxt is None and settle >= settle_n:
