@@ -31,6 +31,9 @@ def assert_sufficient_and_minimal(env, state, request=None):
     facts = a.sufficient_reason
     assert facts is not None and a.sufficient_minimal
     assert all(state[v] == x for v, x in facts.items())
+    if env.spec.collections:                 # "with the same members present": the instance
+        from certexplain.members import instance
+        env = instance(env, state)
     assert entails(env, facts, d.candidate, d.behaviour)
     for v in facts:
         rest = {k: x for k, x in facts.items() if k != v}

@@ -45,7 +45,7 @@ def test_the_line_names_the_step_on_a_terminal():
 def test_nothing_but_the_report_when_not_a_terminal(capsys):
     assert main(["prove", str(CONSTRUCTION), "--no-certificates"]) == 0
     out, err = capsys.readouterr()
-    assert out.startswith("construction-beam-transport 1.0.0: 10/10") and err == ""
+    assert out.startswith("construction-beam-transport 1.0.0: 11/11") and err == ""
 
 
 def test_a_real_terminal_sees_the_line_and_json_never_does():
