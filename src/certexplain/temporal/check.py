@@ -126,6 +126,12 @@ def _properties(model, env, timeout_ms: int) -> list[Finding]:
             r = run_solvers(("z3",), base, timeout_ms)["z3"]
             if r.result == "sat":
                 ce = Temporal(model, claim_of, claim, k, env).confirm(r.model or {})
+                if ce is None:                 # a run away from float rounding's edges
+                    nice = script(env, model, claim_of, k, f"{model.spec.id}: check {oid}",
+                                  ("base",), mode="exact", nice=True)
+                    rn = run_solvers(("z3",), nice, timeout_ms)["z3"]
+                    if rn.result == "sat":
+                        ce = Temporal(model, claim_of, claim, k, env).confirm(rn.model or {})
                 if ce is not None:
                     last = ce["run"][-1]
                     out.append(Finding("property_violated", ERROR, oid,

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..backends.smtlib import Script
-from ..ir import BOOL, Node, cmp, conj, const, disj, implies, neg_bool, substitute, var, variables
+from ..ir import BOOL, REAL, Node, cmp, conj, const, disj, implies, neg_bool, substitute, var, variables
 from ..ir.passes import Lowering
 from ..ir.passes import decision as _decision
 from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME
@@ -150,16 +150,37 @@ def step_case(tick: Tick, claim: Node, k: int) -> tuple[list[Node], Node]:
     return defs, conj(props[:-1] + [neg_bool(props[-1])])
 
 
+NICE = 1e-3          # a "nice" run's tick intervals keep this relative distance from dt's ends
+
+
+def nice_run(tick: Tick, k: int, tag: str = "b") -> list[Node]:
+    """A base-case run whose readings are all valid and whose tick intervals lie well inside
+    [time] dt: a run the runtime replays without float rounding deciding it (asked when the
+    solver's first run, at the edges of what rounding allows, does not replay)."""
+    lo, hi = tick.model.dt
+    out = []
+    for i in range(k):
+        out += [var(f"ok:{r}@{tag}{i}", BOOL) for r in tick.readings + [TIME]]
+        if i:
+            gap = Node("sub", (var(f"{TIME}@{tag}{i}", REAL), var(f"{TIME}@{tag}{i - 1}", REAL)),
+                       None, REAL)
+            out.append(cmp("ge", gap, const(lo * (1 + NICE))))
+            if hi != float("inf"):
+                out.append(cmp("le", gap, const(hi * (1 - NICE))))
+    return out
+
+
 def script(env, model: TemporalModel, claim_of, k: int, comment: str, parts=("base", "step"),
-           mode: str = "float") -> str:
+           mode: str = "float", nice: bool = False) -> str:
     """One SMT-LIB2 script: base(k) or step(k) (or just one of them), in the float model (what
-    a proof needs) or in exact reals (`check`'s search for runs the runtime then replays)."""
+    a proof needs) or in exact reals (`check`'s search for runs the runtime then replays);
+    `nice`: the base case's run has valid readings and intervals well inside dt."""
     tick = Tick(model, mode)
     claim = claim_of(tick)
     defs, viol = [], []
     if "base" in parts:
         d, v = base_case(tick, claim, k)
-        defs += d
+        defs += d + (nice_run(tick, k) if nice else [])
         viol.append(v)
     if "step" in parts:
         d, v = step_case(tick, claim, k)
@@ -398,6 +419,13 @@ def search(env, ob, timeout_ms: int):
         if rb.result == "sat":
             ce = ob_k.temporal.confirm(rb.model or {})
             results = {"z3": rb}                      # the run the runtime replays is the evidence
+            if ce is None:                            # a run away from rounding's edges
+                nice = run_solvers(("z3",), script(env, model, tm.claim_of, k, comment(
+                    spec, ob.id, ob.claim, k), ("base",), nice=True), timeout_ms)["z3"]
+                if nice.result == "sat":
+                    ce = ob_k.temporal.confirm(nice.model or {})
+                    if ce is not None:
+                        results = {"z3": nice}
             if ce is not None:
                 return Outcome(ob_k, REFUTED, results, ce, True)
             return Outcome(ob_k, UNKNOWN, results, note="the solver finds a run from the initial "
