@@ -158,3 +158,43 @@ def test_a_robust_batch_over_members_is_refused_clearly_and_points_still_batch()
         env.decide_batch({"robot.x": np.array([0.0, 1.0])})
     b = env.decide_batch({"robot.x": np.array([0.0, 1.0])}, points=True)
     assert list(b.behaviour) == ["full_speed", "full_speed"]          # no workers present
+
+
+# the construction envelope's second worker and forklifts ----------------------------------
+def _site(**extra):
+    from conftest import CONSTRUCTION_BASE
+    return {**CONSTRUCTION_BASE, **extra}
+
+
+def test_the_construction_site_with_a_second_worker_and_forklifts():
+    from conftest import SPECS
+    env = certexplain.load(SPECS / "construction.toml")
+    plain = env.decide(_site())
+    assert plain.behaviour == "continue"
+    assert env.decide(_site(crew=[], forklifts=[])).margins == plain.margins
+    close = env.decide(_site(crew=[{"id": "w2", "x": 1.2, "y": 0.3}]))
+    assert close.behaviour == "stop" and close.binding == ("crew_proximity",)
+    # the worker at (4, 0); a forklift 1.9 m from them slows the robot only while it moves
+    near = {"id": "f1", "x": 4.0, "y": 1.9, "moving": True}
+    assert env.decide(_site(forklifts=[near])).behaviour == "slow"
+    assert env.decide(_site(forklifts=[{**near, "moving": False}])).behaviour == "continue"
+    assert env.decide(_site(forklifts=[{**near, "y": 2.1}])).behaviour == "continue"
+    bad = env.decide(_site(forklifts=[{**near, "x": "?"}]))
+    assert bad.behaviour == "slow" and any(e.get("variable", "").startswith("forklifts")
+                                           for e in bad.input_errors)
+    ctl = env.controller()
+    for k in range(3):
+        d = ctl.step(_site(t=0.5 * k, crew=[{"id": "w2", "x": 1.2 + k, "y": 0.0}]))
+    assert d.behaviour == "continue"                    # w2 has stepped out of the zone
+
+
+def test_the_dialogue_moves_the_member_it_is_told_about(tmp_path):
+    import json
+    from conftest import SPECS
+    state = _site(crew=[{"id": "w2", "x": 1.2, "y": 0.3}])
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(state))
+    r = subprocess.run([sys.executable, "-m", "certexplain", "ask", str(SPECS / "construction.toml"),
+                        "--state", str(p), "what if w2 steps back?"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "w2's x" in r.stdout and "full speed" in r.stdout

@@ -57,14 +57,22 @@ def member_moves(s, q, rec: dict, steps):
     from .answer import _ask_back
     env, lex = s.env, s.lex
     colls = env.spec.collections
-    moving = {st.action for st in steps if st.action is not None and lex.actions[st.action].move is not None
-              and lex.actions[st.action].move[0].split("[", 1)[0] in colls}
-    if not moving or env.spec.layout is not None:
+    if env.spec.layout is not None:
         return None
     state = rec["state"]
     words = re.findall(r"[a-z0-9_:\-]+", q.text.lower())
+    moves = [st.action for st in steps if st.action is not None and lex.actions[st.action].move is not None]
+    moving = {aid for aid in moves if lex.actions[aid].move[0].split("[", 1)[0] in colls}
     view = copy.copy(lex)
     view.actions = dict(lex.actions)
+    named = _named_anywhere(env, state, words)        # "what if w2 steps back?": that member,
+    for aid in set(moves) - moving:                   # though the action moves someone else
+        if named is not None:
+            view.actions[aid] = dataclasses.replace(lex.actions[aid], move=(f"{named}.x", f"{named}.y"))
+    if not moving:
+        if named is None or not set(moves):
+            return None
+        return view, _retargeted(env, state, view)
     for aid in moving:
         a = lex.actions[aid]
         cname = a.move[0].split("[", 1)[0]
@@ -88,6 +96,26 @@ def member_moves(s, q, rec: dict, steps):
     inst = instance(env, state)
     view.env = inst
     return view, slot_state(env, state)
+
+
+def _named_anywhere(env, state, words) -> str | None:
+    """The key (`crew[w2]`) of the one member some collection with positions (x, y) has under
+    an id the words name; None when there is no such member or several."""
+    from ..members import members
+    hits = []
+    for cname, coll in env.spec.collections.items():
+        if not {"x", "y"} <= set(coll.fields):
+            continue
+        for m in members(env.spec, state, cname) or []:
+            if isinstance(m, dict) and "id" in m and str(m["id"]).lower() in words:
+                hits.append(f"{cname}[{m['id']}]")
+    return hits[0] if len(hits) == 1 else None
+
+
+def _retargeted(env, state, view):
+    from ..members import instance, slot_state
+    view.env = instance(env, state)
+    return slot_state(env, state)
 
 
 def _named(keys, words):
