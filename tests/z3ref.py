@@ -9,6 +9,11 @@ class Fresh:
     """A new solver with the envelope's domain; terms come with their side conditions."""
 
     def __init__(self, env, domain: bool = True, mode: str = "exact"):
+        if env.spec.collections and env.spec.layout is None:
+            # members: the instance of a state that lists none (the states these tests pin);
+            # a test about members present passes their instance (certexplain.members.instance)
+            from certexplain.members import instance
+            env = instance(env, {})
         self.env, self.enc = env, env.encoding(mode)
         self.s = z3.Solver()
         if domain:

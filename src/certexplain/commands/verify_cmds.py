@@ -32,7 +32,9 @@ def register(sub) -> None:
     p.add_argument("--spec", dest="spec_option", metavar="SPEC",
                    help="with --verify: the spec (default: the path the certificate records)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    _timeout(p)
+    add_timeout(p, None, "per solver question, in seconds (default 10; 60 with --verify: a "
+                "certificate's re-check may take its time on a busy machine; a timeout is "
+                "'unknown', never a yes)")
     p.set_defaults(run=run_prove)
 
 
@@ -58,9 +60,14 @@ def run_check(args) -> int:
     return 0 if report.consistent else 1
 
 
+VERIFY_TIMEOUT = 60.0
+
+
 def run_prove(args) -> int:
     from ..verify import certificate
     from ..verify.prove import prove
+    if args.timeout is None:
+        args.timeout = VERIFY_TIMEOUT if args.verify else 10.0
     ms = _ms(args)
     if args.verify:
         if args.spec and args.spec_option:

@@ -163,7 +163,7 @@ def certificate_dirs(directory: str | Path) -> list[Path]:
     return subs or [d]
 
 
-def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 10000) -> VerifyReport:
+def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 60000) -> VerifyReport:
     """Re-check a certificate directory against its spec and both solvers."""
     from ..envelope import load
     d = Path(directory)
