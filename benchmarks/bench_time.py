@@ -234,7 +234,7 @@ def bench_memoryless() -> None:
         pool.append(s)
 
     draw()
-    ticks = [pool[i % len(pool)] for i in range(N)]
+    ticks = [dict(pool[i % len(pool)]) for i in range(N)]      # as many distinct dicts as with_t
     with_t = [{**s, "t": float(i)} for i, s in enumerate(ticks)]
     ctl = env.controller()
     a = best_of(lambda: [ctl.step(s) for s in with_t])

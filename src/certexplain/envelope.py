@@ -117,28 +117,50 @@ class Envelope:
         """The candidate's fallback chain as generated code: `choose(margins) -> (behaviour,
         active, binding)`, one test per behaviour along the chain (and the terminal
         behaviour when none is permitted: fail safe)."""
-        self.check_behaviour(candidate, "request")
-        index, ids, spec = self._index, self.constraint_ids, self.spec
         lines = ["def choose(m):"]
-        skipped: set[int] = set()
-        before: tuple[int, ...] = ()
-        for k, b in enumerate(spec.chain(candidate) + [None]):
-            act = tuple(sorted(skipped))
-            result = (f"({b if b is not None else spec.terminal!r}, "
-                      f"_pick(m, {act!r}) if {bool(act)} else (), _pick(m, {before!r}))")
-            if b is None:
-                lines.append(f"    return {result}")
-                break
-            req = tuple(sorted(index[c] for c in spec.behaviours[b].requires))
-            test = " and ".join(f"m[{i}] >= 0" for i in req) or "True"
-            lines.append(f"    if {test}:")
-            lines.append(f"        return {result if k else f'({b!r}, (), ())'}")
-            skipped |= set(req)
-            before = req
+        if self.constraint_ids:
+            lines.append(f"    {''.join(f'm{i}, ' for i in range(len(self.constraint_ids)))}= m")
+        lines += self.chain_code(candidate, lambda b, a, bi: f"({b}, {a}, {bi})")
+        ids = self.constraint_ids
         ns = {"_pick": lambda m, idx: tuple(ids[i] for i in idx if not m[i] >= 0)}
         exec(compile("\n".join(lines), f"<certexplain-chain:{candidate}>", "exec"), ns)
         self._chains[candidate] = ns["choose"]
         return ns["choose"]
+
+    def chain_code(self, candidate: str, result) -> list[str]:
+        """The body of the candidate's chain over locals `m0, m1, ...` (the margins, `m` their
+        tuple): lines that return `result(behaviour, active, binding)`, each argument the
+        code of that value (`_pick` picks the violated constraints of a long list)."""
+        self.check_behaviour(candidate, "request")
+        index, ids, spec = self._index, self.constraint_ids, self.spec
+
+        def pick(idx: tuple[int, ...]) -> str:       # the violated ones among idx, in order
+            if len(idx) > 32:                        # no deep expression for the compiler
+                return f"_pick(m, {idx!r})"
+            return " + ".join(f"(({ids[i]!r},) if not m{i} >= 0 else ())" for i in idx) or "()"
+
+        lines = []
+        skipped: set[int] = set()
+        before: tuple[int, ...] = ()
+        for k, b in enumerate(spec.chain(candidate) + [None]):
+            act = tuple(sorted(skipped))
+            name = repr(b if b is not None else spec.terminal)
+            if not k:
+                ret = [f"return {result(name, '()', '()')}"]
+            elif act == before:                      # active and binding are the same
+                ret = [f"_a = {pick(act)}", f"return {result(name, '_a', '_a')}"]
+            else:
+                ret = [f"return {result(name, pick(act), pick(before))}"]
+            if b is None:
+                lines.extend(f"    {r}" for r in ret)
+                break
+            req = tuple(sorted(index[c] for c in spec.behaviours[b].requires))
+            test = " and ".join(f"m{i} >= 0" for i in req) or "True"
+            lines.append(f"    if {test}:")
+            lines.extend(f"        {r}" for r in ret)
+            skipped |= set(req)
+            before = req
+        return lines
 
     def _errors(self, state, bad, m) -> list[dict]:
         out = input_errors(self.spec, state, bad or [])

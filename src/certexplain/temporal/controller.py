@@ -22,6 +22,9 @@ class Controller:
         self.last: Decision | None = None
         self._mem = env._initial if self.temporal else ()
         self._t = None
+        if self.temporal:                # the common tick as one function (temporal/runtime.py)
+            self._fast = env.fast_tick(env.spec.nominal)
+            self._n = len(env._keys)
 
     def reset(self) -> None:
         """Forget the run (memory back to its initial cells)."""
@@ -37,10 +40,26 @@ class Controller:
         """Decide this tick and remember what the next tick needs."""
         env = self.env
         if not self.temporal:
-            if "t" in state:
-                state = {k: v for k, v in state.items() if k != "t"}
+            if isinstance(state, dict) and "t" in state:
+                state = dict(state)
+                del state["t"]
             self.last = d = env.decide(state, request)
             return d
+        fast = self._fast if request is None else env.fast_tick(request)
+        memory = self._mem
+        r = fast(state, memory) if fast is not None and state.__class__ is dict and \
+            len(state) == self._n else None
+        if r is None:                    # a bad or unusual reading, or boxes: the general path
+            return self._step(state, request)
+        m, okt, self._mem, behaviour, active, binding = r
+        errors = env.tick_errors(state, None, okt, m, memory) if not okt or _NINF in m else []
+        self.last = d = Decision(behaviour, env.spec.nominal if request is None else request, request,
+                                 active, binding, env.constraint_ids, m, state, errors,
+                                 env.margin_units, memory, env._cell_names, ())
+        return d
+
+    def _step(self, state, request: str | None) -> Decision:
+        env = self.env
         if state.__class__ is not dict or not env._keys.issuperset(state) or not plain(state):
             state, given = env.split(state)
             if given is not None:

@@ -61,6 +61,7 @@ class TemporalEnvelope(Envelope):
             self.__dict__.pop(name, None)                 # with uncertainty: ticks decide here
         self._boxes = None                                # the tick over boxes, on first use
         self._uncertain = any(v.uncertainty > 0 for v in spec.variables.values())
+        self._fast: dict[str, object] = {}                # candidate -> the controller's fast tick
 
     def __repr__(self) -> str:
         return f"<TemporalEnvelope {self.id} {self.version} {self.digest[:12]}>"
@@ -143,6 +144,16 @@ class TemporalEnvelope(Envelope):
         if bad is not None and "t" in bad:
             rbad = (rbad or []) + ["t"]
         return lows, highs, rbad, nxt
+
+    def fast_tick(self, candidate: str):
+        """The controller's whole tick for `candidate` as one generated function
+        (temporal/runtime.py, the fast variant); None with declared uncertainties, and for
+        a name that is no behaviour (the general path reports it)."""
+        tick = self._fast.get(candidate)
+        if tick is None and not self._uncertain and candidate in self.spec.behaviours:
+            tick, _ = compile_step(self.temporal, chain=lambda result: self.chain_code(candidate, result))
+            self._fast[candidate] = tick
+        return tick
 
     def decide(self, state: dict, request: str | None = None) -> Decision:
         """The decision for one tick (see the module doc: without memory, a first tick)."""

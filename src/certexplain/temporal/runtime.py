@@ -10,21 +10,30 @@ without previous_decision (the caller appends the decision it takes).
 
 The monitor variant (`claims`) takes the decision and the candidate too, also returns each
 claim's verdict (None where a reading it needs is unusable) and keeps the memory of the
-claims' own operators: it replays counterexample runs exactly as the controller runs."""
+claims' own operators: it replays counterexample runs exactly as the controller runs.
+
+The fast variant (`chain`, the code of one candidate's fallback chain) is the controller's
+whole tick for the common case, `tick(s, M) -> (margins, okt, M', behaviour, active,
+binding)` with M' the full next memory; it returns None, to leave the tick to the step above
+and the controller's general path, unless every reading and `t` is valid and of a plain
+Python type (no numpy scalar, nothing to convert)."""
 from __future__ import annotations
 
 from ..backends.runtime import GLOBALS, _Codegen, _guard, _shared, _strict_nodes, _valid_code
 from ..ir import Node, variables
 from ..ir.passes import Lowering
+from ..ir.passes.intervals import may_overflow
 from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME, T_MAX
 
 
-def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ()):
-    """(step function, its source); see the module doc."""
+def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = (), chain=None):
+    """(step function, its source); see the module doc. `chain(result) -> lines`: the body
+    of a fallback chain over the margins `m0, m1, ...` (Envelope.chain_code)."""
     spec = model.tick
     low = lowering or Lowering(spec, "exact")
     temporal = model.lowering
     monitor = bool(claims)
+    fast = chain is not None
     readings = list(model.spec.variables)
     cells = temporal.cells(claims=monitor)
     ops = [op for op in temporal.operators if monitor or not op.claim_only]
@@ -40,26 +49,34 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
     loc["decision"], loc["candidate"] = "dec", "cand"
     gen = _Codegen(loc, _guard(low), lazy=False)
     lines = gen.lines
-    lines += ["def step(s, M, dec=None, cand=None):", "    g = s.get"]
+    lines += ["def tick(s, M):" if fast else "def step(s, M, dec=None, cand=None):", "    g = s.get"]
+    valid = _plain_code if fast else _valid_code
     for i, r in enumerate(readings):
         lines.append(f"    v{i} = g({r!r}, _M)")
-        lines.append(f"    ok{i} = {_valid_code(spec.variables[r], f'v{i}', f'_S{i}')}")
-    lines += ["    vt = g('t', _M)",
-              f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
-              f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
-              "    if not okT:", "        vt = 0.0"]
+        lines.append(f"    ok{i} = {valid(spec.variables[r], f'v{i}', f'_S{i}')}")
+    number = "(vt.__class__ is float or vt.__class__ is int)" if fast else \
+        "(vt.__class__ is float or vt.__class__ is int or _num(vt))"
+    lines += ["    vt = g('t', _M)", f"    okT = {number} and {-T_MAX!r} <= vt <= {T_MAX!r}"]
     oks = [ok[r] for r in readings] + ["okT"]
     names = tuple(readings) + ("t",)
-    lines.append(f"    bad = None if ({' and '.join(oks)}) else "
-                 f"[n for n, k in zip({names!r}, ({', '.join(oks)},)) if not k]")
+    if fast:                                    # every reading valid: no flag to test below
+        lines += [f"    if not ({' and '.join(oks)}):", "        return None"]
+    else:
+        lines += ["    if not okT:", "        vt = 0.0",
+                  f"    bad = None if ({' and '.join(oks)}) else "
+                  f"[n for n, k in zip({names!r}, ({', '.join(oks)},)) if not k]"]
     if cells:
         lines.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
-    lines.append("    if okT:")
-    name = gen.value(low.prepare(temporal.okt_ir()), {}, "        ")
-    lines += [f"        okt = {name}", "    else:", "        okt = False"]
+    if fast:
+        name = gen.value(low.prepare(temporal.okt_ir()), {}, "    ")
+        lines.append(f"    okt = {name}")
+    else:
+        lines.append("    if okT:")
+        name = gen.value(low.prepare(temporal.okt_ir()), {}, "        ")
+        lines += [f"        okt = {name}", "    else:", "        okt = False"]
 
     def deps(node: Node) -> list[str]:
-        return [ok[v] for v in sorted(variables(node)) if v in ok]
+        return [] if fast else [ok[v] for v in sorted(variables(node)) if v in ok]
 
     margins = {cid: low.margin(c.holds) for cid, c in spec.constraints.items()}
     hidden: dict[str, Node] = {}
@@ -83,7 +100,16 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
         avail[node] = nm
         flags[node] = f"h{j}"
 
+    done: dict[tuple, str] = {}
+    enclosure = low.intervals.walk
+
     def emit(target: str, node: Node, fail: str, finite: bool, use_shared: bool = True) -> None:
+        key = (node, fail, finite, use_shared)
+        if key in done:                          # the same code: the same value
+            lines.append(f"    {target} = {done[key]}")
+            return
+        done[key] = target
+        finite = finite and may_overflow(enclosure(node))
         strict = _strict_nodes(node)
         dd = deps(node) + ([flags[h] for h in shared if h in strict] if use_shared else [])
         lines.extend([f"    if {' and '.join(dd) or 'True'}:", "        try:"])
@@ -123,6 +149,13 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
         nxt.append(f"n{j}")
     tail = f"({', '.join(outs)}{',' if len(outs) == 1 else ''}), bad, okt, " \
            f"({', '.join(nxt)}{',' if len(nxt) == 1 else ''})"
+    if fast:
+        assert tuple(spec.constraints) == tuple(model.spec.constraints)
+        then = nxt if temporal.previous is None else nxt + ["{}"]
+        memory = f"({', '.join(then)}{',' if len(then) == 1 else ''})"
+        lines.append(f"    m = ({', '.join(outs)}{',' if len(outs) == 1 else ''})")
+        lines += chain(lambda b, a, bi: f"m, okt, {memory.replace('{}', b)}, {b}, {a}, {bi}")
+        tail = None
     if monitor:
         verdicts = []
         lazy = _Codegen(loc, _guard(low), lazy=True)
@@ -136,15 +169,33 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = ())
                       "    else:", f"        q{q} = None"]
             verdicts.append(f"q{q}")
         tail += f", ({', '.join(verdicts)}{',' if len(verdicts) == 1 else ''})"
-    lines.append(f"    return {tail}")
+    if tail is not None:
+        lines.append(f"    return {tail}")
     source = "\n".join(lines)
     ns = dict(GLOBALS)
     ns["_NAN"] = float("nan")
+    ns["_pick"] = lambda m, idx: tuple(spec_ids[i] for i in idx if not m[i] >= 0)
+    spec_ids = tuple(spec.constraints)
     for i, r in enumerate(readings):
         if spec.variables[r].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[r].type.values)
     exec(compile(source, f"<certexplain-tick:{model.spec.id}>", "exec"), ns)
-    return ns["step"], source
+    return ns["tick" if fast else "step"], source
+
+
+def _plain_code(var, local: str, enum_set: str) -> str:
+    """A valid reading of a plain Python type (the fast tick's test; numpy scalars and the
+    like go to the general path, which converts them)."""
+    kind = var.type.kind
+    if kind == "real":
+        lo, hi = var.range
+        return (f"({local}.__class__ is float or {local}.__class__ is int) "
+                f"and {float(lo)!r} <= {local} <= {float(hi)!r}")
+    if kind == "int":
+        lo, hi = var.range
+        return (f"({local}.__class__ is int or {local}.__class__ is float and _int({local})) "
+                f"and {int(lo)!r} <= {local} <= {int(hi)!r}")
+    return _valid_code(var, local, enum_set)
 
 
 def compile_update(model, lowering: Lowering | None = None):

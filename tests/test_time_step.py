@@ -1,0 +1,136 @@
+"""The controller's tick (docs/time.md, "The controller"): its fast path (one generated
+function per candidate: readings, memory, margins and fallback chain) against its general
+path (state checks, the generated step, the chain) on hostile runs, and the generated
+fallback chains against the chain's definition, written out here."""
+from __future__ import annotations
+
+import json
+import math
+import random
+
+import numpy as np
+import pytest
+
+import certexplain
+
+from conftest import CONSTRUCTION, CONSTRUCTION_BASE, ENVELOPES, SPECS
+
+DWELL_BASE = {"env.camera_conf": 0.7, "env.obstacle": False, "robot.load": 5.0}
+
+
+def hostile(rng: random.Random, value, p: float):
+    """A reading as a caller may pass it: plain, or (with probability p) bad or numpy."""
+    if rng.random() >= p:
+        return value
+    if isinstance(value, bool):
+        return rng.choice([np.bool_(value), None, 0, 1, "yes", not value])
+    if isinstance(value, str):
+        return rng.choice([np.str_(value), None, "nowhere", 3, value.upper()])
+    return rng.choice([np.float32(value), np.float64(value), int(value), math.nan, math.inf,
+                       -1e9, None, "0.5", True, np.int64(int(value)), value * 0.5, value + 0.3])
+
+
+def hostile_run(rng: random.Random, base: dict, n: int, dt: tuple[float, float], behaviours):
+    t, out = 3.0, []
+    for _ in range(n):
+        p = rng.choice([0.0, 0.0, 0.1, 0.4])
+        s = {k: hostile(rng, v, p) for k, v in base.items()}
+        s = {k: v for k, v in s.items() if v is not None}
+        r = rng.random()
+        t += rng.choice([dt[0], dt[1], rng.uniform(*dt)])
+        s["t"] = t if r < 0.8 else rng.choice([t - 1.0, t + 10.0, math.nan, np.float64(t), int(t),
+                                               None, "now", t - dt[0] * 0.5])
+        if s["t"] is None:
+            del s["t"]
+        if rng.random() < 0.02:
+            s[rng.choice(["bogus", "memory"])] = {}
+        if rng.random() < 0.02:
+            s = {k: {"value": v, "pm": 0.01} if isinstance(v, float) else v for k, v in s.items()}
+        req = rng.choice([None, None, None, *behaviours, "fly"])
+        out.append((s, req))
+    return out
+
+
+def outcome(ctl, step, s, req):
+    try:
+        d = step(s, req)
+    except Exception as e:                          # the error the caller meets
+        return ("error", type(e).__name__, str(e), json.dumps(ctl.memory, default=repr))
+    return ("decision", json.dumps(d.to_json(), default=repr, sort_keys=True),
+            repr(sorted(d.state.items(), key=lambda kv: kv[0])), d.active, d.binding,
+            repr(d.values), repr(d.highs), json.dumps(ctl.memory, default=repr))
+
+
+@pytest.mark.parametrize("spec,base,seed", [(ENVELOPES / "dwell.toml", DWELL_BASE, 1),
+                                            (ENVELOPES / "dwell.toml", DWELL_BASE, 2),
+                                            (CONSTRUCTION, CONSTRUCTION_BASE, 3)])
+def test_the_fast_path_decides_as_the_general_path(spec, base, seed):
+    env = certexplain.load(spec)
+    rng = random.Random(seed)
+    fast, general = env.controller(), env.controller()
+    run = hostile_run(rng, dict(base), 1500, env.temporal.dt, env.behaviours)
+    kinds = {"fast": 0, "general": 0}
+    for s, req in run:
+        f = fast._fast if req is None else env.fast_tick(req)
+        if f is not None and s.__class__ is dict and len(s) == fast._n:
+            kinds["fast" if f(s, fast._mem) is not None else "general"] += 1
+        assert outcome(fast, fast.step, s, req) == outcome(general, general._step, s, req), (s, req)
+    assert kinds["fast"] > 300 and kinds["general"] > 300            # both paths were taken
+
+
+def test_the_fast_path_replays_a_clean_run_exactly():
+    """No bad reading: every tick on the fast path, the decisions those of the general path."""
+    env = certexplain.load(ENVELOPES / "dwell.toml")
+    rng = random.Random(5)
+    fast, general = env.controller(), env.controller()
+    t, conf = 0.0, 0.7
+    for _ in range(2000):
+        conf = min(1.0, max(0.0, conf + rng.choice([-0.15, -0.05, 0.0, 0.05, 0.1])))
+        s = {"env.camera_conf": conf, "env.obstacle": rng.random() < 0.03,
+             "robot.load": rng.choice([5.0, 5.1, 5.4]), "t": t}
+        t += rng.uniform(0.05, 0.25)
+        assert fast._fast(s, fast._mem) is not None
+        assert outcome(fast, fast.step, s, None) == outcome(general, general._step, s, None)
+
+
+def reference_chain(spec, ids, candidate, m):
+    """The chain's definition: the first behaviour along it whose constraints all hold
+    (the terminal when none does); active = the violated constraints of the behaviours
+    passed over, binding = those of the last one passed over."""
+    passed, last = [], []
+    for b in spec.chain(candidate):
+        viol = [c for c in spec.behaviours[b].requires if not m[ids.index(c)] >= 0]
+        if not viol:
+            break
+        passed += viol
+        last = viol
+    else:
+        b = spec.terminal
+    if b == candidate:
+        return b, (), ()
+    order = lambda cs: tuple(c for c in ids if c in set(cs))
+    return b, order(passed), order(last)
+
+
+WIDE = "\n".join(
+    ['[envelope]\nid = "wide"\nversion = "1.0.0"\n[state.env]\nx = { type = "real", range = [0, 1] }']
+    + [f'[constraints.c{i:02d}]\nholds = "env.x >= {i / 50}"' for i in range(40)]
+    + ['[behaviours]',
+       'all = { requires = [' + ", ".join(f'"c{i:02d}"' for i in range(40)) + '], fallback = "half" }',
+       'half = { requires = [' + ", ".join(f'"c{i:02d}"' for i in range(0, 40, 2)) + '], fallback = "stop" }',
+       'stop = { requires = [], terminal = true }', '[policy]\nnominal = "all"'])
+
+
+@pytest.mark.parametrize("spec", [ENVELOPES / "dwell.toml", CONSTRUCTION, SPECS / "palletizing.toml", "wide"])
+def test_generated_chains_follow_the_definition(spec, tmp_path):
+    if spec == "wide":                      # 40 constraints: a long list is picked in a loop
+        spec = tmp_path / "wide.toml"
+        spec.write_text(WIDE)
+    env = certexplain.load(spec)
+    rng = random.Random(9)
+    ids = env.constraint_ids
+    for candidate in env.behaviours:
+        choose = env._chain(candidate)
+        for _ in range(400):
+            m = tuple(rng.choice([1.0, 0.0, -0.0, -1.0, math.nan, -math.inf, 2.5]) for _ in ids)
+            assert choose(m) == reference_chain(env.spec, ids, candidate, m), (candidate, m)
