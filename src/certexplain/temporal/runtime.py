@@ -16,7 +16,9 @@ The fast variant (`chain`, the code of one candidate's fallback chain) is the co
 whole tick for the common case, `tick(s, M) -> (margins, okt, M', behaviour, active,
 binding)` with M' the full next memory; it returns None, to leave the tick to the step above
 and the controller's general path, unless every reading and `t` is valid and of a plain
-Python type (no numpy scalar, nothing to convert)."""
+Python type (no numpy scalar, nothing to convert). It reads only memory the controller
+itself keeps (in its cells' declared ranges), so a value whose interval enclosure cannot
+overflow needs no finiteness check there."""
 from __future__ import annotations
 
 from ..backends.runtime import GLOBALS, _Codegen, _guard, _shared, _strict_nodes, _valid_code
@@ -109,7 +111,8 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = (),
             lines.append(f"    {target} = {done[key]}")
             return
         done[key] = target
-        finite = finite and may_overflow(enclosure(node))
+        if fast:            # memory the controller keeps lies in its cells' declared ranges
+            finite = finite and may_overflow(enclosure(node))
         strict = _strict_nodes(node)
         dd = deps(node) + ([flags[h] for h in shared if h in strict] if use_shared else [])
         lines.extend([f"    if {' and '.join(dd) or 'True'}:", "        try:"])
