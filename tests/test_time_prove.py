@@ -159,3 +159,42 @@ def test_check_finds_a_property_broken_by_a_run(tmp_path):
         "settled-longer", "implies(decision == 'full_speed', held_for(env.camera_conf >= P.conf_min, 0.75))"))
     f = [f for f in env.check().findings if f.check == "property_violated"]
     assert f and f[0].subject == "settled-longer" and len(f[0].details["run"]) >= 3
+
+
+def _refuted_certificate(tmp_path):
+    """dwell.toml with full speed no longer waiting for obstacles: its claim that full speed
+    comes only when no obstacle was seen for a second is refuted, and written down."""
+    from certexplain.verify.certificate import write
+    text = with_property("full-speed-only-when-cleared",
+                         "implies(decision == 'full_speed', not within(env.obstacle, P.clear))")
+    text = text.replace('holds = "not within(env.obstacle, P.clear)"',
+                        'holds = "not within(env.camera_conf < 0.3, P.clear)"')
+    spec = tmp_path / "uncleared.toml"
+    spec.write_text(text)
+    rep = prove(certexplain.load(spec))
+    out = {o.obligation.id: o for o in rep.outcomes}["full-speed-only-when-cleared"]
+    assert out.status == REFUTED
+    return spec, write(rep, str(spec), tmp_path / "proofs"), out
+
+
+def test_verify_rechecks_a_refutation_by_replaying_its_run(tmp_path):
+    from certexplain.verify.certificate import verify
+    spec, d, out = _refuted_certificate(tmp_path)
+    checks = {c.id: c for c in verify(d).checks}
+    c = checks["full-speed-only-when-cleared"]
+    assert c.status == REFUTED and not c.ok, c.message        # verified as refuted, not proved
+    assert "recorded" not in c.message
+    assert all(x.ok for k, x in checks.items() if k != "full-speed-only-when-cleared")
+    # the evidence is the run: one that no longer breaks the claim is not a refutation
+    index = d / "certificate.json"
+    data = json.loads(index.read_text())
+    entry = next(e for e in data["obligations"] if e["id"] == "full-speed-only-when-cleared")
+    run = entry["counterexample"]["run"]
+    entry["counterexample"]["run"] = run[-1:]
+    index.write_text(json.dumps(data))
+    c = {c.id: c for c in verify(d).checks}["full-speed-only-when-cleared"]
+    assert c.status != REFUTED and "does not replay" in c.message, c.message
+    entry["counterexample"]["run"] = [{**tk, "decision": "reduced"} for tk in run]
+    index.write_text(json.dumps(data))
+    c = {c.id: c for c in verify(d).checks}["full-speed-only-when-cleared"]
+    assert c.status != REFUTED and "does not replay" in c.message, c.message

@@ -250,8 +250,9 @@ class Temporal:
 
 
 def schedules(model: TemporalModel, run: list[dict]):
-    """The run as decoded, then with its times rebuilt on float schedules: each interval
-    keeps its kind (in dt, not after the last time, shorter or longer than dt)."""
+    """The run as decoded, then on the solver's own intervals moved onto floats the runtime
+    accepts (_edges), then with its times rebuilt on float schedules: each interval keeps its
+    kind (in dt, not after the last time, shorter or longer than dt)."""
     yield run
     lo, hi = model.dt
     T = model.lowering
@@ -268,9 +269,10 @@ def schedules(model: TemporalModel, run: list[dict]):
         d = t - last
         slack = 1e-9 * hi                     # the solver's exact times sit on the jitter edges
         kinds.append("same" if d <= 0 else "short" if d < T.lo - slack else
-                     "long" if d > T.hi + slack else min(max(d, lo), hi))
+                     "long" if d > T.hi + slack else d)
         if d > 0:
             last = t
+    yield _edges(run, kinds, T)
     for delta in dict.fromkeys([None, lo, hi, (lo + hi) / 2]):
         out, cur, t0 = [], None, 0.0
         for tk, kind in zip(run, kinds):
@@ -282,10 +284,37 @@ def schedules(model: TemporalModel, run: list[dict]):
                 t = cur
             else:
                 step = lo / 2 if kind == "short" else 2 * hi if kind == "long" else \
-                    (kind if delta is None else delta)
+                    (min(max(kind, lo), hi) if delta is None else delta)
                 t = cur = cur + step
             out.append({**tk, "state": {**tk["state"], TIME: t}})
         yield out
+
+
+def _edges(run: list[dict], kinds: list, T) -> list[dict]:
+    """The run on the solver's own intervals, each the float nearest to it that the runtime
+    accepts as in dt (the solver's exact times sit on the jitter's edges, which a float sum
+    can miss by an ulp), from the run's first time."""
+    import math
+    out, cur = [], None
+    for tk, kind in zip(run, kinds):
+        t = tk["state"].get(TIME)
+        if kind is None:
+            t = None
+        elif kind == "first":
+            cur = t
+        elif kind == "same":
+            t = cur
+        elif kind in ("short", "long"):
+            t = cur = cur + ((T.lo / 2) if kind == "short" else 2 * T.hi)
+        else:
+            t = cur + min(max(kind, T.lo), T.hi)
+            while t - cur > T.hi:
+                t = math.nextafter(t, -math.inf)
+            while t - cur < T.lo:
+                t = math.nextafter(t, math.inf)
+            cur = t
+        out.append({**tk, "state": {**tk["state"], TIME: t}})
+    return out
 
 
 def obligation_parts(env):
@@ -400,6 +429,58 @@ def search(env, ob, timeout_ms: int):
                    "close (a stronger claim, e.g. an invariant of the memory, may prove it)")
 
 
+def recheck(env, ob, recorded, timeout_ms: int = 10000):
+    """Verification of a recorded refutation (`prove --verify`). Its evidence is its
+    counterexample run: the runtime replays it from the initial memory to the decisions it
+    records and to the claim broken at its last tick. The base case at the recorded k is
+    given to both solvers again: neither may say that no such run exists. (The certificate's
+    script asserts the base or the step case, and a model of the step case starts from an
+    arbitrary memory: it is no run, so re-solving that script proves nothing either way.)"""
+    from ..verify.prove import REFUTED, UNKNOWN, Outcome
+    from ..verify.solvers import run as run_solvers
+    tm = ob.temporal
+    problem = replay_problem(env, tm, recorded)
+    if problem:
+        return Outcome(ob, UNKNOWN, {}, error=f"the recorded run does not replay: {problem}")
+    spec = tm.model.spec
+    base = script(env, tm.model, tm.claim_of, tm.depth, comment(spec, ob.id, ob.claim, tm.depth), ("base",))
+    results = run_solvers(("z3", "cvc5"), base, timeout_ms)
+    no = [k for k, r in results.items() if r.result == "unsat"]
+    if no:
+        return Outcome(ob, UNKNOWN, results, recorded, True,
+                       f"{' and '.join(no)} find{'s' if len(no) == 1 else ''} no run of "
+                       f"{tm.depth} ticks breaking the claim, but the runtime replays the recorded one")
+    return Outcome(ob, REFUTED, results, recorded, True,
+                   note="the recorded run replays to the same decisions and breaks the claim")
+
+
+def replay_problem(env, tm: Temporal, recorded) -> str:
+    """What is wrong with a recorded counterexample run ('' if the runtime replays it from
+    the initial memory to its decisions, breaking the claim at its last tick)."""
+    spec = tm.model.spec
+    run = recorded.get("run") if isinstance(recorded, dict) else None
+    if not isinstance(run, list) or not run or not all(isinstance(tk, dict) for tk in run):
+        return "the certificate records no run of ticks"
+    if len(run) > tm.depth:
+        return f"it has {len(run)} ticks, more than the k = {tm.depth} it was found at"
+    ticks = []
+    for i, tk in enumerate(run):
+        state, request = tk.get("state"), tk.get("request")
+        if not isinstance(state, dict) or (request is not None and request not in spec.behaviours):
+            return f"tick {i} has no state or names no behaviour as its request"
+        extra = [k for k in state if k not in spec.variables]
+        if extra:
+            return f"tick {i} reads {extra[0]!r}, which is no variable of {spec.id}"
+        ticks.append({"state": {**state, TIME: tk.get("t")}, "request": request})
+    rep = Monitor(env, tm.model, [tm.claim]).replay(ticks)
+    for i, (tk, r) in enumerate(zip(run, rep)):
+        if r["behaviour"] != tk.get("decision"):
+            return f"at tick {i} the controller decides {r['behaviour']}, not {tk.get('decision')}"
+    if rep[-1]["verdicts"][0] is not False:
+        return "the claim is not broken at its last tick"
+    return ""
+
+
 def prove(env, *, timeout_ms: int = 10000, progress=None):
     from ..verify.prove import ProveReport, discharge
     from ..verify.solvers import cvc5_version, z3_version
@@ -415,4 +496,4 @@ def prove(env, *, timeout_ms: int = 10000, progress=None):
 
 
 __all__ = ["Tick", "script", "Monitor", "Temporal", "obligation_parts", "run_from_model", "K_MAX",
-           "TERMINAL", "comment", "model_of"]
+           "TERMINAL", "comment", "model_of", "recheck", "replay_problem"]

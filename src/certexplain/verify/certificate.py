@@ -4,7 +4,8 @@ the project root and to the certificate directory).
 
 `verify` re-checks a certificate directory: the spec's digest must match, the stored texts
 must be the ones the current encoding produces, and both solvers must still give the
-recorded answers. Timings are not stored, so re-proving an unchanged spec changes nothing."""
+recorded answers (a refutation over runs: its recorded run must replay, temporal/prove.py).
+Timings are not stored, so re-proving an unchanged spec changes nothing."""
 from __future__ import annotations
 
 import hashlib
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import CertexplainError
-from .prove import PROVED, ProveReport, combine, obligations
+from .prove import PROVED, REFUTED, ProveReport, combine, obligations
 from .solvers import cvc5_version, run as run_solvers, z3_version
 
 FORMAT = "certexplain-certificate/1"
@@ -202,8 +203,13 @@ def verify(directory: str | Path, spec: str | None = None, *, timeout_ms: int = 
             checks.append(Check(oid, False, "stale", "the current encoding of the spec no longer "
                                 "produces this obligation text; re-run prove"))
             continue
-        results = run_solvers(("z3", "cvc5"), text, timeout_ms)
-        out = combine(env, current[oid], results, timeout_ms)
+        if current[oid].temporal is not None and e.get("status") == REFUTED:
+            from ..temporal.prove import recheck      # over runs: the evidence is the run
+            out = recheck(env, current[oid], e.get("counterexample"), timeout_ms)
+            results = out.results
+        else:
+            results = run_solvers(("z3", "cvc5"), text, timeout_ms)
+            out = combine(env, current[oid], results, timeout_ms)
         answers = {k: r.result for k, r in results.items()}
         ok = out.status == e.get("status") == PROVED and not out.error
         msg = out.error
