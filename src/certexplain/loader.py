@@ -178,7 +178,7 @@ class _Loader:
 
     def time(self, data, params, variables_, defines, constraints, properties):
         """[time] dt = [min, max] (seconds between ticks), required once anything reads the
-        state over time; every duration T of held_for / within a finite number >= 0."""
+        state over time; every duration T of held_for / within / earlier a finite number >= 0."""
         from .ir.passes.temporal import durations, uses_time
         table = self.table(data, "time")
         extra = set(table) - {"dt"}
@@ -211,8 +211,8 @@ class _Loader:
         if timed:
             where, header, key, _ = timed[0]
             if dt is None:
-                raise self.error("this reads the state over time (held_for, within, rate or "
-                                 "previous_decision): declare the tick intervals, [time] dt = "
+                raise self.error("this reads the state over time (held_for, within, earlier, rate "
+                                 "or previous_decision): declare the tick intervals, [time] dt = "
                                  "[min, max] in seconds (the controller treats any other interval "
                                  "as a bad reading of t; prove covers exactly these)", where, header, key)
             groups = {v.group for v in variables_.values()}

@@ -210,7 +210,7 @@ class UnitWalker(Walker):
     def walk_rate(self, n, a):
         return a if a is None else (DIMENSIONLESS if a is LITERAL else a) / parse_unit("s")
 
-    walk_held_for = walk_within = walk_implies
+    walk_held_for = walk_within = walk_earlier = walk_implies
 
 
 def _text(n: Node) -> str:

@@ -330,7 +330,8 @@ class Speaker:
             for f in temporal.get(cid, []):
                 if f["operator"] == "held_for" and f["holds_now"]:
                     bits.append(f"so far {f['held']:g} s of {f['must']:g} s")
-                elif f["operator"] == "within" and f["last_held"] is not None and f["ago"] is not None:
+                elif f["operator"] in ("within", "earlier") and f["last_held"] is not None \
+                        and f["ago"] is not None:
                     bits.append(f"{f['ago']:g} s of the {f['window']:g} s have passed")
         return f" ({join(bits)})" if bits else ""
 

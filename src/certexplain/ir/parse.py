@@ -19,8 +19,8 @@ from .types import BOOL, INT, REAL, STR, Type, join_numeric
 from .walk import iter_nodes, substitute
 
 FUNCTIONS = ("abs", "min", "max", "sqrt", "implies", "all", "any", "count", "sum",
-             "held_for", "within", "rate")
-TEMPORAL = frozenset({"held_for", "within", "rate"})       # read the state over time
+             "held_for", "within", "rate", "earlier")
+TEMPORAL = frozenset({"held_for", "within", "rate", "earlier"})       # read the state over time
 QUANTIFIER_OF = {"all": "all", "any": "any", "count": "count", "sum": "sum", "min": "qmin",
                  "max": "qmax"}
 _BINOP = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
@@ -371,8 +371,8 @@ class _Builder:
         return Node(fn, tuple(built), None, t)
 
     def temporal(self, node: ast.Call, fn: str, args, built) -> Node:
-        """held_for(C, T), within(C, T) (C a condition, T seconds: a number or an expression
-        of parameters), rate(x) (x a number): lowered by ir/passes/temporal.py."""
+        """held_for(C, T), within(C, T), earlier(C, T) (C a condition, T seconds: a number or
+        an expression of parameters), rate(x) (x a number): lowered by ir/passes/temporal.py."""
         if not self.scope.allow_state:
             self.fail(node, f"{fn}(...) reads the state over time; only parameters may appear here")
         if fn == "rate":
@@ -383,7 +383,7 @@ class _Builder:
             self.fail(node, f"{fn}(C, T) takes a condition and a duration in seconds")
         c = self.boolean(args[0], built[0])
         t = self.numeric(args[1], built[1])
-        if any(n.op in ("var", "held_for", "within", "rate") for n in _nodes(t)):
+        if any(n.op == "var" or n.op in TEMPORAL for n in _nodes(t)):
             self.fail(args[1], f"the duration of {fn} must be a number or an expression of "
                                "parameters (seconds), not a reading")
         return Node(fn, (c, t), None, BOOL)

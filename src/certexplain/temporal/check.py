@@ -8,9 +8,10 @@ runs can answer:
 
   property_violated     a run from the initial memory that breaks a claim (bounded search;
                         `prove` proves claims), replayed by the runtime
-  dwell_exceeds_window  a behaviour requires held_for(C1, T1) and within(C2, T2) with
-                        T1 > T2, where C1 and C2 cannot hold at the same tick: once C1 has
-                        held T1 s, C2 is T1 - T2 s out of the window - never permitted
+  dwell_exceeds_window  a behaviour requires held_for(C1, T1) and within(C2, T2) (or
+                        earlier(C2, T2)) with T1 > T2, where C1 and C2 cannot hold at the
+                        same tick: once C1 has held T1 s, C2 is T1 - T2 s out of the
+                        window - never permitted
   never_resumed         a behaviour with a requirement over time that, once the controller
                         has chosen anything else, is never chosen again (k-induction)"""
 from __future__ import annotations
@@ -87,7 +88,7 @@ def _dwell(model: TemporalModel, tick_env, timeout_ms: int) -> list[Finding]:
         for cid in beh.requires:
             h = spec.constraints[cid].holds
             held += [(cid, n) for n in _positive(h, {"held_for"})]
-            within += [(cid, n) for n in _positive(h, {"within"})]
+            within += [(cid, n) for n in _positive(h, {"within", "earlier"})]
         for c1, h in held:
             for c2, w in within:
                 t1 = dict(durations(h, params))[h]

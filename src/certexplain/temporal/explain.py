@@ -44,6 +44,13 @@ def temporal_facts(env, tick, cids=None) -> dict[str, list[dict]]:
                               "holds_now": seen and t is not None and last == t,
                               "last_held": _num(last), "ago": _num(t - last) if seen and t is not None else None,
                               "window": T[op.index], "known": known})
+            elif op.kind == "earlier":              # the memory before this tick: earlier ticks
+                before = dict(zip(env._cell_names, tick.memory))
+                seen = bool(before[op.cells["seen"].name])
+                last = before[op.cells["last"].name] if seen else None
+                items.append({"operator": "earlier", "condition": show(op.arg), "last_held": _num(last),
+                              "ago": _num(t - last) if seen and t is not None else None,
+                              "window": T[op.index], "known": known})
             else:
                 before = dict(zip(env._cell_names, tick.memory))
                 b = lambda f: before[op.cells[f].name]
@@ -65,10 +72,11 @@ def _sentence(cid: str, f: dict) -> str:
             return (f"{cid}: {f['condition']} has held for {f['held']:g} s, but a reading just "
                     f"before could not be used, so it must hold {f['must']:g} s from {f['since']:g} s")
         return f"{cid}: {f['condition']} has held for {f['held']:g} s of the {f['must']:g} s it must"
-    if f["operator"] == "within":
+    if f["operator"] in ("within", "earlier"):
+        before = " before this tick" if f["operator"] == "earlier" else ""
         if f["last_held"] is None:
-            return f"{cid}: {f['condition']} has not held in the last {f['window']:g} s"
-        return (f"{cid}: {f['condition']} last held at t = {f['last_held']:g} s "
+            return f"{cid}: {f['condition']} has not held{before} in the last {f['window']:g} s"
+        return (f"{cid}: {f['condition']} last held{before} at t = {f['last_held']:g} s "
                 f"({f['ago']:g} s ago; the window is {f['window']:g} s)")
     if f["value"] is None:
         return f"{cid}: the rate of {f['of']} is not known yet (it needs two usable ticks)"

@@ -3,7 +3,7 @@
 A copy of the controller runs on from the tick's memory, the same generated step and the
 same readings, ticking as early as [time] dt allows: every dt_min seconds while what
 counts ticks (previous_decision, rate) settles, and otherwise straight to the next timer
-threshold (a held_for's start + T, a within's last + T), landing on it exactly when
+threshold (a held_for's start + T, a within's or earlier's last + T), landing on it exactly when
 intervals in dt can. Once no threshold lies ahead and the count-driven memory has settled,
 nothing more can change with the readings fixed: the answer is then None (never)."""
 from __future__ import annotations
@@ -14,7 +14,7 @@ LIMIT = 100_000          # simulated ticks at most
 
 
 def durations(env) -> dict[int, float]:
-    """Each operator's T in seconds (held_for / within)."""
+    """Each operator's T in seconds (held_for / within / earlier)."""
     from ..ir.passes.temporal import durations as _d
     params = {p.name: p.value for p in env.original.parameters.values()}
     out = {}
@@ -32,7 +32,7 @@ def thresholds(env, memory: dict, T: dict[int, float]) -> list[float]:
         cell = lambda f: memory[op.cells[f].name]
         if op.kind == "held_for" and cell("run"):
             out.append(_first(cell("start"), T[op.index], strict=False))
-        elif op.kind == "within":
+        elif op.kind in ("within", "earlier"):
             if cell("seen"):
                 out.append(_first(cell("last"), T[op.index], strict=True))
             if cell("unknown"):

@@ -162,7 +162,7 @@ class Intervals(Walker):
     def walk_rate(self, n, a):
         return FULL
 
-    walk_held_for = walk_within = _bool
+    walk_held_for = walk_within = walk_earlier = _bool
 
     walk_lt = walk_le = walk_gt = walk_ge = walk_eq = walk_ne = _bool
     walk_and = walk_or = walk_not = walk_implies = walk_finite = _bool

@@ -1,5 +1,5 @@
-"""Time: `held_for`, `within`, `rate` and `previous_decision` lowered to ordinary IR over the
-controller's memory (docs/time.md).
+"""Time: `held_for`, `within`, `earlier`, `rate` and `previous_decision` lowered to ordinary IR
+over the controller's memory (docs/time.md).
 
 Each operator instance (hash-consed: the same `held_for(C, T)` in two constraints, or in a
 constraint and a claim, is one instance) gets a few memory cells, O(1) per operator:
@@ -8,6 +8,8 @@ constraint and a claim, is one instance) gets a few memory cells, O(1) per opera
                   unknown tick came just before it), unknown (C was unknown at the last tick)
   within(C, T)    seen / last (the last tick C held), unknown / last_unknown (the last tick
                   C could not be read), pending (the last tick's time was unusable)
+  earlier(C, T)   the same cells as within: C at an earlier tick in [t - T, t), i.e. within
+                  without the tick itself (what the memory says before this tick's update)
   rate(x)         valid, value, time (the last usable sample)
   the clock       started, last (the last time that advanced)
   previous_decision
@@ -31,7 +33,8 @@ from ..types import Type
 from ..walk import iter_nodes, post_order, substitute
 from .prepare import Prepare, fold_value
 
-OPS = ("held_for", "within", "rate")
+OPS = ("held_for", "within", "earlier", "rate")
+WINDOWS = ("within", "earlier")           # the operators that remember when C last held
 PREVIOUS = "previous_decision"
 T_MAX = 1e12                  # |t| beyond this (about 31,700 years) is a bad reading of t
 JITTER = 1e-6                 # a tick interval may miss [time] dt by this relative amount
@@ -67,7 +70,7 @@ def durations(node: Node, params: dict) -> list[tuple[Node, float | None]]:
     prep = Prepare(params, fold=True)
     out = []
     for n in iter_nodes(node):
-        if n.op in ("held_for", "within"):
+        if n.op == "held_for" or n.op in WINDOWS:
             d = prep(n.args[1])
             out.append((n, float(d.value) if d.op == "const" and d.type.numeric else None))
     return out
@@ -116,7 +119,7 @@ def _fields(kind: str) -> list[tuple[str, Type, object]]:
     if kind == "held_for":
         return [("run", BOOL, False), ("start", REAL, 0.0), ("tainted", BOOL, False),
                 ("unknown", BOOL, False)]
-    if kind == "within":
+    if kind in WINDOWS:
         return [("seen", BOOL, False), ("last", REAL, 0.0), ("unknown", BOOL, False),
                 ("last_unknown", REAL, 0.0), ("pending", BOOL, False)]
     return [("valid", BOOL, False), ("value", REAL, 0.0), ("time", REAL, 0.0)]
@@ -234,6 +237,14 @@ class Temporal:
             never = Node("add", (op.duration, _ONE), None, REAL)      # margin -1: never held
             age = ite(seen, Node("sub", (t, last), None, REAL), never)
             return disj([c, cmp("le", guard(known, age), op.duration)])
+        if op.kind == "earlier":                # within, but the earlier ticks alone
+            seen, last, unk, lu, pend = (op.cell(f) for f in ("seen", "last", "unknown",
+                                                               "last_unknown", "pending"))
+            clear = conj([neg_bool(pend), disj([neg_bool(unk), cmp(
+                "gt", Node("sub", (t, lu), None, REAL), op.duration)])])
+            never = Node("add", (op.duration, _ONE), None, REAL)
+            age = ite(seen, Node("sub", (t, last), None, REAL), never)
+            return cmp("le", guard(conj([okt, clear]), age), op.duration)
         valid, value, time = (op.cell(f) for f in ("valid", "value", "time"))
         x = c if c.type.kind == "real" else Node("to_real", (c,), None, REAL)
         slope = Node("div", (Node("sub", (x, value), None, REAL),
@@ -271,7 +282,7 @@ class Temporal:
                 out[n["start"].name] = ite(run2, ite(run, s, t), _ZERO)
                 out[n["tainted"].name] = conj([run2, ite(run, tnt, unk)])
                 out[n["unknown"].name] = conj([neg_bool(run2), disj([kt, ku])])
-            elif op.kind == "within":
+            elif op.kind in WINDOWS:
                 seen, lst, unk, lu, pend = (op.cell(f) for f in ("seen", "last", "unknown",
                                                                  "last_unknown", "pending"))
                 kt, ku = op.status("kt"), op.status("ku")
@@ -310,7 +321,7 @@ class Temporal:
                 run, s, tnt, unk = (op.cell(f) for f in ("run", "start", "tainted", "unknown"))
                 parts += stamped(run, s)
                 parts += [implies(neg_bool(run), neg_bool(tnt)), implies(run, neg_bool(unk))]
-            elif op.kind == "within":
+            elif op.kind in WINDOWS:
                 parts += stamped(op.cell("seen"), op.cell("last"))
                 parts += stamped(op.cell("unknown"), op.cell("last_unknown"))
             else:
@@ -391,4 +402,4 @@ def _simplify(n: Node, args: tuple[Node, ...]) -> Node:
 
 
 __all__ = ["Temporal", "Operator", "Cell", "uses_time", "durations", "guard", "instantiate",
-           "OPS", "PREVIOUS", "TIME", "OKT", "OK_T", "MEMORY", "T_MAX", "JITTER"]
+           "OPS", "WINDOWS", "PREVIOUS", "TIME", "OKT", "OK_T", "MEMORY", "T_MAX", "JITTER"]
