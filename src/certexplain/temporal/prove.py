@@ -391,17 +391,30 @@ def tick_robust_obligations(env) -> list:
 
 def search(env, ob, timeout_ms: int):
     """k-induction for one obligation: k = 1.. K_MAX, z3 on the base and step cases apart,
-    then both solvers on the certificate script of the k that proves it."""
+    then both solvers on the certificate script of the k that proves it.
+
+    Each case is asked in exact reals first, which is fast where the float model is not (a
+    rate is a division: nonlinear, and rounded). A run found there is a refutation once the
+    runtime replays it (the run is the evidence, whatever found it); a step case satisfiable
+    there moves on to the next k. Only the float model proves: a k is proved when its base
+    and step cases are unsat in it, and the certificate is that script."""
     from ..verify.prove import PROVED, REFUTED, UNKNOWN, Obligation, Outcome, combine
     from ..verify.solvers import run as run_solvers
     tm = ob.temporal
     model, spec = tm.model, tm.model.spec
     last = None
     for k in range(1, K_MAX + 1):
-        text = script(env, model, tm.claim_of, k, comment(spec, ob.id, ob.claim, k))
+        note = comment(spec, ob.id, ob.claim, k)
+        text = script(env, model, tm.claim_of, k, note)
         ob_k = Obligation(ob.id, ob.kind, ob.claim, text, depth=k,
                           temporal=Temporal(model, tm.claim_of, tm.claim, k, env))
-        base = script(env, model, tm.claim_of, k, comment(spec, ob.id, ob.claim, k), ("base",))
+        fast = run_solvers(("z3",), script(env, model, tm.claim_of, k, note, ("base",), mode="exact"),
+                           timeout_ms)["z3"]
+        ce = ob_k.temporal.confirm(fast.model or {}) if fast.result == "sat" else None
+        if ce is not None:
+            return Outcome(ob_k, REFUTED, {"z3": fast}, ce, True, note="a run found in exact "
+                           "arithmetic, replayed by the runtime to the same verdict")
+        base = script(env, model, tm.claim_of, k, note, ("base",))
         rb = run_solvers(("z3",), base, timeout_ms)["z3"]
         if rb.result == "sat":
             ce = ob_k.temporal.confirm(rb.model or {})
@@ -413,7 +426,11 @@ def search(env, ob, timeout_ms: int):
                            "(float rounding); nothing is claimed")
         if rb.result != "sat" and rb.result != "unsat":
             return Outcome(ob_k, UNKNOWN, {"z3": rb})
-        step = script(env, model, tm.claim_of, k, comment(spec, ob.id, ob.claim, k), ("step",))
+        if k < K_MAX:
+            exact = script(env, model, tm.claim_of, k, note, ("step",), mode="exact")
+            if run_solvers(("z3",), exact, timeout_ms)["z3"].result == "sat":
+                continue                    # not inductive at k even in exact reals: next k
+        step = script(env, model, tm.claim_of, k, note, ("step",))
         rs = run_solvers(("z3",), step, timeout_ms)["z3"]
         last = (ob_k, rs)
         if rs.result == "unsat":
