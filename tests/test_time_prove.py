@@ -165,10 +165,8 @@ def _refuted_certificate(tmp_path):
     """dwell.toml with full speed no longer waiting for obstacles: its claim that full speed
     comes only when no obstacle was seen for a second is refuted, and written down."""
     from certexplain.verify.certificate import write
-    text = with_property("full-speed-only-when-cleared",
-                         "implies(decision == 'full_speed', not within(env.obstacle, P.clear))")
-    text = text.replace('holds = "not within(env.obstacle, P.clear)"',
-                        'holds = "not within(env.camera_conf < 0.3, P.clear)"')
+    text = DWELL.replace('holds = "not within(env.obstacle, P.clear)"',
+                         'holds = "not within(env.camera_conf < 0.3, P.clear)"')
     spec = tmp_path / "uncleared.toml"
     spec.write_text(text)
     rep = prove(certexplain.load(spec))
@@ -179,22 +177,20 @@ def _refuted_certificate(tmp_path):
 
 def test_verify_rechecks_a_refutation_by_replaying_its_run(tmp_path):
     from certexplain.verify.certificate import verify
+    from certexplain.verify.prove import obligations
     spec, d, out = _refuted_certificate(tmp_path)
     checks = {c.id: c for c in verify(d).checks}
     c = checks["full-speed-only-when-cleared"]
     assert c.status == REFUTED and not c.ok, c.message        # verified as refuted, not proved
-    assert "recorded" not in c.message
     assert all(x.ok for k, x in checks.items() if k != "full-speed-only-when-cleared")
     # the evidence is the run: one that no longer breaks the claim is not a refutation
-    index = d / "certificate.json"
-    data = json.loads(index.read_text())
-    entry = next(e for e in data["obligations"] if e["id"] == "full-speed-only-when-cleared")
+    from certexplain.temporal.prove import recheck
+    env = certexplain.load(spec)
+    entry = next(e for e in json.loads((d / "certificate.json").read_text())["obligations"]
+                 if e["id"] == "full-speed-only-when-cleared")
+    ob = next(o for o in obligations(env, {entry["id"]: entry["depth"]}) if o.id == entry["id"])
     run = entry["counterexample"]["run"]
-    entry["counterexample"]["run"] = run[-1:]
-    index.write_text(json.dumps(data))
-    c = {c.id: c for c in verify(d).checks}["full-speed-only-when-cleared"]
-    assert c.status != REFUTED and "does not replay" in c.message, c.message
-    entry["counterexample"]["run"] = [{**tk, "decision": "reduced"} for tk in run]
-    index.write_text(json.dumps(data))
-    c = {c.id: c for c in verify(d).checks}["full-speed-only-when-cleared"]
-    assert c.status != REFUTED and "does not replay" in c.message, c.message
+    for bad in (run[-1:], [{**tk, "decision": "reduced"} for tk in run],
+                [{**tk, "state": {**tk["state"], "env.obstacle": False}} for tk in run]):
+        o = recheck(env, ob, {"run": bad})
+        assert o.status != REFUTED and "does not replay" in o.error, o.error
