@@ -159,3 +159,38 @@ def test_check_finds_a_property_broken_by_a_run(tmp_path):
         "settled-longer", "implies(decision == 'full_speed', held_for(env.camera_conf >= P.conf_min, 0.75))"))
     f = [f for f in env.check().findings if f.check == "property_violated"]
     assert f and f[0].subject == "settled-longer" and len(f[0].details["run"]) >= 3
+
+
+def _refuted_certificate(tmp_path):
+    """dwell.toml with full speed no longer waiting for obstacles: its claim that full speed
+    comes only when no obstacle was seen for a second is refuted, and written down."""
+    from certexplain.verify.certificate import write
+    text = DWELL.replace('holds = "not within(env.obstacle, P.clear)"',
+                         'holds = "not within(env.camera_conf < 0.3, P.clear)"')
+    spec = tmp_path / "uncleared.toml"
+    spec.write_text(text)
+    rep = prove(certexplain.load(spec))
+    out = {o.obligation.id: o for o in rep.outcomes}["full-speed-only-when-cleared"]
+    assert out.status == REFUTED
+    return spec, write(rep, str(spec), tmp_path / "proofs"), out
+
+
+def test_verify_rechecks_a_refutation_by_replaying_its_run(tmp_path):
+    from certexplain.verify.certificate import verify
+    from certexplain.verify.prove import obligations
+    spec, d, out = _refuted_certificate(tmp_path)
+    checks = {c.id: c for c in verify(d).checks}
+    c = checks["full-speed-only-when-cleared"]
+    assert c.status == REFUTED and not c.ok, c.message        # verified as refuted, not proved
+    assert all(x.ok for k, x in checks.items() if k != "full-speed-only-when-cleared")
+    # the evidence is the run: one that no longer breaks the claim is not a refutation
+    from certexplain.temporal.prove import recheck
+    env = certexplain.load(spec)
+    entry = next(e for e in json.loads((d / "certificate.json").read_text())["obligations"]
+                 if e["id"] == "full-speed-only-when-cleared")
+    ob = next(o for o in obligations(env, {entry["id"]: entry["depth"]}) if o.id == entry["id"])
+    run = entry["counterexample"]["run"]
+    for bad in (run[-1:], [{**tk, "decision": "reduced"} for tk in run],
+                [{**tk, "state": {**tk["state"], "env.obstacle": False}} for tk in run]):
+        o = recheck(env, ob, {"run": bad})
+        assert o.status != REFUTED and "does not replay" in o.error, o.error
