@@ -148,6 +148,83 @@ def hand_batch(c, mw=20):
     return np.where(full, "full", np.where(slow, "slow", "stop"))
 
 
+def ssm(humans: int) -> Envelope:
+    text = (ROOT / "specs" / "ssm_multi_human.toml").read_text().replace("max = 6", f"max = {humans}", 1)
+    return Envelope(load_text(text, "ssm_multi_human.toml"))
+
+
+def site(workers: int, forklifts: int) -> Envelope:
+    text = (ROOT / "specs" / "construction-crowd.toml").read_text()
+    text = text.replace("max = 2", f"max = {forklifts}", 1).replace("max = 4", f"max = {workers}", 1)
+    return Envelope(load_text(text, "construction-crowd.toml"))
+
+
+def ssm_columns(n, mh, seed):
+    rng = np.random.default_rng(seed)
+    rx, ry = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
+    ch = rng.integers(0, mh + 1, n)
+    pad = np.arange(mh)[None, :] >= ch[:, None]
+    hx = np.clip(rx[:, None] + rng.uniform(-7, 7, (n, mh)), -10, 10)
+    hy = np.clip(ry[:, None] + rng.uniform(-7, 7, (n, mh)), -10, 10)
+    hs = rng.uniform(0, 2.5, (n, mh))
+    for a in (hx, hy, hs):
+        a[pad] = np.nan
+    return {"robot.x": rx, "robot.y": ry, "robot.speed": rng.uniform(0, 1.8, n), "humans": ch,
+            "humans.x": hx, "humans.y": hy, "humans.speed": hs}
+
+
+def hand_ssm_batch(c, mh):
+    """ISO/TS 15066 SSM over every human present, in hand-written numpy (fail-safe masks
+    included): S_p(h) = v_h (T_r + T_s) + C + Z_d + Z_r + faster(h) + v T_r + v^2 / (2 a_s)."""
+    rx, ry, v, ch = c["robot.x"], c["robot.y"], c["robot.speed"], c["humans"]
+    hx, hy, hs = c["humans.x"], c["humans.y"], c["humans.speed"]
+    here = np.arange(mh)[None, :] < ch[:, None]
+    sep = np.sqrt((hx - rx[:, None]) ** 2 + (hy - ry[:, None]) ** 2)
+    base = 0.9980000000000001 + np.maximum(hs - 1.6, 0.0) * 0.4
+    vr = np.minimum(v, 0.25)
+    full = np.where(here, sep - (base + (v * 0.1)[:, None] + (v * v / 10.0)[:, None]), np.inf).min(axis=1)
+    red = np.where(here, sep - (base + (vr * 0.1)[:, None] + (vr * vr / 10.0)[:, None]), np.inf).min(axis=1)
+    okv = (v >= 0) & (v <= 2)
+    ok = (np.abs(rx) <= 10) & (np.abs(ry) <= 10) & okv & (ch >= 0) & (ch <= mh) & (
+        (np.abs(hx) <= 10) & (np.abs(hy) <= 10) & (hs >= 0) & (hs <= 3) | ~here).all(axis=1)
+    full, red = np.where(ok, full, -np.inf), np.where(ok, red, -np.inf)
+    limit = np.where(okv, 1.5 - v, -np.inf)
+    return np.where((full >= 0) & (limit >= 0), "full_speed",
+                    np.where(red >= 0, "reduced_speed", "protective_stop"))
+
+
+def site_columns(n, mw, mf, seed):
+    rng = np.random.default_rng(seed)
+    c = columns(n, mw, mf, seed)
+    c["forklifts"] = rng.integers(0, mf + 1, n)
+    c["env.visibility"] = rng.uniform(0.2, 1.0, n)
+    c["robot.speed"] = np.zeros(n)
+    return c
+
+
+def hand_site_batch(c, mw):
+    """The construction site with everyone on it, in hand-written numpy (Euclidean)."""
+    rx, ry, vis = c["robot.x"], c["robot.y"], c["env.visibility"]
+    wx, wy, fx, fy = c["workers.x"], c["workers.y"], c["forklifts.x"], c["forklifts.y"]
+    here = np.arange(mw)[None, :] < c["workers"][:, None]
+    there = np.arange(fx.shape[1])[None, :] < c["forklifts"][:, None]
+    sep = np.sqrt((wx - rx[:, None]) ** 2 + (wy - ry[:, None]) ** 2)
+    prox = np.where(here, sep, np.inf).min(axis=1) - 1.5
+    d = np.sqrt((wx[:, :, None] - fx[:, None, :]) ** 2 + (wy[:, :, None] - fy[:, None, :]) ** 2) - 2.0
+    m = np.maximum(d, np.where(c["forklifts.moving"], -1.0, 1.0)[:, None, :])
+    room = np.where(here[:, :, None] & there[:, None, :], m, np.inf).min(axis=(1, 2))
+    inside = lambda a: (a >= -30) & (a <= 30)
+    okw = inside(rx) & inside(ry) & (c["workers"] <= mw) & (inside(wx) & inside(wy) | ~here).all(axis=1)
+    okf = (c["forklifts"] <= fx.shape[1]) & (inside(fx) & inside(fy) | ~there).all(axis=1)
+    okv = (vis >= 0) & (vis <= 1)
+    prox = np.where(okw, prox, -np.inf)
+    room = np.where(okw & okf, room, -np.inf)
+    vis_ok, slow_ok = okv & (vis >= 0.6), okv & (vis >= 0.4)
+    near = prox >= 0
+    return np.where(near & vis_ok & (room >= 0), "continue",
+                    np.where(near & slow_ok, "slow", np.where(near, "pause", "stop")))
+
+
 def best_of(fn, repeat=5):
     best = math.inf
     for _ in range(repeat):
@@ -179,6 +256,16 @@ def main() -> None:
     b_hand = best_of(lambda: hand_batch(cols), 3)
     print(f"decide_batch 100,000 (20 + 5)      certexplain {b_ours * 1e3:8.1f} ms   hand-written numpy "
           f"{b_hand * 1e3:8.1f} ms   ratio {b_ours / b_hand:5.2f}x   (target <= 2x)")
+    for label, e, c, hand in (
+            ("SSM, 20 humans (Euclidean)", ssm(20), ssm_columns(100_000, 20, 3),
+             lambda c: hand_ssm_batch(c, 20)),
+            ("site, 20 + 5 (Euclidean)", site(20, 5), site_columns(100_000, 20, 5, 4),
+             lambda c: hand_site_batch(c, 20))):
+        assert (e.decide_batch(c).behaviour == hand(c)).all(), label
+        b_ours = best_of(lambda: e.decide_batch(c), 3)
+        b_hand = best_of(lambda: hand(c), 3)
+        print(f"decide_batch 100,000 {label:<14}certexplain {b_ours * 1e3:8.1f} ms   hand-written numpy "
+              f"{b_hand * 1e3:8.1f} ms   ratio {b_ours / b_hand:5.2f}x   (target <= 2x)")
 
     five = crowd(8, 4)
     s = {"robot.x": 0.0, "robot.y": 0.0, "forklifts": [],

@@ -25,12 +25,13 @@ a quantifier reduces its axis with the presence mask (all: every present member,
 from __future__ import annotations
 
 import math
+import re
 from typing import Callable
 
 import numpy as np
 
 from ..errors import StateError
-from ..ir import QUANTIFIERS, Node, fields, free_binders, margin, variables
+from ..ir import QUANTIFIERS, TRUE, Node, conj, fields, free_binders, implies, margin, variables
 from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
 from ..ir.passes.intervals import may_overflow
@@ -67,6 +68,8 @@ class _Batch:
         self.fin: dict[Node, tuple[str, ...]] = {}    # finiteness masks a node still owes
         self.free: dict = {}
         self.enum_masks: dict[Node, str] = {}
+        self.fuse_parent: dict[Node, Node] = {}       # inner quantifier -> the outer one
+        self.deferred: set[Node] = set()
 
     def temp(self) -> str:
         self.count += 1
@@ -111,11 +114,34 @@ class _Batch:
             self.lifted[key] = t
         return self.lifted[key]
 
+    def defer(self, q: Node) -> bool:
+        """Whether q, the only argument of a quantifier of the same kind (min of min, all of
+        all), is left to that one: both reduce in one pass over their axes together (min
+        over the present pairs is the min over members of the min over the inner members,
+        +inf where none). Only where neither level owes a finiteness mask."""
+        outer = self.fuse_parent.get(q)
+        if outer is None or self.fin.get(q.args[0]):
+            return False
+        iv = self.lowering.intervals.walk
+        if q.op in ("qmin", "qmax") and any(may_overflow(iv(x)) or _may_be_nan(x, iv)
+                                            for x in (q.args[0], q)):
+            return False
+        return True
+
     def quantify(self, q: Node) -> str:
-        """Reduce the body along the member name's axis, with the presence mask."""
-        body = q.args[0]
-        j = self.axes[q.value]
-        P = self.presence(q.value)
+        """Reduce the body along the member name's axis, with the presence mask (and the
+        axes of the same-kind quantifiers fused into it)."""
+        body, pairs = q.args[0], [q.value]
+        while body in self.deferred:
+            pairs.append(body.value)
+            body = body.args[0]
+        if len(pairs) == 1:
+            j = self.axes[q.value]
+            P = self.presence(q.value)
+        else:
+            j = "(" + ", ".join(str(self.axes[p]) for p in pairs) + ")"
+            P = self.temp()
+            self.lines.append(f"    {P} = {' & '.join(self.presence(p) for p in pairs)}")
         b = self.lift(body)
         t = self.temp()
         op = q.op
@@ -134,7 +160,9 @@ class _Batch:
         owed = list(self.fin.get(body, ()))
         iv = self.lowering.intervals.walk
         if op in ("qmin", "qmax") and (may_overflow(iv(body)) or _may_be_nan(body, iv)):
-            owed.append(f"_isfinite({b})")        # the runtime checks each member it absorbs
+            # the runtime checks each member it absorbs, but not a min / max over no
+            # members (+-inf by definition, e.g. an inner `all` over no forklifts)
+            owed.append(f"({b} == {b})" if may_be_infinite(body) else f"_isfinite({b})")
         if owed:
             f = self.temp()
             self.lines.append(f"    {f} = _all(({' & '.join(owed)}) | ~{P}, axis={j}, keepdims=True)")
@@ -190,6 +218,9 @@ class _Batch:
                 self.member.add(n)
                 continue
             if n.op in QUANTIFIERS:
+                if self.defer(n):
+                    self.deferred.add(n)
+                    continue
                 self.names[n] = self.quantify(n)
                 continue
             test = self.enum_test(n)
@@ -251,6 +282,7 @@ class _Batch:
             for x in post_order([m, low.defined(m)]):
                 if x.op in QUANTIFIERS and x.value not in self.axes:
                     self.axes[x.value] = len(self.axes) + 1
+        self.fuse_parent = _fusable([r for m in margins.values() for r in (m, low.defined(m))])
         for c, k in self.colls.items():
             fs = ", ".join(f"y{k}_{f}" for f in colls[c].fields)
             oks = ", ".join(f"oky{k}_{f}" for f in colls[c].fields)
@@ -267,7 +299,7 @@ class _Batch:
             reads = [f"ok{self.index[v]}" for v in sorted(c.variables, key=self.index.__getitem__)]
             reads += [f"okc{self.colls[x]}" for x in sorted(c.collections) if x in self.colls]
             reads += [f"oky{self.colls[x]}_{f}" for x, f in sorted(c.members) if x in self.colls]
-            d = low.defined(m)
+            d = _drop_nonneg(low.defined(m), iv)
             if d.op != "const":
                 reads.append(self.value(d))
             elif d.value is False:
@@ -283,7 +315,7 @@ class _Batch:
             else:
                 self.lines.append(f"    m{k} = _full(n, {mname})")
             outs.append(f"m{k}")
-        self.lines[body_start:] = ["    " + line for line in self.lines[body_start:]]
+        self.lines[body_start:] = ["    " + line for line in _free(self.lines[body_start:])]
         oks = [f"{v!r}: ok{i}" for v, i in self.index.items()]
         for c, k in self.colls.items():
             oks.append(f"{c!r}: okc{k}")
@@ -306,6 +338,44 @@ class _Batch:
         return ns["evaluate"], source
 
 
+_TEMP = re.compile(r"\bt\d+\b")
+_QUOTED = re.compile(r"'[^']*'")
+
+
+def _free(lines: list[str]) -> list[str]:
+    """`del` each temporary after the line that last reads it: a (n, W, F) intermediate
+    held to the end costs fresh memory (page faults) for every later one."""
+    last: dict[str, int] = {}
+    for i, line in enumerate(lines):
+        for name in _TEMP.findall(_QUOTED.sub("", line)):
+            last[name] = i
+    dead: dict[int, list[str]] = {}
+    for name, i in last.items():
+        dead.setdefault(i, []).append(name)
+    out = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        if i in dead:
+            out.append(f"    del {', '.join(sorted(dead[i], key=lambda t: int(t[1:])))}")
+    return out
+
+
+def _fusable(roots: list[Node]) -> dict[Node, Node]:
+    """inner -> outer for each quantifier whose only parent (over all roots) is a quantifier
+    of the same kind (all, any, min, max) over another member name."""
+    parents: dict[Node, set[Node]] = {}
+    for n in post_order(roots):
+        for a in n.args:
+            parents.setdefault(a, set()).add(n)
+    out = {}
+    for n, ps in parents.items():
+        if n.op in ("all", "any", "qmin", "qmax") and len(ps) == 1 and n not in roots:
+            (p,) = ps
+            if p.op == n.op and p.value != n.value:
+                out[n] = p
+    return out
+
+
 def _hoist(root: Node, iv) -> Node:
     """min / max over members of `a - c` (or `a + c`, c a finite constant, no overflow) as
     min / max of `a`, shifted once: equal in float64, as rounding is monotone, and a margin
@@ -325,6 +395,47 @@ def _hoist(root: Node, iv) -> Node:
     return memo[root]
 
 
+def _nonneg(n: Node, iv) -> bool:
+    """Whether n is >= 0 (or NaN) wherever it is computed: a square, a sum or product of
+    such, ... (the enclosures round a sum of zeros outward, so `x*x + y*y` reads as
+    possibly negative there)."""
+    memo: dict[Node, bool] = {}
+    for m in post_order([n]):
+        r = iv(m) if m.type.numeric else None
+        if r is not None and r[0] >= 0:
+            memo[m] = True
+        elif m.op in ("sqrt", "abs") or (m.op == "mul" and m.args[0] is m.args[1]):
+            memo[m] = True
+        elif m.op in ("add", "mul", "div", "min"):
+            memo[m] = all(memo[a] for a in m.args)
+        elif m.op == "max":
+            memo[m] = any(memo[a] for a in m.args)
+        else:
+            memo[m] = False
+    return memo[n]
+
+
+def _drop_nonneg(d: Node, iv) -> Node:
+    """A definedness condition without its `x >= 0` parts (a sqrt's) where x is never
+    negative; every other part (a division's, a finiteness guard) stays."""
+    memo: dict[Node, Node] = {}
+    for n in post_order([d]):
+        if n.op == "ge" and n.args[1].op == "const" and n.args[1].value == 0 \
+                and _nonneg(n.args[0], iv):
+            memo[n] = TRUE
+        elif n.op == "and":
+            memo[n] = conj([memo[a] for a in n.args])
+        elif n.op == "all":
+            b = memo[n.args[0]]
+            memo[n] = TRUE if b is TRUE else (n if b is n.args[0] else Node("all", (b,), n.value, n.type))
+        elif n.op == "implies":
+            a, b = n.args
+            memo[n] = implies(a, memo[b]) if memo[b] is not b else n
+        else:
+            memo[n] = n
+    return memo[d]
+
+
 def _may_be_nan(m: Node, iv) -> bool:
     """Whether some operation under m may yield NaN or inf in numpy (where the runtime
     would raise or overflow): a division whose denominator may be 0, a sqrt of a value
@@ -336,7 +447,7 @@ def _may_be_nan(m: Node, iv) -> bool:
                 return True
         elif n.op == "sqrt":
             r = iv(n.args[0])
-            if r is None or r[0] < 0:
+            if (r is None or r[0] < 0) and not _nonneg(n.args[0], iv):
                 return True
         if n.type.numeric and may_overflow(iv(n)):
             return True
