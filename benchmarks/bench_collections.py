@@ -159,6 +159,55 @@ def site(workers: int, forklifts: int) -> Envelope:
     return Envelope(load_text(text, "construction-crowd.toml"))
 
 
+def _in(v, lo, hi) -> bool:
+    return (v.__class__ is float or v.__class__ is int) and lo <= v <= hi
+
+
+def hand_ssm_decide(s, mh=20):
+    """ISO/TS 15066 SSM over every human present, by hand over the member list."""
+    rx, ry, v, hs = s.get("robot.x"), s.get("robot.y"), s.get("robot.speed"), s.get("humans")
+    okv = _in(v, 0, 2)
+    ok = okv and _in(rx, -10, 10) and _in(ry, -10, 10) and hs.__class__ is list and len(hs) <= mh
+    if ok:
+        ids = set()
+        for h in hs:
+            if h.__class__ is not dict or not (_in(h.get("x"), -10, 10) and _in(h.get("y"), -10, 10)
+                                               and _in(h.get("speed"), 0, 3)):
+                ok = False
+                break
+            i = h.get("id")
+            if i is not None:
+                if i in ids:
+                    ok = False
+                    break
+                ids.add(i)
+    full = red = NINF
+    if ok:
+        vr = min(v, 0.25)
+        full = red = math.inf
+        for h in hs:
+            sep = math.sqrt((h["x"] - rx) ** 2 + (h["y"] - ry) ** 2)
+            base = 0.9980000000000001 + max(h["speed"] - 1.6, 0.0) * 0.4
+            full = min(full, sep - (base + v * 0.1 + v * v / 10.0))
+            red = min(red, sep - (base + vr * 0.1 + vr * vr / 10.0))
+    limit = 1.5 - v if okv else NINF
+    if full >= 0 and limit >= 0:
+        return "full_speed"
+    return "reduced_speed" if red >= 0 else "protective_stop"
+
+
+def ssm_states(n, mh, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        rx, ry = rng.uniform(-3, 3, 2).tolist()
+        hs = [{"id": f"h{i}", "x": float(np.clip(rx + rng.uniform(-7, 7), -10, 10)),
+               "y": float(np.clip(ry + rng.uniform(-7, 7), -10, 10)), "speed": float(rng.uniform(0, 2.5))}
+              for i in range(int(rng.integers(mh // 2, mh + 1)))]
+        out.append({"robot.x": rx, "robot.y": ry, "robot.speed": float(rng.uniform(0, 1.8)), "humans": hs})
+    return out
+
+
 def ssm_columns(n, mh, seed):
     rng = np.random.default_rng(seed)
     rx, ry = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
@@ -248,6 +297,13 @@ def main() -> None:
     ours = best_of(lambda: [env.decide(s) for s in ss]) / len(ss)
     hand = best_of(lambda: [hand_decide(s) for s in ss]) / len(ss)
     print(f"decide, 20 workers + 5 forklifts   certexplain {ours * 1e6:8.1f} us   hand-written loop "
+          f"{hand * 1e6:8.1f} us   ratio {ours / hand:5.2f}x   (target <= 2x)")
+    e, hs = ssm(20), ssm_states(1000, 20, seed=5)
+    for s in hs:
+        assert e.decide(s).behaviour == hand_ssm_decide(s)
+    ours = best_of(lambda: [e.decide(s) for s in hs]) / len(hs)
+    hand = best_of(lambda: [hand_ssm_decide(s) for s in hs]) / len(hs)
+    print(f"decide, SSM 20 humans (Euclidean)  certexplain {ours * 1e6:8.1f} us   hand-written loop "
           f"{hand * 1e6:8.1f} us   ratio {ours / hand:5.2f}x   (target <= 2x)")
 
     cols = columns(100_000, 20, 5, seed=2)
