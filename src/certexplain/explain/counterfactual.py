@@ -171,8 +171,14 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                 best, optimistic = seed, tight
             else:
                 optimistic = False
+    lower = Fraction(0)
+    if not prob.linear and count_proved:       # over members: a bound proved part by part
+        from .separate import separated_bound
+        got = separated_bound(prob, search, best, count, deadline)
+        if got is not None:
+            best, lower = got
     best_cost = prob.cost_of(best)
-    lower, proven = Fraction(0), count_proved
+    proven = count_proved
     while proven:
         tol = tolerance(best_cost)
         if best_cost - lower <= tol / 2:
