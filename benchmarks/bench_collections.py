@@ -1,12 +1,17 @@
 """Collections benchmarks, measured side by side in one run (issue 9).
 
 1. `decide` with 20 workers and 5 forklifts vs a hand-written Python loop over the same
-   members (same fail-safe validation, margins, fallback chain);  target: <= 2x.
+   members (same fail-safe validation, margins, fallback chain);  target: <= 2x.  Also
+   the multi-human SSM spec with 20 humans.
 2. `decide_batch` (padded member columns, presence from the count) vs hand-written numpy
-   on the same columns;  target: <= 2x.
+   on the same columns;  target: <= 2x.  Three envelopes: the linear crowd cell, the
+   multi-human SSM spec with 20 humans, the construction site with 20 workers and 5
+   forklifts (Euclidean, a nested worker x forklift quantifier).
 3. A counterfactual moving two of five workers, proved optimal (l1, linear crowd cell),
-   vs the closed-form optimum;  target: <= 1 s.  The Euclidean multi-human SSM spec is
-   timed too (nonlinear: see docs/collections.md).
+   vs the closed-form optimum;  target: <= 1 s.  The same with Euclidean distances, l1 and
+   l2: the multi-human SSM spec (the robot's speed shared by every human) and the site
+   with five workers (vs the closed form: radial exits, one-axis exits), proved part by
+   part (explain/separate.py); the first call, then the best of three.
 4. `prove` of a 6-worker envelope (specs/ssm_multi_human.toml, max = 6);  target: <= 60 s.
 5. How `check` and `prove` grow with max = 1, 2, 4, 8 (the crowd cell), as ratios to max 1.
 
@@ -335,9 +340,21 @@ def main() -> None:
     h = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.2,
          "humans": [{"id": f"h{i}", "x": x, "y": y, "speed": 0.0} for i, (x, y) in
                     enumerate([(0.6, 0.3), (-0.5, 0.6), (4, 4), (-5, 2), (3, -6)], 1)]}
-    a, t = timed(lambda: ssm.counterfactual(h, "full_speed", timeout=5))
-    print(f"counterfactual, SSM 2 of 5 humans  {t * 1e3:8.0f} ms   {a.status}, cost {a.cost:.5f}, "
-          f"lower bound {a.lower_bound}   (Euclidean: nonlinear)")
+    pts = [(0.7, 0.3), (-0.4, 0.9), (6.0, 1.0), (-7.0, 2.0), (3.0, -5.0)]
+    w = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.5, "env.visibility": 0.9, "forklifts": [],
+         "workers": [{"id": f"w{i}", "x": x, "y": y} for i, (x, y) in enumerate(pts, 1)]}
+    exits = {"l2": math.sqrt(sum(max(0.0, 1.5 - math.hypot(x, y)) ** 2 for x, y in pts)),
+             "l1": sum(min(math.sqrt(max(0.0, 2.25 - y * y)) - abs(x), math.sqrt(max(0.0, 2.25 - x * x)) - abs(y))
+                       for x, y in pts if math.hypot(x, y) < 1.5)}
+    for label, e, s, target, metrics in (("SSM 2 of 5 humans", ssm, h, "full_speed", ("l1", "l2")),
+                                         ("site 2 of 5 workers", site(5, 2), w, "continue", ("l1", "l2"))):
+        for metric in metrics:
+            a, t = timed(lambda: e.counterfactual(s, target, metric=metric, timeout=5))
+            warm = best_of(lambda: e.counterfactual(s, target, metric=metric, timeout=5), 3)
+            closed = f", closed form {exits[metric]:.5f}" if e is not ssm else ""
+            lb = "none" if a.lower_bound is None else f"{a.lower_bound:.5f}"
+            print(f"counterfactual, {label} {metric}  {t * 1e3:6.0f} ms (then {warm * 1e3:4.0f} ms)   "
+                  f"{a.status}, cost {a.cost:.5f}, lower bound {lb}{closed}   (Euclidean; target <= 1 s)")
 
     r, t = timed(lambda: prove(ssm, timeout_ms=60000))
     n = sum(o.status == "proved" for o in r.outcomes)
