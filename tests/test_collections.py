@@ -298,6 +298,43 @@ def test_what_if_a_member_steps_back_moves_that_member(tmp_path, capsys, questio
     assert env.decide(CROWD_SITE).behaviour == "stop"
 
 
+@pytest.mark.parametrize("question, moved, distance", [
+    ("what if ana were 3 m away?", "ana", 3.0),                     # by id
+    ("what if the worker by the forklift were 2.5 m away?", "ben", 2.5),
+    ("what if she were 2 m from you?", "ana", 2.0),                 # the binding member
+])
+def test_what_if_a_member_were_some_metres_away_moves_that_member_radially(
+        tmp_path, capsys, question, moved, distance):
+    a = _ask_site(tmp_path, capsys, question)
+    assert a["intent"] == "what_if"
+    assert {k.split("]")[0] + "]" for k in a["changes"]} == {f"workers[{moved}]"}
+    m = next(w for w in CROWD_SITE["workers"] if w["id"] == moved)
+    after = {k.rsplit(".", 1)[1]: v["to"] for k, v in a["changes"].items()}
+    x, y = after.get("x", m["x"]), after.get("y", m["y"])
+    assert math.hypot(x, y) == pytest.approx(distance, abs=1e-6)
+    assert x * m["y"] - y * m["x"] == pytest.approx(0.0, abs=1e-9)   # along its bearing
+    env = certexplain.load(SPECS / "construction-crowd.toml")
+    moved_state = {**CROWD_SITE, "workers": [{**w, "x": x, "y": y} if w["id"] == moved else w
+                                             for w in CROWD_SITE["workers"]]}
+    assert env.decide(moved_state).behaviour == "stop"          # the other one is still close
+    assert "I would stay in protective stop mode" in a["answer"] and not a["feasible"]
+
+
+def test_what_if_the_only_close_worker_were_away_lets_the_robot_go(tmp_path, capsys):
+    alone = {**CROWD_SITE, "workers": [CROWD_SITE["workers"][0], CROWD_SITE["workers"][2]],
+             "forklifts": []}
+    a = _ask_site(tmp_path, capsys, "what if ana were 3 m away?", alone)
+    assert a["changes"] == {"workers[ana].x": {"from": 1.0, "to": 3.0}}
+    env = certexplain.load(SPECS / "construction-crowd.toml")
+    there = {**alone, "workers": [{"id": "ana", "x": 3.0, "y": 0.0}, alone["workers"][1]]}
+    assert env.decide(there).behaviour == "continue"
+    assert a["feasible"] and "switch from protective stop to full speed" in a["answer"]
+    a = _ask_site(tmp_path, capsys, "what if the worker were 3 m away?", alone)
+    assert a["answer"] == "Which one do you mean: ana or cai?"
+    a = _ask_site(tmp_path, capsys, "what if ana were 100 m away?", alone)
+    assert "outside its range" in a["answer"] and not a.get("changes")
+
+
 def test_the_worker_is_ambiguous_when_several_are_present(tmp_path, capsys):
     a = _ask_site(tmp_path, capsys, "what if the worker steps back?")
     assert a["answer"] == "Which one do you mean: ana, ben or cai?"

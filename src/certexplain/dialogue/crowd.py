@@ -38,13 +38,14 @@ def who_words(voice, a: Answer) -> str:
     return f"{names}: {says[first]}; so I {voice.past(a.behaviour)}."
 
 
-# "what if the worker by the forklift steps back?" ------------------------------------------
+# "what if the worker by the forklift steps back?", "what if ana were 3 m away?" -------------
 _PRONOUNS = {"she", "her", "he", "him", "they", "them"}
 
 
 def member_moves(s, q, rec: dict, steps):
     """When a step's action moves a member of a collection (`move = "workers"` in the
-    lexicon): which member, and the lexicon and flat state to move it in. The member is the
+    lexicon), or a step sets the distance of the point such an action moves ("what if ana
+    were 3 m away?"): which member, and the lexicon and flat state to move it in. The member is the
     one named by id, else the one nearest a member of another collection the question names
     ("the worker by the forklift"), else the binding member for "her" / "him", else the only
     one present; several candidates left is a question back. None when no member moves;
@@ -59,6 +60,10 @@ def member_moves(s, q, rec: dict, steps):
     colls = env.spec.collections
     moving = {st.action for st in steps if st.action is not None and lex.actions[st.action].move is not None
               and lex.actions[st.action].move[0].split("[", 1)[0] in colls}
+    if any(st.var == "distance" for st in steps):       # "if ana were 3 m away": the mover's point
+        mover = next((aid for aid, a in lex.actions.items() if a.move is not None), None)
+        if mover is not None and lex.actions[mover].move[0].split("[", 1)[0] in colls:
+            moving.add(mover)
     if not moving or env.spec.layout is not None:
         return None
     state = rec["state"]
