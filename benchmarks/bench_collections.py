@@ -336,7 +336,7 @@ def main() -> None:
     moved = sorted({k.split("]")[0] + "]" for k in a.changes})
     print(f"counterfactual, 2 of 5 workers     {t * 1e3:8.0f} ms   {a.status}, cost {a.cost:.5f} "
           f"(closed form 0.70000, lower bound {a.lower_bound:.5f}), moves {', '.join(moved)}   (target <= 1 s)")
-    ssm = certexplain.load(ROOT / "specs" / "ssm_multi_human.toml")
+    multi = certexplain.load(ROOT / "specs" / "ssm_multi_human.toml")
     h = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.2,
          "humans": [{"id": f"h{i}", "x": x, "y": y, "speed": 0.0} for i, (x, y) in
                     enumerate([(0.6, 0.3), (-0.5, 0.6), (4, 4), (-5, 2), (3, -6)], 1)]}
@@ -346,17 +346,17 @@ def main() -> None:
     exits = {"l2": math.sqrt(sum(max(0.0, 1.5 - math.hypot(x, y)) ** 2 for x, y in pts)),
              "l1": sum(min(math.sqrt(max(0.0, 2.25 - y * y)) - abs(x), math.sqrt(max(0.0, 2.25 - x * x)) - abs(y))
                        for x, y in pts if math.hypot(x, y) < 1.5)}
-    for label, e, s, target, metrics in (("SSM 2 of 5 humans", ssm, h, "full_speed", ("l1", "l2")),
+    for label, e, s, target, metrics in (("SSM 2 of 5 humans", multi, h, "full_speed", ("l1", "l2")),
                                          ("site 2 of 5 workers", site(5, 2), w, "continue", ("l1", "l2"))):
         for metric in metrics:
             a, t = timed(lambda: e.counterfactual(s, target, metric=metric, timeout=5))
             warm = best_of(lambda: e.counterfactual(s, target, metric=metric, timeout=5), 3)
-            closed = f", closed form {exits[metric]:.5f}" if e is not ssm else ""
+            closed = f", closed form {exits[metric]:.5f}" if e is not multi else ""
             lb = "none" if a.lower_bound is None else f"{a.lower_bound:.5f}"
             print(f"counterfactual, {label} {metric}  {t * 1e3:6.0f} ms (then {warm * 1e3:4.0f} ms)   "
                   f"{a.status}, cost {a.cost:.5f}, lower bound {lb}{closed}   (Euclidean; target <= 1 s)")
 
-    r, t = timed(lambda: prove(ssm, timeout_ms=60000))
+    r, t = timed(lambda: prove(multi, timeout_ms=60000))
     n = sum(o.status == "proved" for o in r.outcomes)
     print(f"prove ssm_multi_human (max 6)      {t:8.1f} s    {n}/{len(r.outcomes)} proved   (target <= 60 s)")
 

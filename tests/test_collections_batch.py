@@ -160,3 +160,43 @@ def test_the_generated_code_fuses_and_frees():
     src = env._batch.source
     assert "axis=(1, 2)" in src and "del " in src
     assert ">= 0.0" not in src                          # no sqrt guard on a sum of squares
+
+
+HOISTED = """
+[envelope]
+id = "hoisted"
+version = "1"
+[state.robot]
+v = { type = "real", range = [0, 2] }
+[collections.workers]
+max = 3
+[collections.workers.vars]
+x = { type = "real", range = [0, 10] }
+[constraints.reach]
+holds = "all(w.x >= 1 / robot.v for w in workers)"
+[constraints.speed]
+holds = "all(w.x >= robot.v * robot.v + 1 for w in workers)"
+[behaviours]
+go = { requires = ["reach", "speed"], fallback = "stop" }
+stop = { requires = [], terminal = true }
+[policy]
+nominal = "go"
+"""
+
+
+def test_loop_invariants_are_computed_once_and_only_when_they_cannot_fail():
+    """The runtime computes `robot.v * robot.v + 1` once, before the loop over workers; it
+    leaves `1 / robot.v` in the loop: with no workers nothing is divided (the constraint
+    holds), with one a division by zero violates it."""
+    env = certexplain.Envelope(load_text(HOISTED, "hoisted.toml"))
+    src = env.source
+    first = src.index(" in q0_0:")
+    second = src.index(" in q0_0:", first + 1)
+    assert first < src.index("/ v0") < second                  # in the first loop
+    assert first < src.index("v0 * v0") < second               # before the second
+    none = env.decide({"robot.v": 0.0, "workers": []})
+    assert none.behaviour == "go" and none.margins["reach"] == math.inf
+    one = env.decide({"robot.v": 0.0, "workers": [{"x": 5.0}]})
+    assert one.margins["reach"] == -math.inf and one.margins["speed"] == 4.0
+    assert_rows_agree(env, random_rows(env, 200, seed=13) + [
+        {"robot.v": 0.0, "workers": []}, {"robot.v": 0.0, "workers": [{"x": 5.0}]}])

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from ..ir import QUANTIFIERS, Node, fields, margin, variables
+from ..ir import QUANTIFIERS, TRUE, Node, fields, margin, post_order, variables
 from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
 from ..ir.passes.intervals import may_overflow
@@ -64,8 +64,10 @@ class _Codegen:
 
     def __init__(self, locals_: dict[str, str], guarded: Callable[[Node], bool], lazy: bool,
                  literal: Callable[[Node], str] = lambda n: repr(n.value),
-                 columns: dict | None = None, sizes: dict | None = None):
+                 columns: dict | None = None, sizes: dict | None = None,
+                 hoist: Callable[[Node], bool] | None = None):
         self.locals, self.guarded, self.lazy, self.literal = locals_, guarded, lazy, literal
+        self.hoist = hoist                    # a loop-invariant subterm that cannot fail
         self.columns = columns or {}          # (collection, field) -> the column list's name
         self.sizes = sizes or {}              # collection -> the name of its member count
         self.lines: list[str] = []
@@ -121,6 +123,10 @@ class _Codegen:
         mine = sorted({m for m in _nodes(body) if m.op == "field" and m.value[:2] == n.value},
                       key=lambda m: m.value[2])
         init = _INIT.get(op) or ("0" if n.type.kind == "int" else "0.0")
+        if self.hoist is not None:
+            for r in self._invariants(body, n.value):
+                if r not in avail and self.hoist(r):
+                    self.value(r, avail, ind)
         self.lines.append(f"{ind}{t} = {init}")
         inner = dict(avail)
         names = []
@@ -143,6 +149,27 @@ class _Codegen:
         if len(self.lines) == start:
             self.lines.append(ind + "    pass")
         return t
+
+    def _invariants(self, body: Node, pair) -> list[Node]:
+        """The largest subterms the loop evaluates for every member that read no field of
+        its member name (nor a quantifier): computed once, before the loop, when they
+        cannot fail (with no members the loop computes nothing)."""
+        varies: dict[Node, bool] = {}
+        for m in post_order([body]):
+            varies[m] = (m.op == "field" and m.value[:2] == pair) or m.op in QUANTIFIERS \
+                or any(varies[a] for a in m.args)
+        out, stack, seen = [], [body], set()
+        while stack:
+            m = stack.pop()
+            if m in seen:
+                continue
+            seen.add(m)
+            if not varies[m]:
+                if m.args:
+                    out.append(m)
+            elif m.op not in QUANTIFIERS:
+                stack.extend(self.strict_args(m))
+        return out
 
     def emit(self, n: Node, avail: dict[Node, str], ind: str) -> str:
         if n.op in QUANTIFIERS:
@@ -319,7 +346,8 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
             columns[(cname, f)] = f"q{k}_{j}"
             okname[f"{cname}.{f}"] = f"okq{k}_{j}"
         readers.append(_reader(spec, k, coll))
-    gen = _Codegen(vlocal, _guard(lowering), lazy=False, columns=columns, sizes=sizes)
+    gen = _Codegen(vlocal, _guard(lowering), lazy=False, columns=columns, sizes=sizes,
+                   hoist=lambda n: lowering.defined(n) is TRUE)
     lines = gen.lines
     lines += ["def evaluate(s):", "    g = s.get"]
     for i, name in enumerate(names):
