@@ -22,12 +22,17 @@ beyond z3's nonlinear engine within seconds; each is proved by `cost < b` unsat,
 part whose moves are free of the others' (no shared variable) may improve the candidate
 with its own model.
 
-The bound meets the candidate when the shares are right: with no shared variable always,
-and with one while the candidate leaves the shared variables where they are and no part
-would pay its share to move them (the shares go to the parts the candidate moves, equal).
-Otherwise the bound stays below the tolerance and the caller goes on (or says `feasible`):
-a proved lower bound is only ever what the parts proved. l0 is decomposed only with no
-shared variable (the count is then a sum too); linf is not (its search is already fast).
+The shares decide how tight the bound is, never whether it is sound. With no shared
+variable the bound meets the optimum. With one: equal shares among the parts the
+candidate moves, while it leaves the shared variables where they were (no part would pay
+its share to move them); where it moves them, each part's share is its pull on them from
+the first-order conditions at the candidate (at an optimum the pulls add up to the shared
+cost's gradient). If the parts do not meet the candidate, it is polished — with the shared
+variables held, each part's own optimum replaces the optimiser's rounded one — and the
+parts are asked again. Otherwise the bound stays below the tolerance and the caller goes
+on (or says `feasible`): a proved lower bound is only ever what the parts proved. l0 is
+decomposed only with no shared variable (the count is then a sum too); linf is not (its
+search is already fast).
 
 For l1, a part's question is split into one case per direction of each of its moves
 (x >= x0 or x <= x0, at most 2^4 cases): the cost is then linear with no |.| and no slack
@@ -350,6 +355,7 @@ def separated_bound(prob: Problem, search: Search, best: dict, count: int | None
 
     def total(cs):
         return _root_down(sum(c * c for c in cs)) if l2 else sum(cs)
+    lower = Fraction(0)
     try:
         for polished in (False, True):
             if polished:
@@ -365,8 +371,8 @@ def separated_bound(prob: Problem, search: Search, best: dict, count: int | None
             def budget():
                 c = prob.cost_of(best)
                 return tolerance(c) / 2 - (c - total(costs))     # shares below one: a loss
-            lower = total(_tighten(prob, mine, parts, costs, best, budget, count, deadline,
-                                   improve=not shared))
+            lower = max(lower, total(_tighten(prob, mine, parts, costs, best, budget, count,
+                                              deadline, improve=not shared)))
             if prob.cost_of(best) - lower <= tolerance(prob.cost_of(best)) / 2:
                 break
     finally:
