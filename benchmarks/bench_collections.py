@@ -1,12 +1,17 @@
 """Collections benchmarks, measured side by side in one run (issue 9).
 
 1. `decide` with 20 workers and 5 forklifts vs a hand-written Python loop over the same
-   members (same fail-safe validation, margins, fallback chain);  target: <= 2x.
+   members (same fail-safe validation, margins, fallback chain);  target: <= 2x.  Also
+   the multi-human SSM spec with 20 humans.
 2. `decide_batch` (padded member columns, presence from the count) vs hand-written numpy
-   on the same columns;  target: <= 2x.
+   on the same columns;  target: <= 2x.  Three envelopes: the linear crowd cell, the
+   multi-human SSM spec with 20 humans, the construction site with 20 workers and 5
+   forklifts (Euclidean, a nested worker x forklift quantifier).
 3. A counterfactual moving two of five workers, proved optimal (l1, linear crowd cell),
-   vs the closed-form optimum;  target: <= 1 s.  The Euclidean multi-human SSM spec is
-   timed too (nonlinear: see docs/collections.md).
+   vs the closed-form optimum;  target: <= 1 s.  The same with Euclidean distances, l1 and
+   l2: the multi-human SSM spec (the robot's speed shared by every human) and the site
+   with five workers (vs the closed form: radial exits, one-axis exits), proved part by
+   part (explain/separate.py); the first call, then the best of three.
 4. `prove` of a 6-worker envelope (specs/ssm_multi_human.toml, max = 6);  target: <= 60 s.
 5. How `check` and `prove` grow with max = 1, 2, 4, 8 (the crowd cell), as ratios to max 1.
 
@@ -148,6 +153,132 @@ def hand_batch(c, mw=20):
     return np.where(full, "full", np.where(slow, "slow", "stop"))
 
 
+def ssm(humans: int) -> Envelope:
+    text = (ROOT / "specs" / "ssm_multi_human.toml").read_text().replace("max = 6", f"max = {humans}", 1)
+    return Envelope(load_text(text, "ssm_multi_human.toml"))
+
+
+def site(workers: int, forklifts: int) -> Envelope:
+    text = (ROOT / "specs" / "construction-crowd.toml").read_text()
+    text = text.replace("max = 2", f"max = {forklifts}", 1).replace("max = 4", f"max = {workers}", 1)
+    return Envelope(load_text(text, "construction-crowd.toml"))
+
+
+def _in(v, lo, hi) -> bool:
+    return (v.__class__ is float or v.__class__ is int) and lo <= v <= hi
+
+
+def hand_ssm_decide(s, mh=20):
+    """ISO/TS 15066 SSM over every human present, by hand over the member list."""
+    rx, ry, v, hs = s.get("robot.x"), s.get("robot.y"), s.get("robot.speed"), s.get("humans")
+    okv = _in(v, 0, 2)
+    ok = okv and _in(rx, -10, 10) and _in(ry, -10, 10) and hs.__class__ is list and len(hs) <= mh
+    if ok:
+        ids = set()
+        for h in hs:
+            if h.__class__ is not dict or not (_in(h.get("x"), -10, 10) and _in(h.get("y"), -10, 10)
+                                               and _in(h.get("speed"), 0, 3)):
+                ok = False
+                break
+            i = h.get("id")
+            if i is not None:
+                if i in ids:
+                    ok = False
+                    break
+                ids.add(i)
+    full = red = NINF
+    if ok:
+        vr = min(v, 0.25)
+        full = red = math.inf
+        for h in hs:
+            sep = math.sqrt((h["x"] - rx) ** 2 + (h["y"] - ry) ** 2)
+            base = 0.9980000000000001 + max(h["speed"] - 1.6, 0.0) * 0.4
+            full = min(full, sep - (base + v * 0.1 + v * v / 10.0))
+            red = min(red, sep - (base + vr * 0.1 + vr * vr / 10.0))
+    limit = 1.5 - v if okv else NINF
+    if full >= 0 and limit >= 0:
+        return "full_speed"
+    return "reduced_speed" if red >= 0 else "protective_stop"
+
+
+def ssm_states(n, mh, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        rx, ry = rng.uniform(-3, 3, 2).tolist()
+        hs = [{"id": f"h{i}", "x": float(np.clip(rx + rng.uniform(-7, 7), -10, 10)),
+               "y": float(np.clip(ry + rng.uniform(-7, 7), -10, 10)), "speed": float(rng.uniform(0, 2.5))}
+              for i in range(int(rng.integers(mh // 2, mh + 1)))]
+        out.append({"robot.x": rx, "robot.y": ry, "robot.speed": float(rng.uniform(0, 1.8)), "humans": hs})
+    return out
+
+
+def ssm_columns(n, mh, seed):
+    rng = np.random.default_rng(seed)
+    rx, ry = rng.uniform(-3, 3, n), rng.uniform(-3, 3, n)
+    ch = rng.integers(0, mh + 1, n)
+    pad = np.arange(mh)[None, :] >= ch[:, None]
+    hx = np.clip(rx[:, None] + rng.uniform(-7, 7, (n, mh)), -10, 10)
+    hy = np.clip(ry[:, None] + rng.uniform(-7, 7, (n, mh)), -10, 10)
+    hs = rng.uniform(0, 2.5, (n, mh))
+    for a in (hx, hy, hs):
+        a[pad] = np.nan
+    return {"robot.x": rx, "robot.y": ry, "robot.speed": rng.uniform(0, 1.8, n), "humans": ch,
+            "humans.x": hx, "humans.y": hy, "humans.speed": hs}
+
+
+def hand_ssm_batch(c, mh):
+    """ISO/TS 15066 SSM over every human present, in hand-written numpy (fail-safe masks
+    included): S_p(h) = v_h (T_r + T_s) + C + Z_d + Z_r + faster(h) + v T_r + v^2 / (2 a_s)."""
+    rx, ry, v, ch = c["robot.x"], c["robot.y"], c["robot.speed"], c["humans"]
+    hx, hy, hs = c["humans.x"], c["humans.y"], c["humans.speed"]
+    here = np.arange(mh)[None, :] < ch[:, None]
+    sep = np.sqrt((hx - rx[:, None]) ** 2 + (hy - ry[:, None]) ** 2)
+    base = 0.9980000000000001 + np.maximum(hs - 1.6, 0.0) * 0.4
+    vr = np.minimum(v, 0.25)
+    full = np.where(here, sep - (base + (v * 0.1)[:, None] + (v * v / 10.0)[:, None]), np.inf).min(axis=1)
+    red = np.where(here, sep - (base + (vr * 0.1)[:, None] + (vr * vr / 10.0)[:, None]), np.inf).min(axis=1)
+    okv = (v >= 0) & (v <= 2)
+    ok = (np.abs(rx) <= 10) & (np.abs(ry) <= 10) & okv & (ch >= 0) & (ch <= mh) & (
+        (np.abs(hx) <= 10) & (np.abs(hy) <= 10) & (hs >= 0) & (hs <= 3) | ~here).all(axis=1)
+    full, red = np.where(ok, full, -np.inf), np.where(ok, red, -np.inf)
+    limit = np.where(okv, 1.5 - v, -np.inf)
+    return np.where((full >= 0) & (limit >= 0), "full_speed",
+                    np.where(red >= 0, "reduced_speed", "protective_stop"))
+
+
+def site_columns(n, mw, mf, seed):
+    rng = np.random.default_rng(seed)
+    c = columns(n, mw, mf, seed)
+    c["forklifts"] = rng.integers(0, mf + 1, n)
+    c["env.visibility"] = rng.uniform(0.2, 1.0, n)
+    c["robot.speed"] = np.zeros(n)
+    return c
+
+
+def hand_site_batch(c, mw):
+    """The construction site with everyone on it, in hand-written numpy (Euclidean)."""
+    rx, ry, vis = c["robot.x"], c["robot.y"], c["env.visibility"]
+    wx, wy, fx, fy = c["workers.x"], c["workers.y"], c["forklifts.x"], c["forklifts.y"]
+    here = np.arange(mw)[None, :] < c["workers"][:, None]
+    there = np.arange(fx.shape[1])[None, :] < c["forklifts"][:, None]
+    sep = np.sqrt((wx - rx[:, None]) ** 2 + (wy - ry[:, None]) ** 2)
+    prox = np.where(here, sep, np.inf).min(axis=1) - 1.5
+    d = np.sqrt((wx[:, :, None] - fx[:, None, :]) ** 2 + (wy[:, :, None] - fy[:, None, :]) ** 2) - 2.0
+    m = np.maximum(d, np.where(c["forklifts.moving"], -1.0, 1.0)[:, None, :])
+    room = np.where(here[:, :, None] & there[:, None, :], m, np.inf).min(axis=(1, 2))
+    inside = lambda a: (a >= -30) & (a <= 30)
+    okw = inside(rx) & inside(ry) & (c["workers"] <= mw) & (inside(wx) & inside(wy) | ~here).all(axis=1)
+    okf = (c["forklifts"] <= fx.shape[1]) & (inside(fx) & inside(fy) | ~there).all(axis=1)
+    okv = (vis >= 0) & (vis <= 1)
+    prox = np.where(okw, prox, -np.inf)
+    room = np.where(okw & okf, room, -np.inf)
+    vis_ok, slow_ok = okv & (vis >= 0.6), okv & (vis >= 0.4)
+    near = prox >= 0
+    return np.where(near & vis_ok & (room >= 0), "continue",
+                    np.where(near & slow_ok, "slow", np.where(near, "pause", "stop")))
+
+
 def best_of(fn, repeat=5):
     best = math.inf
     for _ in range(repeat):
@@ -172,6 +303,13 @@ def main() -> None:
     hand = best_of(lambda: [hand_decide(s) for s in ss]) / len(ss)
     print(f"decide, 20 workers + 5 forklifts   certexplain {ours * 1e6:8.1f} us   hand-written loop "
           f"{hand * 1e6:8.1f} us   ratio {ours / hand:5.2f}x   (target <= 2x)")
+    e, hs = ssm(20), ssm_states(1000, 20, seed=5)
+    for s in hs:
+        assert e.decide(s).behaviour == hand_ssm_decide(s)
+    ours = best_of(lambda: [e.decide(s) for s in hs]) / len(hs)
+    hand = best_of(lambda: [hand_ssm_decide(s) for s in hs]) / len(hs)
+    print(f"decide, SSM 20 humans (Euclidean)  certexplain {ours * 1e6:8.1f} us   hand-written loop "
+          f"{hand * 1e6:8.1f} us   ratio {ours / hand:5.2f}x   (target <= 2x)")
 
     cols = columns(100_000, 20, 5, seed=2)
     assert (env.decide_batch(cols).behaviour == hand_batch(cols)).all()
@@ -179,6 +317,16 @@ def main() -> None:
     b_hand = best_of(lambda: hand_batch(cols), 3)
     print(f"decide_batch 100,000 (20 + 5)      certexplain {b_ours * 1e3:8.1f} ms   hand-written numpy "
           f"{b_hand * 1e3:8.1f} ms   ratio {b_ours / b_hand:5.2f}x   (target <= 2x)")
+    for label, e, c, hand in (
+            ("SSM, 20 humans (Euclidean)", ssm(20), ssm_columns(100_000, 20, 3),
+             lambda c: hand_ssm_batch(c, 20)),
+            ("site, 20 + 5 (Euclidean)", site(20, 5), site_columns(100_000, 20, 5, 4),
+             lambda c: hand_site_batch(c, 20))):
+        assert (e.decide_batch(c).behaviour == hand(c)).all(), label
+        b_ours = best_of(lambda: e.decide_batch(c), 3)
+        b_hand = best_of(lambda: hand(c), 3)
+        print(f"decide_batch 100,000 {label:<14}certexplain {b_ours * 1e3:8.1f} ms   hand-written numpy "
+              f"{b_hand * 1e3:8.1f} ms   ratio {b_ours / b_hand:5.2f}x   (target <= 2x)")
 
     five = crowd(8, 4)
     s = {"robot.x": 0.0, "robot.y": 0.0, "forklifts": [],
@@ -188,15 +336,27 @@ def main() -> None:
     moved = sorted({k.split("]")[0] + "]" for k in a.changes})
     print(f"counterfactual, 2 of 5 workers     {t * 1e3:8.0f} ms   {a.status}, cost {a.cost:.5f} "
           f"(closed form 0.70000, lower bound {a.lower_bound:.5f}), moves {', '.join(moved)}   (target <= 1 s)")
-    ssm = certexplain.load(ROOT / "specs" / "ssm_multi_human.toml")
+    multi = certexplain.load(ROOT / "specs" / "ssm_multi_human.toml")
     h = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.2,
          "humans": [{"id": f"h{i}", "x": x, "y": y, "speed": 0.0} for i, (x, y) in
                     enumerate([(0.6, 0.3), (-0.5, 0.6), (4, 4), (-5, 2), (3, -6)], 1)]}
-    a, t = timed(lambda: ssm.counterfactual(h, "full_speed", timeout=5))
-    print(f"counterfactual, SSM 2 of 5 humans  {t * 1e3:8.0f} ms   {a.status}, cost {a.cost:.5f}, "
-          f"lower bound {a.lower_bound}   (Euclidean: nonlinear)")
+    pts = [(0.7, 0.3), (-0.4, 0.9), (6.0, 1.0), (-7.0, 2.0), (3.0, -5.0)]
+    w = {"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.5, "env.visibility": 0.9, "forklifts": [],
+         "workers": [{"id": f"w{i}", "x": x, "y": y} for i, (x, y) in enumerate(pts, 1)]}
+    exits = {"l2": math.sqrt(sum(max(0.0, 1.5 - math.hypot(x, y)) ** 2 for x, y in pts)),
+             "l1": sum(min(math.sqrt(max(0.0, 2.25 - y * y)) - abs(x), math.sqrt(max(0.0, 2.25 - x * x)) - abs(y))
+                       for x, y in pts if math.hypot(x, y) < 1.5)}
+    for label, e, s, target, metrics in (("SSM 2 of 5 humans", multi, h, "full_speed", ("l1", "l2")),
+                                         ("site 2 of 5 workers", site(5, 2), w, "continue", ("l1", "l2"))):
+        for metric in metrics:
+            a, t = timed(lambda: e.counterfactual(s, target, metric=metric, timeout=5))
+            warm = best_of(lambda: e.counterfactual(s, target, metric=metric, timeout=5), 3)
+            closed = f", closed form {exits[metric]:.5f}" if e is not multi else ""
+            lb = "none" if a.lower_bound is None else f"{a.lower_bound:.5f}"
+            print(f"counterfactual, {label} {metric}  {t * 1e3:6.0f} ms (then {warm * 1e3:4.0f} ms)   "
+                  f"{a.status}, cost {a.cost:.5f}, lower bound {lb}{closed}   (Euclidean; target <= 1 s)")
 
-    r, t = timed(lambda: prove(ssm, timeout_ms=60000))
+    r, t = timed(lambda: prove(multi, timeout_ms=60000))
     n = sum(o.status == "proved" for o in r.outcomes)
     print(f"prove ssm_multi_human (max 6)      {t:8.1f} s    {n}/{len(r.outcomes)} proved   (target <= 60 s)")
 
