@@ -16,15 +16,16 @@ import math
 from .state import is_integral, is_number, show
 
 FORMS = (frozenset(("lo", "hi")), frozenset(("value", "pm")))
-_INF = math.inf
+STEP = 2.0 ** -52
 
 
 def sub_down(a: float, u: float) -> float:
-    """a - u rounded toward -inf (TwoSum: the rounding error of a - u is exact)."""
+    """a - u rounded toward -inf (TwoSum: the rounding error of a - u is exact; where it
+    is negative, a step of |s| * 2**-52 passes the float below s, as in ir/passes/boxes.py)."""
     s = a - u
     bp = s - a
     e = (a - (s - bp)) + (-u - bp)
-    return math.nextafter(s, -_INF) if e < 0 else s
+    return s - abs(s) * STEP if e < 0 else s
 
 
 def add_up(a: float, u: float) -> float:
@@ -32,7 +33,7 @@ def add_up(a: float, u: float) -> float:
     s = a + u
     bp = s - a
     e = (a - (s - bp)) + (u - bp)
-    return math.nextafter(s, _INF) if e > 0 else s
+    return s + abs(s) * STEP if e > 0 else s
 
 
 def is_box(value) -> bool:

@@ -17,6 +17,7 @@ readings.box)."""
 from __future__ import annotations
 
 import math
+import re
 from typing import Callable
 
 import numpy as np
@@ -24,7 +25,7 @@ import numpy as np
 from ..ir import Node, variables
 from ..ir.nodes import REAL, TRUE, var
 from ..ir.passes import Lowering
-from ..ir.passes.boxes import Box, BoxIntervals, Boxes
+from ..ir.passes.boxes import STEP, Box, BoxIntervals, Boxes
 from ..ir.passes.defined import defined
 from ..ir.passes.float_model import ROUNDING
 from ..ir.passes.intervals import may_overflow
@@ -88,10 +89,10 @@ def _reader(var_, i: int, local: str, lo: str, hi: str) -> list[str]:
                 f"and {rlo!r} <= {local} <= {rhi!r}")
         if u:
             body = [f"            {lo} = {local} - {u!r}", f"            e = {lo} - {local}",
-                    f"            if ({local} - ({lo} - e)) + ({-u!r} - e) < 0: {lo} = _nx({lo}, _NINF)",
+                    f"            if ({local} - ({lo} - e)) + ({-u!r} - e) < 0: {lo} = {lo} - abs({lo}) * {STEP!r}",
                     f"            if {lo} < {rlo!r}: {lo} = {rlo!r}",
                     f"            {hi} = {local} + {u!r}", f"            e = {hi} - {local}",
-                    f"            if ({local} - ({hi} - e)) + ({u!r} - e) > 0: {hi} = _nx({hi}, _INF)",
+                    f"            if ({local} - ({hi} - e)) + ({u!r} - e) > 0: {hi} = {hi} + abs({hi}) * {STEP!r}",
                     f"            if {hi} > {rhi!r}: {hi} = {rhi!r}"]
         else:
             body = [f"            {lo} = {hi} = {local}"]
@@ -133,26 +134,35 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     roots = {cid: Node("and", (b.ok, _mark(b.lo), _mark(b.hi)), None, TRUE.type)
              for cid, b in results.items()}
     shared = _shared(roots)
+    strict_of = {cid: _strict_nodes(r) for cid, r in roots.items()}
+    users = {h: frozenset(cid for cid, st in strict_of.items() if h in st) for h in shared}
+    groups: list[list[Node]] = []
+    for node in shared:             # read by the same constraints: one block, common parts once
+        if groups and users[groups[-1][-1]] == users[node]:
+            groups[-1].append(node)
+        else:
+            groups.append([node])
     avail: dict[Node, str] = {}
     flags: dict[Node, str] = {}
-    for j, node in enumerate(shared):
-        deps = [okname[_base(v)] for v in sorted(variables(node))]
-        deps += [flags[h] for h in shared[:j] if h in _strict_nodes(node)]
+    for j, group in enumerate(groups):
+        deps = [okname[_base(v)] for node in group for v in sorted(variables(node))]
+        deps += [flags[h] for node in group for h in flags if h in _strict_nodes(node)]
         flag = f"h{j}"
         lines.append(f"    if {' and '.join(dict.fromkeys(deps)) or 'True'}:")
         lines.append("        try:")
         inner = dict(avail)
-        name = gen.value(node, inner, "            ")
+        computed = [gen.value(node, inner, "            ") for node in group]
         lines += [f"            {flag} = True", "        except _E:", f"            {flag} = False",
                   "    else:", f"        {flag} = False"]
-        avail[node] = name
-        flags[node] = flag
+        for node, name in zip(group, computed):
+            avail[node] = name
+            flags[node] = flag
     lows, highs = [], []
     for k, (cid, b) in enumerate(results.items()):
-        strict = _strict_nodes(roots[cid])
+        strict = strict_of[cid]
         deps = [okname[v] for v in sorted(spec.constraints[cid].variables)]
         deps += [flags[h] for h in shared if h in strict]
-        lines += [f"    if {' and '.join(deps) or 'True'}:", "        try:"]
+        lines += [f"    if {' and '.join(dict.fromkeys(deps)) or 'True'}:", "        try:"]
         inner = {h: avail[h] for h in shared if h in strict}
         ind = "            "
         lo = gen.value(b.lo, inner, ind)
@@ -224,17 +234,33 @@ class _BoxBatch(_batch._Batch):
 
 
 def _sub_down(x: np.ndarray, u) -> np.ndarray:
+    """x - u rounded toward -inf, as readings.sub_down (bit for bit): TwoSum's error, and
+    where it is negative a step of |s| * 2**-52 (in place: few column-sized temporaries)."""
     s = x - u
-    e = s - x
-    err = (x - (s - e)) + (-u - e)
-    return np.where(err < 0, np.nextafter(s, -np.inf), s)
+    bp = s - x
+    w = s - bp
+    np.subtract(x, w, out=w)
+    bp += u                                     # -(-u - bp), exactly
+    w -= bp                                     # TwoSum's error of x - u
+    np.abs(s, out=bp)
+    bp *= STEP
+    bp *= w < 0
+    s -= bp
+    return s
 
 
 def _add_up(x: np.ndarray, u) -> np.ndarray:
     s = x + u
-    e = s - x
-    err = (x - (s - e)) + (u - e)
-    return np.where(err > 0, np.nextafter(s, np.inf), s)
+    bp = s - x
+    w = s - bp
+    np.subtract(x, w, out=w)
+    np.subtract(u, bp, out=bp)
+    w += bp                                     # TwoSum's error of x + u
+    np.abs(s, out=bp)
+    bp *= STEP
+    bp *= w > 0
+    s += bp
+    return s
 
 
 def box_column(var_, col, n: int):
@@ -273,8 +299,7 @@ def box_column(var_, col, n: int):
             return z, z, np.zeros(n, dtype=bool)
         with np.errstate(invalid="ignore"):
             ok = ok & (hi >= rlo) & (lo <= rhi)
-        lo, hi = np.maximum(lo, rlo), np.minimum(hi, rhi)
-        return lo, hi, ok
+        return np.fmax(lo, rlo), np.fmin(hi, rhi), ok
     x, ok = _batch._converter(var_)(col, n)
     u = var_.uncertainty
     if not u:
@@ -284,7 +309,41 @@ def box_column(var_, col, n: int):
     else:
         with np.errstate(invalid="ignore", over="ignore"):
             lo, hi = _sub_down(x, u), _add_up(x, u)
-    return np.maximum(lo, rlo), np.minimum(hi, rhi), ok
+    return np.fmax(lo, rlo, out=lo), np.fmin(hi, rhi, out=hi), ok
+
+
+_TEMP = re.compile(r"\b(?:t|k|lo|hi|x|e)\d+\b")
+_ASSIGN = re.compile(r"^\s*((?:t|k|x)\d+) = ")
+
+
+def _release(lines: list[str]) -> list[str]:
+    """Straight-line numpy code with each temporary freed after its last use (`del`) and
+    assignments nothing reads dropped: the allocator then reuses warm memory, instead of
+    holding a column-sized array per operation (page faults cost more than the arithmetic)."""
+    while True:
+        used: dict[str, int] = {}
+        for i, line in enumerate(lines):
+            m = _ASSIGN.match(line)
+            for name in _TEMP.findall(line[m.end():] if m else line):
+                used[name] = i
+        dead = [i for i, line in enumerate(lines) if (m := _ASSIGN.match(line)) and m.group(1) not in used]
+        if not dead:
+            break
+        lines = [line for i, line in enumerate(lines) if i not in set(dead)]
+    last: dict[str, int] = {}
+    for i, line in enumerate(lines):
+        for name in _TEMP.findall(line):
+            last[name] = i
+    out = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        body = line.strip()
+        if body.startswith(("def ", "with ", "return ")):
+            continue
+        gone = [name for name in dict.fromkeys(_TEMP.findall(line)) if last[name] == i]
+        if gone:
+            out.append(f"{line[:len(line) - len(line.lstrip())]}del {', '.join(gone)}")
+    return out
 
 
 def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str]:
@@ -332,7 +391,7 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
             gen.lines.append(f"    u{k} = l{k}")
         else:
             hi = gen.value(b.hi)
-            base = f"_where(_isnan({hi}), _inf, {hi})"
+            base = f"_where(_isnan({hi}), _inf, {hi})" if _batch._may_be_nan(b.hi, static.walk) else hi
             gen.lines.append(f"    u{k} = _where({ok}, {base}, -_inf)" if ok else
                              f"    u{k} = _full(n, {base})")
         lows.append(f"l{k}")
@@ -341,6 +400,7 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
     comma = "," if len(lows) == 1 else ""
     gen.lines.append(f"    return ({', '.join(lows)}{comma}), ({', '.join(highs)}{comma}), "
                      f"{{{', '.join(f'{v!r}: ok{i}' for v, i in gen.index.items())}}}")
+    gen.lines = _release(gen.lines)
     ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
           "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
           "_isfinite": np.isfinite, "_isnan": np.isnan, "_nextafter": np.nextafter,

@@ -16,9 +16,13 @@ computed exactly as the controller computes it at a point.
   guard(c, a) a's bounds, defined where c must hold (undefined elsewhere: fail-safe)
   a >= b must: al >= bh, may: ah >= bl (and so on for the other comparisons)
 
-`outward=True` (the runtime, float64): each real rounding operation's lower end is rounded
-one step down (`down`), the upper one up (`up`); sums use `down_sum`/`up_sum`, which keep an
-exact 0 (a float64 sum is 0 only when it is exact, so a box touching a threshold still
+`outward=True` (the runtime, float64): each real rounding operation's lower end is stepped
+down past the float64 below it, the upper one up (`Boxes.step`), by plain arithmetic that
+the runtime and numpy compute bit for bit alike: t * (1 -+ 2**-52) where t's sign is known,
+else t -+ |t| * 2**-52 (an operand of magnitude |t| has a spacing of at most |t| * 2**-52,
+so the step always passes the neighbouring float); a product, quotient or square root then
+steps a further 5e-324 (its result may have underflowed to 0), a sum does not, so an exact
+0 stays 0 (a float64 sum is 0 only when it is exact, so a box touching a threshold still
 holds there). `outward=False` (the solvers, exact reals): no rounding at all. The sign of a
 node over the declared ranges (intervals.py) picks the cheap formula where it is known and
 clips lower ends at 0 where the node cannot be negative (so a rounded square never makes a
@@ -35,6 +39,10 @@ from .intervals import Intervals, may_overflow
 
 ROUND = frozenset({"down", "up", "down_sum", "up_sum"})
 _ZERO = const(0.0)
+STEP = 2.0 ** -52                   # a float64's spacing is at most |t| * STEP (or 5e-324)
+ETA = 5e-324
+_STRUCTURAL = frozenset({"add", "sub", "mul", "div", "neg", "sqrt", "abs", "min", "max", "ite",
+                         "to_real"})
 
 
 @dataclass(frozen=True)
@@ -78,6 +86,12 @@ class Boxes:
     def __init__(self, ends: dict[str, tuple[Node, Node]], static: Intervals, outward: bool):
         self.ends, self.static, self.outward = ends, static, outward
         self.memo: dict[Node, Box | Cond] = {}
+        self.ranges = dict(static.ranges)
+        for name, (lo, hi) in ends.items():
+            for e in (lo, hi):
+                if e.op == "var" and name in static.ranges:
+                    self.ranges[e.value] = static.ranges[name]
+        self.signs: dict[Node, int] = {}
 
     def __call__(self, root: Node) -> Box | Cond:
         memo = self.memo
@@ -95,14 +109,72 @@ class Boxes:
             return x
         if x.op == "const":
             return x if total and x.value == 0 else const(_next(x.value, -math.inf))
-        return _n("down_sum" if total else "down", (x,), REAL)
+        return self.step(x, True, total)
 
     def up(self, x: Node, t, total: bool = False) -> Node:
         if not self.outward or t.kind != "real":
             return x
         if x.op == "const":
             return x if total and x.value == 0 else const(_next(x.value, math.inf))
-        return _n("up_sum" if total else "up", (x,), REAL)
+        return self.step(x, False, total)
+
+    def step(self, x: Node, down: bool, total: bool) -> Node:
+        """x (a float64 result, rounded to nearest) moved past its neighbouring float,
+        down or up: then the exact value lies on the right side (a float sum's error is
+        at most half a spacing, and an inexact sum is a normal number, so `total` needs no
+        5e-324; other results may have underflowed)."""
+        s = self.fsign(x)
+        if s:
+            r = _n("mul", (x, const(1.0 - STEP if (s > 0) == down else 1.0 + STEP)), REAL)
+        else:
+            r = _n("sub" if down else "add", (x, _n("mul", (_n("abs", (x,), REAL), const(STEP)), REAL)), REAL)
+        if not total:
+            r = _n("sub" if down else "add", (r, const(ETA)), REAL)
+        return r
+
+    def fsign(self, x: Node) -> int:
+        """+1 when x's float64 value is >= 0 at every point of the box (and of the declared
+        ranges), -1 when <= 0, else 0. Rounding to nearest keeps a sign, so sums, products,
+        quotients of known signs keep theirs; variables and box ends by their ranges."""
+        memo = self.signs
+        if x in memo:
+            return memo[x]
+        for n in post_order([x]):
+            if n not in memo:
+                memo[n] = self._fsign(n)
+        return memo[x]
+
+    def _fsign(self, n: Node) -> int:
+        op = n.op
+        if op == "const":
+            v = n.value
+            return 1 if isinstance(v, (int, float)) and v >= 0 else -1 if isinstance(v, (int, float)) \
+                and v < 0 else 0
+        if op == "var":
+            r = self.ranges.get(n.value) if n.type.numeric else None
+            return 0 if r is None else 1 if r[0] >= 0 else -1 if r[1] <= 0 else 0
+        if op not in _STRUCTURAL:
+            return 0
+        s = [self.signs[a] for a in n.args]
+        if op in ("sqrt", "abs"):
+            return 1
+        if op in ("neg",):
+            return -s[0]
+        if op == "to_real":
+            return s[0]
+        if op == "add":
+            return s[0] if s[0] == s[1] else 0
+        if op == "sub":
+            return s[0] if s[0] == -s[1] else 0
+        if op in ("mul", "div"):
+            if op == "mul" and n.args[0] is n.args[1]:
+                return 1
+            return s[0] * s[1]
+        if op == "max":
+            return 1 if 1 in s else -1 if all(x == -1 for x in s) else 0
+        if op == "min":
+            return -1 if -1 in s else 1 if all(x == 1 for x in s) else 0
+        return s[1] if s[1] == s[2] else 0                      # ite
 
     def sign(self, n: Node) -> int:
         """+1 when n >= 0 over the declared ranges, -1 when n <= 0, else 0."""
@@ -113,7 +185,7 @@ class Boxes:
 
     def clip(self, lo: Node, n: Node) -> Node:
         """A rounded lower end kept at >= 0 where n cannot be negative."""
-        if self.outward and lo.op in ROUND and self.sign(n) > 0:
+        if self.outward and lo.type.kind == "real" and self.sign(n) > 0 and self.fsign(lo) <= 0:
             return _n("max", (lo, const(0.0)), REAL)
         return lo
 
@@ -137,13 +209,24 @@ class Boxes:
     def _oks(*xs) -> Node:
         return conj([x.ok for x in xs])
 
+    @staticmethod
+    def _zero(n: Node) -> bool:
+        """A constant 0 operand: x + 0 and x - 0 are exact (margins `e - 0.0`)."""
+        return n.op == "const" and n.value == 0 and not isinstance(n.value, bool)
+
     def _add(self, n, a, b):
         t = n.type
+        if self._zero(n.args[1]):
+            return a
+        if self._zero(n.args[0]):
+            return b
         return Box(self.down(_n("add", (a.lo, b.lo), t), t, True),
                    self.up(_n("add", (a.hi, b.hi), t), t, True), self._oks(a, b))
 
     def _sub(self, n, a, b):
         t = n.type
+        if self._zero(n.args[1]):
+            return a
         return Box(self.down(_n("sub", (a.lo, b.hi), t), t, True),
                    self.up(_n("sub", (a.hi, b.lo), t), t, True), self._oks(a, b))
 
@@ -169,9 +252,9 @@ class Boxes:
                 lo, hi = p(a.lo, a.lo), p(a.hi, a.hi)
             elif sx < 0:
                 lo, hi = p(a.hi, a.hi), p(a.lo, a.lo)
-            else:
-                lo = ite(cmp("ge", a.lo, zero), p(a.lo, a.lo),
-                         ite(cmp("le", a.hi, zero), p(a.hi, a.hi), zero))
+            else:                                           # the end nearest 0, or 0
+                m = _n("max", (a.lo, _n("neg", (a.hi,), t), zero), t)
+                lo = p(m, m)
                 hi = _n("max", (p(a.lo, a.lo), p(a.hi, a.hi)), t)
         elif sx and sy:                                     # both signs known: two corners
             if sx > 0 and sy > 0:
@@ -216,7 +299,7 @@ class Boxes:
 
     def _sqrt(self, n, a):
         t = REAL
-        if self.sign(n.args[0]) > 0:
+        if self.sign(n.args[0]) > 0 or self.fsign(a.lo) > 0:     # defined on the whole box
             return Box(self.clip(self.down(_n("sqrt", (a.lo,), t), t), n),
                        self.up(_n("sqrt", (a.hi,), t), t), a.ok)
         lo = self.clip(self.down(_n("sqrt", (_n("max", (a.lo, _ZERO), t),), t), t), n)
@@ -231,7 +314,7 @@ class Boxes:
         if s < 0:
             return self._neg(n, a)
         zero = const(0) if t.kind == "int" else _ZERO
-        lo = ite(cmp("ge", a.lo, zero), a.lo, ite(cmp("le", a.hi, zero), _n("neg", (a.hi,), t), zero))
+        lo = _n("max", (a.lo, _n("neg", (a.hi,), t), zero), t)
         return Box(lo, _n("max", (_n("neg", (a.lo,), t), a.hi), t), a.ok)
 
     def _min(self, n, *a):
