@@ -48,9 +48,11 @@ TABLE = {
     "not": "~{0}", "implies": "~{0} | {1}", "ite": "_where({0}, {1}, {2})",
     "finite": "_isfinite({0})",
     "guard": "{1}",
-    "down": "_nextafter({0}, -_inf)", "up": "_nextafter({0}, _inf)",   # box ends (boxes.py)
-    "down_sum": "_where({0} == 0, {0}, _nextafter({0}, -_inf))",
-    "up_sum": "_where({0} == 0, {0}, _nextafter({0}, _inf))",
+    # box ends (ir/passes/boxes.py), bit for bit as the runtime's
+    "down": "{0} * (1.0 - _copysign(2.220446049250313e-16, {0})) - 5e-324",
+    "up": "{0} * (1.0 + _copysign(2.220446049250313e-16, {0})) + 5e-324",
+    "down_sum": "{0} * (1.0 - _copysign(2.220446049250313e-16, {0}))",
+    "up_sum": "{0} * (1.0 + _copysign(2.220446049250313e-16, {0}))",
 }
 _NARY = {"min": "_minimum", "max": "_maximum", "and": "&", "or": "|"}
 

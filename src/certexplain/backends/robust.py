@@ -179,6 +179,8 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
             lines += [f"{ind}u{k} = {hi}", "        except _E:", f"            l{k} = _NINF",
                       f"            u{k} = _INF", f"        if not -_INF < l{k} < _INF:",
                       f"            l{k} = _NINF", f"        if u{k} != u{k}:", f"            u{k} = _INF"]
+            if may_overflow(static.walk(b.hi)):     # overflowed below -MAX: -MAX bounds it
+                lines += [f"        elif u{k} == _NINF:", f"            u{k} = -_MAXF"]
         lines += ["    else:", f"        l{k} = u{k} = _NINF"]
         lows.append(f"l{k}")
         highs.append(f"u{k}")
@@ -391,6 +393,10 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
             gen.lines.append(f"    u{k} = l{k}")
         else:
             hi = gen.value(b.hi)
+            if may_overflow(static.walk(b.hi)):     # overflowed below -MAX: -MAX bounds it
+                clamped = gen.temp()
+                gen.lines.append(f"    {clamped} = _maximum({hi}, -1.7976931348623157e+308)")
+                hi = clamped
             base = f"_where(_isnan({hi}), _inf, {hi})" if _batch._may_be_nan(b.hi, static.walk) else hi
             gen.lines.append(f"    u{k} = _where({ok}, {base}, -_inf)" if ok else
                              f"    u{k} = _full(n, {base})")
@@ -403,7 +409,7 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
     gen.lines = _release(gen.lines)
     ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
           "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
-          "_isfinite": np.isfinite, "_isnan": np.isnan, "_nextafter": np.nextafter,
+          "_isfinite": np.isfinite, "_isnan": np.isnan, "_copysign": np.copysign,
           "_inf": np.inf, "_NINF": -np.inf, "_codes": _batch._codes,
           "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
           "_false": lambda n: np.zeros(n, dtype=bool)}

@@ -49,8 +49,11 @@ TABLE = {
     "eq": "{0} == {1}", "ne": "{0} != {1}", "not": "not {0}",
     "finite": "-_MAXF <= {0} <= _MAXF",
     "guard": "{1} if {0} else _undefined()",
-    "down": "_nx({0}, _NINF)", "up": "_nx({0}, _INF)",          # box ends (ir/passes/boxes.py)
-    "down_sum": "{0} if {0} == 0 else _nx({0}, _NINF)", "up_sum": "{0} if {0} == 0 else _nx({0}, _INF)",
+    # box ends (ir/passes/boxes.py): past the neighbouring float64, down or up
+    "down": "({0} * 0.9999999999999998 if {0} >= 0 else {0} * 1.0000000000000002) - 5e-324",
+    "up": "({0} * 1.0000000000000002 if {0} >= 0 else {0} * 0.9999999999999998) + 5e-324",
+    "down_sum": "{0} * 0.9999999999999998 if {0} >= 0 else {0} * 1.0000000000000002",
+    "up_sum": "{0} * 1.0000000000000002 if {0} >= 0 else {0} * 0.9999999999999998",
 }
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max", "qmin", "qmax"})
 _INIT = {"all": "True", "any": "False", "count": "0", "qmin": "_INF", "qmax": "_NINF"}

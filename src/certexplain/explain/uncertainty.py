@@ -140,9 +140,10 @@ class Extreme:
 
 
 def extreme(env, readings: dict, node: Node, *, maximize: bool = False,
-            deadline: Deadline | None = None) -> Extreme:
+            deadline: Deadline | None = None, rel: Fraction = REL) -> Extreme:
     """The exact minimum (maximum) of a prepared numeric node over the readings' box, in
-    real arithmetic, by bisection on z3 started from the runtime's sound interval bound."""
+    real arithmetic, by bisection on z3 started from the runtime's sound interval bound
+    (to a relative `rel`)."""
     import z3
     from ..backends.robust import compile_box_expr
     from ..backends.z3backend import real
@@ -179,7 +180,7 @@ def extreme(env, readings: dict, node: Node, *, maximize: bool = False,
         lo_v = None
     converged = False
     while lo_v is not None:
-        if hi_v - lo_v <= REL * max(1, abs(hi_v)):
+        if hi_v - lo_v <= rel * max(1, abs(hi_v)):
             converged = True
             break
         if deadline.expired():

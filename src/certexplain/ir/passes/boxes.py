@@ -16,14 +16,17 @@ computed exactly as the controller computes it at a point.
   guard(c, a) a's bounds, defined where c must hold (undefined elsewhere: fail-safe)
   a >= b must: al >= bh, may: ah >= bl (and so on for the other comparisons)
 
-`outward=True` (the runtime, float64): each real rounding operation's lower end is stepped
-down past the float64 below it, the upper one up (`Boxes.step`), by plain arithmetic that
-the runtime and numpy compute bit for bit alike: t * (1 -+ 2**-52) where t's sign is known,
-else t -+ |t| * 2**-52 (an operand of magnitude |t| has a spacing of at most |t| * 2**-52,
-so the step always passes the neighbouring float); a product, quotient or square root then
-steps a further 5e-324 (its result may have underflowed to 0), a sum does not, so an exact
-0 stays 0 (a float64 sum is 0 only when it is exact, so a box touching a threshold still
-holds there). `outward=False` (the solvers, exact reals): no rounding at all. The sign of a
+`outward=True` (the runtime, float64): each real rounding operation's lower end t is
+stepped down past the float64 below it, the upper one up (`Boxes.step`), by one rounded
+product that the runtime and numpy compute bit for bit alike: t * (1 - 2**-52) for t >= 0
+and t * (1 + 2**-52) for t <= 0 (and the mirror image up). A float64's spacing is at most
+|t| * 2**-52, so the exact product lies at or beyond the neighbouring float and rounding
+cannot bring it back. Where t's sign is known (`fsign`) the product is written out;
+otherwise the `down`/`up` operators choose it at run time (the runtime by the sign, numpy
+by copysign). A product, quotient or square root then steps a further 5e-324 (its result
+may have underflowed to 0 or a subnormal), a sum does not (`down_sum`/`up_sum`): an exact 0
+stays 0 (a float64 sum is 0 only when it is exact, and a subnormal sum is exact), so a box
+touching a threshold still holds there. `outward=False` (the solvers, exact reals): no rounding at all. The sign of a
 node over the declared ranges (intervals.py) picks the cheap formula where it is known and
 clips lower ends at 0 where the node cannot be negative (so a rounded square never makes a
 square root undefined)."""
@@ -92,6 +95,7 @@ class Boxes:
                 if e.op == "var" and name in static.ranges:
                     self.ranges[e.value] = static.ranges[name]
         self.signs: dict[Node, int] = {}
+        self.enclosure = BoxIntervals(self.ranges, static.params, static.sizes)
 
     def __call__(self, root: Node) -> Box | Cond:
         memo = self.memo
@@ -124,10 +128,9 @@ class Boxes:
         at most half a spacing, and an inexact sum is a normal number, so `total` needs no
         5e-324; other results may have underflowed)."""
         s = self.fsign(x)
-        if s:
-            r = _n("mul", (x, const(1.0 - STEP if (s > 0) == down else 1.0 + STEP)), REAL)
-        else:
-            r = _n("sub" if down else "add", (x, _n("mul", (_n("abs", (x,), REAL), const(STEP)), REAL)), REAL)
+        if not s:
+            return _n(("down" if down else "up") + ("_sum" if total else ""), (x,), REAL)
+        r = _n("mul", (x, const(1.0 - STEP if (s > 0) == down else 1.0 + STEP)), REAL)
         if not total:
             r = _n("sub" if down else "add", (r, const(ETA)), REAL)
         return r
@@ -135,13 +138,17 @@ class Boxes:
     def fsign(self, x: Node) -> int:
         """+1 when x's float64 value is >= 0 at every point of the box (and of the declared
         ranges), -1 when <= 0, else 0. Rounding to nearest keeps a sign, so sums, products,
-        quotients of known signs keep theirs; variables and box ends by their ranges."""
+        quotients of known signs keep theirs; variables and box ends by their ranges; any
+        other node by its enclosure over those ranges (intervals.py)."""
         memo = self.signs
         if x in memo:
             return memo[x]
         for n in post_order([x]):
             if n not in memo:
                 memo[n] = self._fsign(n)
+                if not memo[n] and n.type.numeric:           # else: its enclosure's sign
+                    r = self.enclosure.walk(n)
+                    memo[n] = 0 if r is None else 1 if r[0] >= 0 else -1 if r[1] <= 0 else 0
         return memo[x]
 
     def _fsign(self, n: Node) -> int:
@@ -386,11 +393,11 @@ class Boxes:
 class BoxIntervals(Intervals):
     """Intervals that also know the rounding operations of the box IR."""
 
-    def walk_down(self, n, a):
-        return (_next(a[0], -math.inf), a[1])
+    def walk_down(self, n, a):          # a step passes at most two floats, and 5e-324
+        return (_next(_next(_next(a[0], -math.inf), -math.inf), -math.inf), a[1])
 
     def walk_up(self, n, a):
-        return (a[0], _next(a[1], math.inf))
+        return (a[0], _next(_next(_next(a[1], math.inf), math.inf), math.inf))
 
     walk_down_sum = walk_down
     walk_up_sum = walk_up
