@@ -17,7 +17,8 @@ from ..ir.passes import Lowering
 from ..ir.passes.decision import behaviour_type
 from ..solve import Deadline, Session
 from .check import claim_fails, condition_nodes, negated
-from .robust_prove import confirm as robust_confirm, is_robust, obligations as robust_obligations
+from .robust_prove import confirm as robust_confirm, is_robust, obligations as robust_obligations, \
+    search as robust_search
 from .solvers import SolverResult, cvc5_version, run as run_solvers, z3_version
 
 PROVED, REFUTED, UNKNOWN = "proved", "refuted", "unknown"
@@ -250,7 +251,9 @@ def _search(env, ob: Obligation, timeout_ms: int) -> dict | None:
         conf = lambda st, m: not env.permitted(t, st)
         w, _ = s.witness((s.blocked(t),), conf, conditions=condition_nodes(spec, spec.behaviours[t].requires))
         return {"state": w} if w else None
-    if ob.kind != "property" or is_robust(ob):
+    if is_robust(ob):
+        return robust_search(env, ob, timeout_ms)
+    if ob.kind != "property":
         return None
     p = next(p for p in spec.properties if p.id == ob.id)
     fn = compile_expr(p.claim, spec, lazy=True)

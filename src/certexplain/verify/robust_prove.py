@@ -14,11 +14,12 @@ decisions are taken in exact real arithmetic: the robust one by the box pass
 """
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 from ..backends.runtime import EVAL_ERRORS, compile_expr
 from ..backends.smtlib import Script
-from ..ir import cmp, conj, disj
+from ..ir import cmp, conj, disj, variables
 from ..ir.nodes import Node, const, implies, neg_bool, var
 from ..ir.passes import Lowered, Lowering
 from ..ir.walk import iter_nodes
@@ -68,15 +69,29 @@ def _script(spec, comment: str) -> Script:
 
 
 def _lower(low, body):
-    """`low.lower(body)` plus the monotonicity of every pair of its square roots
-    (0 <= a <= b -> sqrt a <= sqrt b: a fact of the reals, which spares the solvers the
-    nonlinear detour between the box's bound and the true state's distance)."""
+    """`low.lower(body)` plus facts of the reals that spare the solvers the nonlinear
+    detour between the box's bounds and the true state: the monotonicity of every pair of
+    its square roots (0 <= a <= b -> sqrt a <= sqrt b) and of every pair of its squares
+    that read the same quantities (|u| <= |v| -> u*u <= v*v; e.g. the box's nearest
+    distance along x, squared, and the true one). Each is valid in the reals whatever the
+    terms, so asserting it changes no answer; it only gives the solvers the step."""
     lowered = low.lower(body)
     found = set(iter_nodes(lowered.body)) | {n for s in lowered.side for n in iter_nodes(s)}
     roots = [(y, x) for y, x in ((y, _radicand(low.sqrt, y)) for y in low.sqrt.side) if y in found]
     zero = const(0.0)
     extra = [implies(conj([cmp("ge", xa, zero), cmp("le", xa, xb)]), cmp("le", ya, yb))
              for ya, xa in roots for yb, xb in roots if ya is not yb]
+    squares = [n for n in dict.fromkeys(found) if n.op == "mul" and n.args[0] is n.args[1]
+               and n.type.kind == "real"]
+    reads = {p: frozenset(v.rstrip("'") for v in variables(p)) for p in squares}
+    for p in squares:
+        for q in squares:
+            if p is not q and reads[p] & reads[q]:     # the same quantity, at x or at x'
+                u, v = p.args[0], q.args[0]
+                neg_v = Node("neg", (v,), None, v.type)
+                for w in (v, neg_v):            # |u| <= w -> u*u <= v*v
+                    extra.append(implies(conj([cmp("le", u, w), cmp("le", Node("neg", (u,), None, u.type), w)]),
+                                         cmp("le", p, q)))
     return Lowered(lowered.body, lowered.side + tuple(extra))
 
 
@@ -179,7 +194,7 @@ def _confirm_at(env, ob, readings, truth, c) -> dict | None:
     from ..views import PointView
     spec = env.spec
     for n, w in declared(spec).items():
-        if abs(truth[n] - readings[n]) > w:
+        if abs(Fraction(truth[n]) - Fraction(readings[n])) > Fraction(w):     # in the box, exactly
             return None
     rob = env.robust().decide(readings, request=c).behaviour
     ex = PointView(env).decide(truth, request=c).behaviour
@@ -195,8 +210,83 @@ def _confirm_at(env, ob, readings, truth, c) -> dict | None:
     return None if ok else ce
 
 
+def search(env, ob, timeout_ms: int) -> dict | None:
+    """A counterexample to a robust property found without the solvers' model of the whole
+    box question (nonlinear and slow to satisfy): for each candidate c and decision d along
+    its chain, a true state x' (z3, exact reals, kept off the boundaries) at which the claim
+    fails with decision d while the exact decision is d or earlier; then readings around x'
+    (x' moved by -U, -U/2, 0, U/2, U per declared variable) at which the robust runtime
+    decides d. Only a counterexample that the runtimes confirm is returned."""
+    if ob.id == NEVER_EARLIER:
+        return None
+    from ..solve import Deadline, Session
+    from .check import condition_nodes
+    spec = env.spec
+    p = next(p for p in spec.properties if PREFIX + p.id == ob.id)
+    s = Session(env.encoding("exact"), Deadline(timeout_ms / 1000))
+    low = s.enc.lowering
+    bt = low.behaviour_type
+    fails = neg_bool(low.condition(p.claim, lazy=True))
+    offsets = _offsets(spec)
+    found: list[dict] = []
+    conditions = [(p.claim, False)] + condition_nodes(spec, list(spec.constraints))
+    inner = []                          # x' a box away from the range's ends: room for readings
+    for n, w in declared(spec).items():
+        v = spec.variables[n]
+        x, (lo, hi) = low.var(n), v.range
+        inner += [cmp("ge", x, const(type(w)(lo) + 2 * w, v.type)), cmp("le", x, const(type(w)(hi) - 2 * w, v.type))]
+    order = [spec.nominal] + [b for b in spec.behaviours if b != spec.nominal]
+    for c in order:
+        chain = spec.chain(c)
+        for i, d in enumerate(chain):
+            if s.deadline.expired():
+                return None
+
+            def confirm(truth, model, c=c):
+                for off in offsets:
+                    readings = dict(truth)
+                    for n, dx in off.items():
+                        lo, hi = spec.variables[n].range
+                        readings[n] = min(max(truth[n] + dx, lo), hi)
+                    ce = _confirm_at(env, ob, readings, truth, c)
+                    if ce is not None:
+                        found.append(ce)
+                        return True
+                return False
+            facts = [s.prepared(conj([*inner, cmp("eq", low.candidate, const(c, bt)), cmp("eq", low.decided, const(d, bt)),
+                                      fails, disj([cmp("eq", low.decision_of(c), const(e, bt))
+                                                   for e in chain[:i + 1]])]))]
+            w, _ = s.witness((), confirm, facts=facts, conditions=conditions)
+            if w is not None:
+                return found[-1]
+    return None
+
+
+def _offsets(spec, most: int = 4096) -> list[dict]:
+    """Moves of the readings from the true state, largest first (x' on the box's edge):
+    -U, -U/2, 0, U/2, U per declared variable (fewer, or a sample, when they are many)."""
+    import itertools
+    import random
+    steps = {}
+    for n, w in declared(spec).items():
+        whole = spec.variables[n].type.kind == "int"
+        w = int(w) if whole else w * (1 - 2.0 ** -30)       # x' inside even after rounding
+        half = w // 2 if whole else w / 2
+        steps[n] = list(dict.fromkeys([w, -w, half, -half, 0 * w]))
+    names = list(steps)
+    if math.prod(len(v) for v in steps.values()) > most:
+        steps = {n: [v[0], v[1], 0 * v[0]] for n, v in steps.items()}
+    if math.prod(len(v) for v in steps.values()) > most:
+        r = random.Random(0)
+        combos = [tuple(r.choice(steps[n]) for n in names) for _ in range(most)]
+    else:
+        combos = list(itertools.product(*(steps[n] for n in names)))
+    combos.sort(key=lambda c: -sum(abs(x) for x in c))
+    return [dict(zip(names, c)) for c in combos]
+
+
 def is_robust(ob) -> bool:
     return ob.kind == KIND
 
 
-__all__ = ["NEVER_EARLIER", "obligations", "confirm", "is_robust", "declared"]
+__all__ = ["NEVER_EARLIER", "obligations", "confirm", "search", "is_robust", "declared"]

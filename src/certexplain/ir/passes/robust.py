@@ -10,7 +10,7 @@ lowering (cores, sufficient reasons, counterfactuals, check) answers robust ques
 unchanged."""
 from __future__ import annotations
 
-from ..nodes import Node, cmp, conj, const
+from ..nodes import Node, cmp, conj, const, disj
 from ..rewrite import margin as _margin
 from ..walk import iter_nodes
 from . import Lowering
@@ -54,9 +54,8 @@ class RobustLowering(Lowering):
             if b.point:
                 self._holds[cid] = self.condition(self.spec.constraints[cid].holds)
             else:
-                zero = const(0) if b.lo.type.kind == "int" else const(0.0)
                 self._holds[cid] = conj([self._defined(b.lo), self._defined(b.hi), b.ok,
-                                         cmp("ge", b.lo, zero)])
+                                         nonnegative(b.lo)])
         return self._holds[cid]
 
     def margin(self, node: Node) -> Node:
@@ -64,4 +63,23 @@ class RobustLowering(Lowering):
         return self.boxes(super().margin(node)).lo
 
 
-__all__ = ["RobustLowering"]
+def nonnegative(n: Node) -> Node:
+    """`n >= 0` in exact reals, with differences, min, max and negations taken apart:
+    `a - b >= 0` is `a >= b`, `min(a, b) >= 0` is `a >= 0 and b >= 0`, `max` an `or`. A bound
+    `sqrt(s) - d >= 0` thus becomes `sqrt(s) >= d`, which the lowering squares away
+    (sqrt.square_away): the solvers then see polynomials, not square roots."""
+    op = n.op
+    if op == "sub":
+        return cmp("ge", n.args[0], n.args[1])
+    if op == "neg":
+        zero = const(0) if n.type.kind == "int" else const(0.0)
+        return cmp("le", n.args[0], zero)
+    if op == "min":
+        return conj([nonnegative(a) for a in n.args])
+    if op == "max":
+        return disj([nonnegative(a) for a in n.args])
+    zero = const(0) if n.type.kind == "int" else const(0.0)
+    return cmp("ge", n, zero)
+
+
+__all__ = ["RobustLowering", "nonnegative"]
