@@ -20,7 +20,6 @@ Run: python benchmarks/bench_uncertainty.py [--quick]
 """
 from __future__ import annotations
 
-import math
 import random
 import re
 import statistics
@@ -108,9 +107,7 @@ def conservativeness(env, make_state, n):
                 continue
             if Fraction(lo) > e.bound:
                 raise AssertionError(f"unsound bound: {c} {s} runtime {lo} > exact {float(e.bound)}")
-            spacing = math.ulp(max(abs(float(e.reached)), 2.0 ** -1022))
-            gaps[c].append((float(e.bound - Fraction(lo)), float(e.reached - Fraction(lo)),
-                            float(e.reached - Fraction(lo)) / spacing))
+            gaps[c].append((float(e.bound - Fraction(lo)), float(e.reached - Fraction(lo))))
             checked += 1
             wrong_status += (lo < 0 <= e.bound)
     return gaps, checked, wrong_status, open_
@@ -281,10 +278,9 @@ def main():
             gaps, checked, wrong, open_ = conservativeness(e, make, n)
             for c, g in gaps.items():
                 if g:
-                    up = [b for _, b, _ in g]
+                    up = [b for _, b in g]
                     print(f"   {name} {c:16} exact worst case - runtime bound: median {statistics.median(up):.2g}, "
-                          f"max {max(up):.2g} ({max(k for _, _, k in g):.0f} float64 spacings; proved >= "
-                          f"{min(a for a, _, _ in g):.2g}; {len(g)} boxes)")
+                          f"max {max(up):.2g} (proved >= {min(a for a, _ in g):.2g}; {len(g)} boxes)")
             print(f"   {name}: {checked} bounds checked, all sound; runtime says uncertain where the exact "
                   f"worst case holds: {wrong} ({wrong / max(checked, 1):.1%}); solver open: {open_}")
     bench_envelopes(20000 if QUICK else 200000, 500 if QUICK else 5000)
