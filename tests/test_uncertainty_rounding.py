@@ -53,7 +53,8 @@ holds = "abs(v.a) >= 0"
 holds = "v.a - 1.5 >= v.b * 0.1"
 
 [behaviours]
-go   = { requires = ["sum", "diff", "prod", "quot", "root", "psum", "pprod", "nprod", "square", "size", "shifted"], fallback = "stop" }
+go   = { requires = ["sum", "diff", "prod", "quot", "root", "psum", "pprod", "nprod", "square", "size",
+                     "shifted"], fallback = "stop" }
 stop = { requires = [], terminal = true }
 
 [policy]

@@ -233,8 +233,10 @@ def search(env, ob, timeout_ms: int) -> dict | None:
     inner = []                          # x' a box away from the range's ends: room for readings
     for n, w in declared(spec).items():
         v = spec.variables[n]
-        x, (lo, hi) = low.var(n), v.range
-        inner += [cmp("ge", x, const(type(w)(lo) + 2 * w, v.type)), cmp("le", x, const(type(w)(hi) - 2 * w, v.type))]
+        num = int if v.type.kind == "int" else float
+        lo, hi, w = num(v.range[0]), num(v.range[1]), num(w)
+        x = low.var(n)
+        inner += [cmp("ge", x, const(lo + 2 * w, v.type)), cmp("le", x, const(hi - 2 * w, v.type))]
     order = [spec.nominal] + [b for b in spec.behaviours if b != spec.nominal]
     for c in order:
         chain = spec.chain(c)
@@ -253,9 +255,9 @@ def search(env, ob, timeout_ms: int) -> dict | None:
                         found.append(ce)
                         return True
                 return False
-            facts = [s.prepared(conj([*inner, cmp("eq", low.candidate, const(c, bt)), cmp("eq", low.decided, const(d, bt)),
-                                      fails, disj([cmp("eq", low.decision_of(c), const(e, bt))
-                                                   for e in chain[:i + 1]])]))]
+            exact = disj([cmp("eq", low.decision_of(c), const(e, bt)) for e in chain[:i + 1]])
+            facts = [s.prepared(conj([*inner, cmp("eq", low.candidate, const(c, bt)),
+                                      cmp("eq", low.decided, const(d, bt)), fails, exact]))]
             w, _ = s.witness((), confirm, facts=facts, conditions=conditions)
             if w is not None:
                 return found[-1]

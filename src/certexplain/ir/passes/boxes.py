@@ -26,10 +26,10 @@ otherwise the `down`/`up` operators choose it at run time (the runtime by the si
 by copysign). A product, quotient or square root then steps a further 5e-324 (its result
 may have underflowed to 0 or a subnormal), a sum does not (`down_sum`/`up_sum`): an exact 0
 stays 0 (a float64 sum is 0 only when it is exact, and a subnormal sum is exact), so a box
-touching a threshold still holds there. `outward=False` (the solvers, exact reals): no rounding at all. The sign of a
-node over the declared ranges (intervals.py) picks the cheap formula where it is known and
-clips lower ends at 0 where the node cannot be negative (so a rounded square never makes a
-square root undefined)."""
+touching a threshold still holds there. `outward=False` (the solvers, exact reals): no
+rounding at all. The sign of a node over the declared ranges (intervals.py) picks the cheap
+formula where it is known and clips lower ends at 0 where the node cannot be negative (so a
+rounded square never makes a square root undefined)."""
 from __future__ import annotations
 
 import math
