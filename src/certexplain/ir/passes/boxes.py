@@ -18,13 +18,20 @@ computed exactly as the controller computes it at a point.
   (members' fields are points); a real sum over members of boxes has no bound
   a >= b must: al >= bh, may: ah >= bl (and so on for the other comparisons)
 
-`outward=True` (the runtime, float64): each real rounding operation's lower end is rounded
-one step down (`down`), the upper one up (`up`); sums use `down_sum`/`up_sum`, which keep an
-exact 0 (a float64 sum is 0 only when it is exact, so a box touching a threshold still
-holds there). `outward=False` (the solvers, exact reals): no rounding at all. The sign of a
-node over the declared ranges (intervals.py) picks the cheap formula where it is known and
-clips lower ends at 0 where the node cannot be negative (so a rounded square never makes a
-square root undefined)."""
+`outward=True` (the runtime, float64): each real rounding operation's lower end t is
+stepped down past the float64 below it, the upper one up (`Boxes.step`), by one rounded
+product that the runtime and numpy compute bit for bit alike: t * (1 - 2**-52) for t >= 0
+and t * (1 + 2**-52) for t <= 0 (and the mirror image up). A float64's spacing is at most
+|t| * 2**-52, so the exact product lies at or beyond the neighbouring float and rounding
+cannot bring it back. Where t's sign is known (`fsign`) the product is written out;
+otherwise the `down`/`up` operators choose it at run time (the runtime by the sign, numpy
+by copysign). A product, quotient or square root then steps a further 5e-324 (its result
+may have underflowed to 0 or a subnormal), a sum does not (`down_sum`/`up_sum`): an exact 0
+stays 0 (a float64 sum is 0 only when it is exact, and a subnormal sum is exact), so a box
+touching a threshold still holds there. `outward=False` (the solvers, exact reals): no
+rounding at all. The sign of a node over the declared ranges (intervals.py) picks the cheap
+formula where it is known and clips lower ends at 0 where the node cannot be negative (so a
+rounded square never makes a square root undefined)."""
 from __future__ import annotations
 
 import math
@@ -37,6 +44,10 @@ from .intervals import Intervals, may_overflow
 
 ROUND = frozenset({"down", "up", "down_sum", "up_sum"})
 _ZERO = const(0.0)
+STEP = 2.0 ** -52                   # a float64's spacing is at most |t| * STEP (or 5e-324)
+ETA = 5e-324
+_STRUCTURAL = frozenset({"add", "sub", "mul", "div", "neg", "sqrt", "abs", "min", "max", "ite",
+                         "to_real"})
 
 
 @dataclass(frozen=True)
@@ -80,6 +91,13 @@ class Boxes:
     def __init__(self, ends: dict[str, tuple[Node, Node]], static: Intervals, outward: bool):
         self.ends, self.static, self.outward = ends, static, outward
         self.memo: dict[Node, Box | Cond] = {}
+        self.ranges = dict(static.ranges)
+        for name, (lo, hi) in ends.items():
+            for e in (lo, hi):
+                if e.op == "var" and name in static.ranges:
+                    self.ranges[e.value] = static.ranges[name]
+        self.signs: dict[Node, int] = {}
+        self.enclosure = BoxIntervals(self.ranges, static.params, static.sizes)
 
     def __call__(self, root: Node) -> Box | Cond:
         memo = self.memo
@@ -97,14 +115,75 @@ class Boxes:
             return x
         if x.op == "const":
             return x if total and x.value == 0 else const(_next(x.value, -math.inf))
-        return _n("down_sum" if total else "down", (x,), REAL)
+        return self.step(x, True, total)
 
     def up(self, x: Node, t, total: bool = False) -> Node:
         if not self.outward or t.kind != "real":
             return x
         if x.op == "const":
             return x if total and x.value == 0 else const(_next(x.value, math.inf))
-        return _n("up_sum" if total else "up", (x,), REAL)
+        return self.step(x, False, total)
+
+    def step(self, x: Node, down: bool, total: bool) -> Node:
+        """x (a float64 result, rounded to nearest) moved past its neighbouring float,
+        down or up: then the exact value lies on the right side (a float sum's error is
+        at most half a spacing, and an inexact sum is a normal number, so `total` needs no
+        5e-324; other results may have underflowed)."""
+        s = self.fsign(x)
+        if not s:
+            return _n(("down" if down else "up") + ("_sum" if total else ""), (x,), REAL)
+        r = _n("mul", (x, const(1.0 - STEP if (s > 0) == down else 1.0 + STEP)), REAL)
+        if not total:
+            r = _n("sub" if down else "add", (r, const(ETA)), REAL)
+        return r
+
+    def fsign(self, x: Node) -> int:
+        """+1 when x's float64 value is >= 0 at every point of the box (and of the declared
+        ranges), -1 when <= 0, else 0. Rounding to nearest keeps a sign, so sums, products,
+        quotients of known signs keep theirs; variables and box ends by their ranges; any
+        other node by its enclosure over those ranges (intervals.py)."""
+        memo = self.signs
+        if x in memo:
+            return memo[x]
+        for n in post_order([x]):
+            if n not in memo:
+                memo[n] = self._fsign(n)
+                if not memo[n] and n.type.numeric:           # else: its enclosure's sign
+                    r = self.enclosure.walk(n)
+                    memo[n] = 0 if r is None else 1 if r[0] >= 0 else -1 if r[1] <= 0 else 0
+        return memo[x]
+
+    def _fsign(self, n: Node) -> int:
+        op = n.op
+        if op == "const":
+            v = n.value
+            return 1 if isinstance(v, (int, float)) and v >= 0 else -1 if isinstance(v, (int, float)) \
+                and v < 0 else 0
+        if op == "var":
+            r = self.ranges.get(n.value) if n.type.numeric else None
+            return 0 if r is None else 1 if r[0] >= 0 else -1 if r[1] <= 0 else 0
+        if op not in _STRUCTURAL:
+            return 0
+        s = [self.signs[a] for a in n.args]
+        if op in ("sqrt", "abs"):
+            return 1
+        if op in ("neg",):
+            return -s[0]
+        if op == "to_real":
+            return s[0]
+        if op == "add":
+            return s[0] if s[0] == s[1] else 0
+        if op == "sub":
+            return s[0] if s[0] == -s[1] else 0
+        if op in ("mul", "div"):
+            if op == "mul" and n.args[0] is n.args[1]:
+                return 1
+            return s[0] * s[1]
+        if op == "max":
+            return 1 if 1 in s else -1 if all(x == -1 for x in s) else 0
+        if op == "min":
+            return -1 if -1 in s else 1 if all(x == 1 for x in s) else 0
+        return s[1] if s[1] == s[2] else 0                      # ite
 
     def sign(self, n: Node) -> int:
         """+1 when n >= 0 over the declared ranges, -1 when n <= 0, else 0."""
@@ -115,7 +194,7 @@ class Boxes:
 
     def clip(self, lo: Node, n: Node) -> Node:
         """A rounded lower end kept at >= 0 where n cannot be negative."""
-        if self.outward and lo.op in ROUND and self.sign(n) > 0:
+        if self.outward and lo.type.kind == "real" and self.sign(n) > 0 and self.fsign(lo) <= 0:
             return _n("max", (lo, const(0.0)), REAL)
         return lo
 
@@ -139,13 +218,24 @@ class Boxes:
     def _oks(*xs) -> Node:
         return conj([x.ok for x in xs])
 
+    @staticmethod
+    def _zero(n: Node) -> bool:
+        """A constant 0 operand: x + 0 and x - 0 are exact (margins `e - 0.0`)."""
+        return n.op == "const" and n.value == 0 and not isinstance(n.value, bool)
+
     def _add(self, n, a, b):
         t = n.type
+        if self._zero(n.args[1]):
+            return a
+        if self._zero(n.args[0]):
+            return b
         return Box(self.down(_n("add", (a.lo, b.lo), t), t, True),
                    self.up(_n("add", (a.hi, b.hi), t), t, True), self._oks(a, b))
 
     def _sub(self, n, a, b):
         t = n.type
+        if self._zero(n.args[1]):
+            return a
         return Box(self.down(_n("sub", (a.lo, b.hi), t), t, True),
                    self.up(_n("sub", (a.hi, b.lo), t), t, True), self._oks(a, b))
 
@@ -171,9 +261,9 @@ class Boxes:
                 lo, hi = p(a.lo, a.lo), p(a.hi, a.hi)
             elif sx < 0:
                 lo, hi = p(a.hi, a.hi), p(a.lo, a.lo)
-            else:
-                lo = ite(cmp("ge", a.lo, zero), p(a.lo, a.lo),
-                         ite(cmp("le", a.hi, zero), p(a.hi, a.hi), zero))
+            else:                                           # the end nearest 0, or 0
+                m = _n("max", (a.lo, _n("neg", (a.hi,), t), zero), t)
+                lo = p(m, m)
                 hi = _n("max", (p(a.lo, a.lo), p(a.hi, a.hi)), t)
         elif sx and sy:                                     # both signs known: two corners
             if sx > 0 and sy > 0:
@@ -218,7 +308,7 @@ class Boxes:
 
     def _sqrt(self, n, a):
         t = REAL
-        if self.sign(n.args[0]) > 0:
+        if self.sign(n.args[0]) > 0 or self.fsign(a.lo) > 0:     # defined on the whole box
             return Box(self.clip(self.down(_n("sqrt", (a.lo,), t), t), n),
                        self.up(_n("sqrt", (a.hi,), t), t), a.ok)
         lo = self.clip(self.down(_n("sqrt", (_n("max", (a.lo, _ZERO), t),), t), t), n)
@@ -233,7 +323,7 @@ class Boxes:
         if s < 0:
             return self._neg(n, a)
         zero = const(0) if t.kind == "int" else _ZERO
-        lo = ite(cmp("ge", a.lo, zero), a.lo, ite(cmp("le", a.hi, zero), _n("neg", (a.hi,), t), zero))
+        lo = _n("max", (a.lo, _n("neg", (a.hi,), t), zero), t)
         return Box(lo, _n("max", (_n("neg", (a.lo,), t), a.hi), t), a.ok)
 
     def _min(self, n, *a):
@@ -335,11 +425,11 @@ class Boxes:
 class BoxIntervals(Intervals):
     """Intervals that also know the rounding operations of the box IR."""
 
-    def walk_down(self, n, a):
-        return (_next(a[0], -math.inf), a[1])
+    def walk_down(self, n, a):          # a step passes at most two floats, and 5e-324
+        return (_next(_next(_next(a[0], -math.inf), -math.inf), -math.inf), a[1])
 
     def walk_up(self, n, a):
-        return (a[0], _next(a[1], math.inf))
+        return (a[0], _next(_next(_next(a[1], math.inf), math.inf), math.inf))
 
     walk_down_sum = walk_down
     walk_up_sum = walk_up
