@@ -358,7 +358,9 @@ def test_the_crowded_site_scenario_stops_for_ana_and_talks_about_her(tmp_path, c
 
 @pytest.mark.parametrize("name", ["construction-crowd.toml", "ssm_multi_human.toml"])
 def test_the_new_specs_are_consistent(name):
-    r = check(certexplain.load(SPECS / name))
+    # 60 s per question: on a loaded machine the multi-human property question (4 s alone)
+    # came back inconclusive at the default 10 s
+    r = check(certexplain.load(SPECS / name), timeout_ms=60000)
     assert not [f for f in r.findings if f.severity == "error"]
 
 
