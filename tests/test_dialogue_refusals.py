@@ -170,7 +170,7 @@ def test_parameter_what_if_is_refused(construction, role, q):
     assert a.content["refused"]["kind"] == "parameter"
     assert a.content["refused"]["parameters"] == ["P.d_min"]
     assert "P.d_min" in a.text and "certified" in a.text and "never changes" in a.text
-    assert a.facts == {"P.d_min": 1.5} and a.constraints == ["proximity"]
+    assert a.facts == {"P.d_min": 1.5} and a.constraints == ["proximity", "crew_proximity"]
     assert s.memory.steps == []
 
 

@@ -55,7 +55,8 @@ def test_equal_structure_is_one_node():
 
 
 def test_asking_for_the_same_formulas_again_grows_no_table():
-    env = certexplain.load(CONSTRUCTION)
+    from certexplain.members import for_solvers
+    env = for_solvers(certexplain.load(CONSTRUCTION))      # the solvers' envelope: member slots
     enc = env.encoding("exact")
     low = env.lowering("exact")
     for cid in env.spec.constraints:                     # first time: build everything
@@ -79,4 +80,5 @@ def test_a_definition_used_twice_is_one_subterm_everywhere():
              if any(n is sep for n in iter_nodes(c.holds))]
     assert len(users) >= 3                               # proximity, guidance zone, clearance
     src = env.source
-    assert src.count("_sqrt(") == 1                      # computed once per tick, for all
+    # computed once per tick for all three, plus the crew's own separation in its loop
+    assert src.count("_sqrt(") == 1 + len(env.spec.collections["crew"].defines)

@@ -24,8 +24,9 @@ def test_states_are_in_domain_and_respect_fixed(construction):
     @FAST
     @given(states(construction, fixed={"robot.speed": 0.25, "human.side": "left"}))
     def run(s):
-        assert set(s) == set(spec.variables)
-        assert all(reading_problem(spec.variables[k], v) is None for k, v in s.items())
+        assert set(s) - set(spec.collections) == set(spec.variables)
+        assert all(reading_problem(spec.variables[k], v) is None for k, v in s.items()
+                   if k in spec.variables)
         assert s["robot.speed"] == 0.25 and s["human.side"] == "left"
         assert construction.decide(s).input_errors == []
 
