@@ -39,6 +39,7 @@ def test_both_solvers_read_the_export_and_it_decides_as_the_controller(float_mod
             want = env.decide(s, request=cand).behaviour
             b = env.behaviours.index(want)
             pins = " ".join(f"(assert (= |{k}| {_literal(env, k, v)}))" for k, v in s.items())
+            pins += "".join(f" (assert (= |{c}.count| 0))" for c in env.spec.collections)  # none listed
             q = (text + f"(assert |domain|) {pins} (assert (= |candidate| |behaviour!"
                  f"{env.behaviours.index(cand)}|)) (assert (not (= |decision| |behaviour!{b}|)))\n(check-sat)\n")
             answers = {k: r.result for k, r in run(("z3", "cvc5"), q, 10000).items()}
