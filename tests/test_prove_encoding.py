@@ -14,7 +14,11 @@ from conftest import CONSTRUCTION, SPECS
 
 
 def decided(env, state: dict, candidate: str, run) -> str:
-    """The decision the SMT-LIB text forces for a pinned state and candidate."""
+    """The decision the SMT-LIB text forces for a pinned state and candidate (with members:
+    on the state's instance, its members and counts pinned too)."""
+    if env.spec.collections and env.spec.layout is None:
+        from certexplain.members import instance, slot_state
+        env, state = instance(env, state), slot_state(env, state)
     low = Lowering(env.spec, "exact")
     pins = [cmp("eq", low.var(n), const(v, env.spec.variables[n].type)) for n, v in state.items()]
     body = conj([low.domain(), *pins, cmp("eq", low.candidate, low.behaviour(candidate)),
