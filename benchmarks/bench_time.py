@@ -231,7 +231,7 @@ class HandSwitch:
     def step(self, s: dict):
         g = s.get
         zone, beacon, dist = g("env.zone"), g("env.beacon"), g("human.dist")
-        okz = zone.__class__ is str and zone in ("clear", "shared", "restricted")
+        okz = zone.__class__ is str and zone in ("clear", "mixed", "restricted")
         okb = beacon is True or beacon is False
         okd = dist.__class__ is float and 0.0 <= dist <= 20.0
         _, okt = self.clock.usable(g("t"))
@@ -308,7 +308,7 @@ def switch_ticks(n: int, seed: int = 5, nan: float = 0.0) -> list[dict]:
     for _ in range(n):
         dist = min(20.0, max(0.0, dist + rng.choice([-0.7, -0.2, 0.0, 0.2, 0.4]) + 0.1 * (5.0 - dist)))
         if rng.random() < 0.1:
-            zone = rng.choice(["clear", "clear", "shared", "restricted"])
+            zone = rng.choice(["clear", "clear", "mixed", "restricted"])
         d = math.nan if rng.random() < nan else dist
         out.append({"env.zone": zone, "env.beacon": rng.random() < 0.9, "human.dist": d, "t": t})
         t += rng.uniform(0.4, 0.5)

@@ -48,7 +48,7 @@ holds = "any(any(abs(w.x - f.x) <= 1 for f in forklifts) for w in workers)"
 holds = "all(any(abs(w.x - f.x) <= 3 for f in forklifts) or w.ok for w in workers)"
 [constraints.any_all]
 holds = "any(all(w.y - f.y >= -5 for f in forklifts) for w in workers)"
-[constraints.shared]
+[constraints.common_member]
 holds = "all(all(abs(w.x - f.x) >= 0.5 for f in forklifts) for w in workers) or any(all(abs(w.x - f.x) >= 0.5 for f in forklifts) and w.ok for w in workers)"
 [constraints.min_of_min_and_row]
 holds = "all(min(abs(w.x - robot.x), min(abs(w.y - f.y) for f in forklifts)) >= 0.25 for w in workers)"
@@ -57,7 +57,7 @@ holds = "all(all(all(abs(a.x - f.x) + abs(b.x - f.x) >= 0.5 for f in forklifts) 
 [constraints.divided]
 holds = "all(all(w.x / (f.x - robot.x) <= 4 for f in forklifts) for w in workers)"
 [behaviours]
-go = { requires = ["min_min", "any_any", "all_any", "any_all", "shared", "min_of_min_and_row", "three", "divided"], fallback = "stop" }
+go = { requires = ["min_min", "any_any", "all_any", "any_all", "common_member", "min_of_min_and_row", "three", "divided"], fallback = "stop" }
 stop = { requires = [], terminal = true }
 [policy]
 nominal = "go"
