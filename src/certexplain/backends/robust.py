@@ -32,9 +32,7 @@ from ..ir.passes.float_model import ROUNDING
 from ..ir.passes.intervals import may_overflow
 from ..ir.walk import iter_nodes
 from . import batch as _batch
-from ..state import reading
-from .runtime import GLOBALS, _Codegen, _ids_ok, _member_deps, _shared, _strict_nodes, _unknown, _valid_code
-from .runtime import _reader as _members_reader
+from .runtime import GLOBALS, MemberReaders, _Codegen, _member_deps, _shared, _strict_nodes, _valid_code
 
 
 def end_names(name: str) -> tuple[str, str]:
@@ -117,17 +115,9 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     okname = {name: f"ok{i}" for i, name in enumerate(names)}
     boxes = Boxes(endv, lowering.intervals, outward=True)
     static = BoxIntervals(box_ranges(spec, boxed), lowering.params)
-    colls = spec.collections if spec.layout is None else {}
-    columns, sizes, readers = {}, {}, []
-    for k, (cname, coll) in enumerate(colls.items()):    # members: as the runtime reads them
-        okname[cname] = f"okc{k}"
-        sizes[cname] = f"n{k}"
-        for j, f in enumerate(coll.fields):
-            columns[(cname, f)] = f"q{k}_{j}"
-            okname[f"{cname}.{f}"] = f"okq{k}_{j}"
-        readers.append(_members_reader(spec, k, coll))
+    members = MemberReaders(spec, okname)                # as the runtime reads them
     gen = _Codegen(locals_, lambda n: n.type.numeric and may_overflow(static.walk(n)), lazy=False,
-                   literal=_literal, columns=columns, sizes=sizes)
+                   literal=_literal, columns=members.columns, sizes=members.sizes)
     lines = gen.lines
     lines += ["def evaluate(s):", "    g = s.get"]
     for i, name in enumerate(names):
@@ -137,13 +127,8 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
             lines += _reader(spec.variables[name], i, v, f"a{i}", f"b{i}")
         else:
             lines.append(f"    {okname[name]} = {_valid_code(spec.variables[name], v, f'_S{i}')}")
-    checked = list(names)
-    for k, (cname, coll) in enumerate(colls.items()):
-        fs = list(coll.fields)
-        lines.append(f"    okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(len(fs)))}), "
-                     f"({''.join(f'okq{k}_{j}, ' for j in range(len(fs)))}) = "
-                     f"_R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
-        checked += [cname] + [f"{cname}.{f}" for f in fs]
+    lines += members.lines()
+    checked = names + members.names
     oks = [okname[n] for n in checked]
     lines.append(f"    bad = None if ({' and '.join(oks)}) else "
                  f"[n for n, k in zip({tuple(checked)!r}, ({', '.join(oks)},)) if not k]")
@@ -213,13 +198,8 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     for i, name in enumerate(names):
         if spec.variables[name].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[name].type.values)
-    for k, (text, rns) in enumerate(readers):
-        local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
-        exec(compile(text, f"<certexplain-members:{spec.id}:{k}>", "exec"), local)
-        ns[f"_R{k}"] = local[f"_R{k}"]
     exec(compile(source, f"<certexplain-robust:{spec.id}>", "exec"), ns)
-    for text, _ in readers:
-        source += "\n\n" + text
+    source += members.install(ns)
     return ns["evaluate"], tuple(results), source
 
 

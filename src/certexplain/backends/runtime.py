@@ -330,6 +330,52 @@ def _strict_nodes(root: Node) -> set[Node]:
     return seen
 
 
+class MemberReaders:
+    """How a generated evaluator reads a spec's member lists (the runtime's, the robust
+    evaluator's and the controller's tick alike): each collection's count, field columns and
+    validity flags as locals (`okname` gets the flags), the lines that read them, and the
+    reader functions `_R<k>` to install in the evaluator's namespace."""
+
+    def __init__(self, spec, okname: dict):
+        self.spec_id = spec.id
+        self.colls = spec.collections if spec.layout is None else {}
+        self.columns: dict = {}
+        self.sizes: dict = {}
+        self.readers = []
+        for k, (cname, coll) in enumerate(self.colls.items()):
+            okname[cname] = f"okc{k}"
+            self.sizes[cname] = f"n{k}"
+            for j, f in enumerate(coll.fields):
+                self.columns[(cname, f)] = f"q{k}_{j}"
+                okname[f"{cname}.{f}"] = f"okq{k}_{j}"
+            self.readers.append(_reader(spec, k, coll))
+
+    @property
+    def names(self) -> list[str]:
+        """What the readers check, in order: each collection, then its fields."""
+        return [n for cname, coll in self.colls.items()
+                for n in [cname] + [f"{cname}.{f}" for f in coll.fields]]
+
+    def lines(self, ind: str = "    ") -> list[str]:
+        out = []
+        for k, (cname, coll) in enumerate(self.colls.items()):
+            nf = len(coll.fields)
+            out.append(f"{ind}okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(nf))}), "
+                       f"({''.join(f'okq{k}_{j}, ' for j in range(nf))}) = "
+                       f"_R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
+        return out
+
+    def install(self, ns: dict) -> str:
+        """Compile the readers into ns; their source, to append to the evaluator's."""
+        text = ""
+        for k, (src, rns) in enumerate(self.readers):
+            local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
+            exec(compile(src, f"<certexplain-members:{self.spec_id}:{k}>", "exec"), local)
+            ns[f"_R{k}"] = local[f"_R{k}"]
+            text += "\n\n" + src
+        return text
+
+
 def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, tuple[str, ...], str]:
     """Generate `evaluate(state) -> (margins tuple, bad variable names or None)`.
 
@@ -340,16 +386,8 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
     vlocal = {name: f"v{i}" for i, name in enumerate(names)}
     okname = {name: f"ok{i}" for i, name in enumerate(names)}
     margins = {cid: lowering.margin(c.holds) for cid, c in spec.constraints.items()}
-    colls = spec.collections if spec.layout is None else {}
-    columns, sizes, readers = {}, {}, []
-    for k, (cname, coll) in enumerate(colls.items()):
-        okname[cname] = f"okc{k}"
-        sizes[cname] = f"n{k}"
-        for j, f in enumerate(coll.fields):
-            columns[(cname, f)] = f"q{k}_{j}"
-            okname[f"{cname}.{f}"] = f"okq{k}_{j}"
-        readers.append(_reader(spec, k, coll))
-    gen = _Codegen(vlocal, _guard(lowering), lazy=False, columns=columns, sizes=sizes,
+    members = MemberReaders(spec, okname)
+    gen = _Codegen(vlocal, _guard(lowering), lazy=False, columns=members.columns, sizes=members.sizes,
                    hoist=lambda n: lowering.defined(n) is TRUE)
     lines = gen.lines
     lines += ["def evaluate(s):", "    g = s.get"]
@@ -357,12 +395,8 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
         v = vlocal[name]
         lines.append(f"    {v} = g({name!r}, _M)")
         lines.append(f"    {okname[name]} = {_valid_code(spec.variables[name], v, f'_S{i}')}")
-    checked = list(names)
-    for k, (cname, coll) in enumerate(colls.items()):
-        fs = list(coll.fields)
-        lines.append(f"    okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(len(fs)))}), "
-                     f"({''.join(f'okq{k}_{j}, ' for j in range(len(fs)))}) = _R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
-        checked += [cname] + [f"{cname}.{f}" for f in fs]
+    lines += members.lines()
+    checked = names + members.names
     oks = [okname[n] for n in checked]
     lines.append(f"    bad = None if ({' and '.join(oks) or 'True'}) else "
                  f"[n for n, k in zip({tuple(checked)!r}, ({', '.join(oks)},)) if not k]")
@@ -399,12 +433,8 @@ def compile_envelope(spec, lowering: Lowering | None = None) -> tuple[Callable, 
     for i, name in enumerate(names):
         if spec.variables[name].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[name].type.values)
-    for k, (text, rns) in enumerate(readers):
-        local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
-        exec(compile(text, f"<certexplain-members:{spec.id}:{k}>", "exec"), local)
-        ns[f"_R{k}"] = local[f"_R{k}"]
-        source += "\n\n" + text
-    exec(compile(source if not readers else "\n".join(lines), f"<certexplain:{spec.id}>", "exec"), ns)
+    exec(compile(source, f"<certexplain:{spec.id}>", "exec"), ns)
+    source += members.install(ns)
     return ns["evaluate"], tuple(margins), source
 
 

@@ -21,10 +21,8 @@ itself keeps (in its cells' declared ranges), so a value whose interval enclosur
 overflow needs no finiteness check there."""
 from __future__ import annotations
 
-from ..backends.runtime import (GLOBALS, _Codegen, _guard, _ids_ok, _member_deps, _shared,
-                                _strict_nodes, _unknown, _valid_code)
-from ..backends.runtime import _reader as _members_reader
-from ..state import reading
+from ..backends.runtime import (GLOBALS, MemberReaders, _Codegen, _guard, _member_deps, _shared,
+                                _strict_nodes, _valid_code)
 from ..ir import Node, variables
 from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
@@ -53,33 +51,20 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = (),
         for what in ("kt", "ku", "x", "xk"):
             loc[op.status(what).value] = f"{what}{op.index}"
     loc["decision"], loc["candidate"] = "dec", "cand"
-    colls = spec.collections if spec.layout is None else {}
-    columns, sizes, readers = {}, {}, []
-    for k, (cname, coll) in enumerate(colls.items()):    # members: as the runtime reads them
-        ok[cname] = f"okc{k}"
-        sizes[cname] = f"n{k}"
-        for j, f in enumerate(coll.fields):
-            columns[(cname, f)] = f"q{k}_{j}"
-            ok[f"{cname}.{f}"] = f"okq{k}_{j}"
-        readers.append(_members_reader(spec, k, coll))
-    gen = _Codegen(loc, _guard(low), lazy=False, columns=columns, sizes=sizes)
+    members = MemberReaders(spec, ok)                    # as the runtime reads them
+    gen = _Codegen(loc, _guard(low), lazy=False, columns=members.columns, sizes=members.sizes)
     lines = gen.lines
     lines += ["def tick(s, M):" if fast else "def step(s, M, dec=None, cand=None):", "    g = s.get"]
     valid = _plain_code if fast else _valid_code
     for i, r in enumerate(readings):
         lines.append(f"    v{i} = g({r!r}, _M)")
         lines.append(f"    ok{i} = {valid(spec.variables[r], f'v{i}', f'_S{i}')}")
-    for k, (cname, coll) in enumerate(colls.items()):
-        fs = list(coll.fields)
-        lines.append(f"    okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(len(fs)))}), "
-                     f"({''.join(f'okq{k}_{j}, ' for j in range(len(fs)))}) = "
-                     f"_R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
+    lines += members.lines()
     number = "(vt.__class__ is float or vt.__class__ is int)" if fast else \
         "(vt.__class__ is float or vt.__class__ is int or _num(vt))"
     lines += ["    vt = g('t', _M)", f"    okT = {number} and {-T_MAX!r} <= vt <= {T_MAX!r}"]
-    members = [n for cname, coll in colls.items() for n in [cname] + [f"{cname}.{f}" for f in coll.fields]]
-    oks = [ok[r] for r in readings] + [ok[n] for n in members] + ["okT"]
-    names = tuple(readings) + tuple(members) + ("t",)
+    oks = [ok[r] for r in readings] + [ok[n] for n in members.names] + ["okT"]
+    names = tuple(readings) + tuple(members.names) + ("t",)
     if fast:                                    # every reading valid: no flag to test below
         lines += [f"    if not ({' and '.join(oks)}):", "        return None"]
     else:
@@ -202,10 +187,7 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = (),
     for i, r in enumerate(readings):
         if spec.variables[r].type.kind == "enum":
             ns[f"_S{i}"] = frozenset(spec.variables[r].type.values)
-    for k, (text, rns) in enumerate(readers):
-        local = {**GLOBALS, **rns, "_unknown": _unknown, "_ids_ok": _ids_ok, "_reading": reading}
-        exec(compile(text, f"<certexplain-members:{model.spec.id}:{k}>", "exec"), local)
-        ns[f"_R{k}"] = local[f"_R{k}"]
+    members.install(ns)
     exec(compile(source, f"<certexplain-tick:{model.spec.id}>", "exec"), ns)
     return ns["tick" if fast else "step"], source
 
