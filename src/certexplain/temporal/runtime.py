@@ -147,14 +147,7 @@ def compile_step(model, lowering: Lowering | None = None, *, claims: tuple = (),
     if monitor:
         statuses(after, False)
     update = temporal.update(claims=monitor)
-    nxt = []
-    pool: dict[Node, str] = {}
-    for j, c in enumerate(cells):
-        if c.name == PREVIOUS:
-            continue
-        nm = gen.value(low.prepare(update[c.name]), pool, "    ")
-        lines.append(f"    n{j} = {nm}")
-        nxt.append(f"n{j}")
+    nxt = _next_memory(gen, low, cells, update)
     tail = f"({', '.join(outs)}{',' if len(outs) == 1 else ''}), bad, okt, " \
            f"({', '.join(nxt)}{',' if len(nxt) == 1 else ''})"
     if fast:
@@ -237,19 +230,25 @@ def compile_update(model, lowering: Lowering | None = None):
     if names:
         lines.append(f"    {', '.join(names)}, = S")
     update = temporal.update()
+    nxt = _next_memory(gen, low, cells, update)
+    lines.append(f"    return ({', '.join(nxt)}{',' if len(nxt) == 1 else ''})")
+    source = "\n".join(lines)
+    ns = dict(GLOBALS)
+    exec(compile(source, f"<certexplain-update:{model.spec.id}>", "exec"), ns)
+    return ns["update"], source
+
+
+def _next_memory(gen: _Codegen, low: Lowering, cells, update: dict) -> list[str]:
+    """Emit each cell's next value (previous_decision left to the caller); their locals."""
     nxt = []
     pool: dict[Node, str] = {}
     for j, c in enumerate(cells):
         if c.name == PREVIOUS:
             continue
         nm = gen.value(low.prepare(update[c.name]), pool, "    ")
-        lines.append(f"    n{j} = {nm}")
+        gen.lines.append(f"    n{j} = {nm}")
         nxt.append(f"n{j}")
-    lines.append(f"    return ({', '.join(nxt)}{',' if len(nxt) == 1 else ''})")
-    source = "\n".join(lines)
-    ns = dict(GLOBALS)
-    exec(compile(source, f"<certexplain-update:{model.spec.id}>", "exec"), ns)
-    return ns["update"], source
+    return nxt
 
 
 def _reads_decision(node: Node) -> bool:
