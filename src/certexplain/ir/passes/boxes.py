@@ -359,13 +359,12 @@ class Boxes:
                    self._members_ok(n, a))
 
     def _sum(self, n, a):
-        """A sum over members of boxes: not bounded (its float64 rounding accumulates over
-        the members): no lower bound, the constraints that read it never hold robustly."""
-        t = n.type
-        inf = const(math.inf) if t.kind == "real" else None
-        if inf is None:
+        """A sum over members of boxes: an int sum is exact; a real one is not bounded (its
+        float64 rounding accumulates over the members), so the constraints that read it never
+        hold robustly."""
+        if n.type.kind != "real":
             return Box(self._q(n, "sum", a.lo), self._q(n, "sum", a.hi), self._members_ok(n, a))
-        return Box(const(-math.inf), inf, FALSE)
+        return Box(const(-math.inf), const(math.inf), FALSE)
 
     def _strict(self, n, a):
         t = n.type
