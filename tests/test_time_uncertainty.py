@@ -134,13 +134,21 @@ def test_decide_why_and_a_trace_record_agree_with_the_controller(noisy_dwell):
     assert first.robust and first.behaviour == "reduced"       # nothing has held yet
 
 
-def test_the_construction_spec_with_uncertainty_decides_robustly_every_tick():
-    env = certexplain.load(SPECS / "construction.toml")
-    if not any(v.uncertainty for v in env.spec.variables.values()):
-        pytest.skip("the construction spec declares no uncertainty")
+def test_the_construction_site_with_uncertainty_decides_robustly_every_tick(tmp_path):
+    """The construction envelope (with its settling time) and the worker's x to within
+    0.1 m: 1.55 m away may be 1.45 m, at every tick of the controller."""
+    text = (SPECS / "construction.toml").read_text()
+    old = 'x       = { type = "real", unit = "m", range = [-30, 30], actionable = true,'
+    assert old in text
+    p = tmp_path / "construction.toml"
+    p.write_text(text.replace(old, old + " uncertainty = 0.1,", 1))
+    env = certexplain.load(p)
     ctl = env.controller()
     s = {"human.x": 1.55, "human.y": 0.0, "robot.x": 0.0, "robot.y": 0.0, "human.side": "front",
          "human.guiding": False, "robot.speed": 0.2, "robot.load": 0.0, "env.visibility": 0.9,
          "env.occluder": "none", "env.occluder_zone": "none", "env.occluder_near": "none"}
-    d = ctl.step({**s, "t": 0.0})
-    assert d.robust and d.status["proximity"] == "uncertain" and d.behaviour != "continue"
+    for k in range(3):
+        d = ctl.step({**s, "t": 0.5 * k})
+        assert d.robust and d.status["proximity"] == "uncertain" and d.behaviour == "stop"
+    d = ctl.step({**s, "human.x": 1.7, "t": 1.5})
+    assert d.status["proximity"] == "holds" and d.behaviour == "continue"
