@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from certexplain.errors import CertexplainError
 
-from conftest import CONSTRUCTION
-from fuzzkit.envelopes import HOSTILE_NUMBERS, columns, random_state
+from conftest import CONSTRUCTION, CONSTRUCTION_BASE
+from fuzzkit.envelopes import HOSTILE_NUMBERS, columns, random_members, random_state
 from fuzzkit.oracle import Oracle
 from hostile import cli
 
@@ -32,6 +32,9 @@ def hostile_states(env):
         else:
             valid[n] = st.sampled_from(var.type.values)
     reading = {n: valid[n] | st.sampled_from(HOSTILE_NUMBERS) for n in names}
+    for name, coll in env.spec.collections.items():   # members: valid or hostile lists
+        reading[name] = st.randoms(use_true_random=False).map(
+            lambda r, c=coll: random_members(r, c, hostile=0.5)).filter(lambda m: m != "missing")
     return st.fixed_dictionaries({}, optional=reading)
 
 
@@ -45,8 +48,7 @@ def test_decide_and_batch_fail_safe(construction, data):
         d = env.decide(s)
         assert not ORACLE.unsafe(d.behaviour, s), (s, d.behaviour)
         assert not ORACLE.unsafe(str(batch.behaviour[i]), s), (s, batch.behaviour[i])
-        assert {e["variable"] for e in d.input_errors if "variable" in e} == {
-            n for n in env.spec.variables if ORACLE.bad(n, s.get(n))}
+        assert {e["variable"] for e in d.input_errors if "variable" in e} == ORACLE.bad_readings(s), s
         json.dumps(d.to_json())
 
 
@@ -80,3 +82,26 @@ def test_hostile_state_files_through_the_cli(tmp_path, construction):
             state = json.loads(text, parse_int=lambda t: int(t) if len(t) < 4000 else float("inf"))
             assert not ORACLE.unsafe(r.json()["behaviour"], state), (lit, r.out)
             assert "env.visibility" in {e.get("variable") for e in r.json()["input_errors"]} or lit in ("-0", "0.1e-400")
+
+
+def test_the_oracle_reads_members(construction):
+    """The oracle's own reading of collections (not the runtime's): a worker 1 m from the
+    robot blocks everything but stop, none or one far away blocks nothing, and a bad
+    member list or field is a bad reading that blocks what reads it."""
+    base = {"robot.x": 0.0, "robot.y": 0.0}
+    near, far = {"id": "w2", "x": 1.0, "y": 0.0}, {"x": 9.0, "y": 0.0}
+    assert ORACLE.holds("crew_proximity", dict(base, crew=[near])) is False
+    assert ORACLE.holds("crew_proximity", dict(base, crew=[far])) is True
+    assert ORACLE.holds("crew_proximity", base) is True                 # absent = empty
+    assert ORACLE.holds("crew_proximity", dict(base, crew=[far, far])) is False   # max = 1
+    bad = dict(base, crew=[{"x": float("nan"), "y": 0.0}])
+    assert ORACLE.holds("crew_proximity", bad) is False
+    assert "crew[0].x" in ORACLE.bad_readings(bad)
+    fork = dict(base, **{"human.x": 0.0, "human.y": 0.0}, forklifts=[{"x": 1.0, "y": 0.0, "moving": True}])
+    assert ORACLE.holds("fork_room", fork) is False
+    assert ORACLE.holds("fork_room", dict(fork, forklifts=[{"x": 1.0, "y": 0.0, "moving": False}])) is True
+    assert ORACLE.claim("any(w.separation < P.d_min for w in crew)", dict(base, crew=[near]), "stop", "continue")
+    clear = dict(CONSTRUCTION_BASE)
+    assert construction.decide(dict(clear, crew=[far])).behaviour == "continue"
+    for crew in ([near], bad["crew"]):
+        assert construction.decide(dict(clear, crew=crew)).behaviour == "stop"

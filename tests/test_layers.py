@@ -54,6 +54,12 @@ def test_equal_structure_is_one_node():
     assert const(0.0) is not const(-0.0)
 
 
+def _memo_size(p) -> int:
+    """Entries memoised by a pass, or by each pass of a composition (the member slots'
+    unrolling, then the preparation)."""
+    return _memo_size(p.first) + _memo_size(p.second) if hasattr(p, "first") else len(p.memo)
+
+
 def test_asking_for_the_same_formulas_again_grows_no_table():
     from certexplain.members import for_solvers
     env = for_solvers(certexplain.load(CONSTRUCTION))      # the solvers' envelope: member slots
@@ -62,13 +68,13 @@ def test_asking_for_the_same_formulas_again_grows_no_table():
     for cid in env.spec.constraints:                     # first time: build everything
         enc.holds(cid)
         low.lower(low.holds(cid))
-    sizes = (len(enc.z3.memo), len(enc._terms), len(low.prepare.memo), interned())
+    sizes = (len(enc.z3.memo), len(enc._terms), _memo_size(low.prepare), interned())
     for _ in range(1000):
         for cid in env.spec.constraints:
             enc.holds(cid)
             low.lower(low.holds(cid))
             low.condition(env.spec.constraints[cid].holds)
-    assert (len(enc.z3.memo), len(enc._terms), len(low.prepare.memo)) == sizes[:3]
+    assert (len(enc.z3.memo), len(enc._terms), _memo_size(low.prepare)) == sizes[:3]
     assert interned() <= sizes[3] + 50
 
 

@@ -45,25 +45,37 @@ def test_rounding_only_constraint_is_refuted_with_a_runtime_counterexample():
 
 
 def test_every_float_execution_is_a_behaviour_of_the_model():
-    """Pin random (and boundary) states; the runtime's verdict on every constraint must be
-    consistent with the float model (sat), while contradicting it must not be forced."""
+    """Pin random (and boundary) states, with members; the runtime's verdict on every
+    constraint must be consistent with the float model of the state's instance (sat), while
+    contradicting it must not be forced."""
     import certexplain
+    from certexplain.members import instance, slot_state
     from conftest import CONSTRUCTION
     construction = certexplain.load(CONSTRUCTION)        # fresh: no engine state of others
     rng = random.Random(3)
-    spec = construction.spec
+
+    def near(s, r):
+        a = rng.uniform(0, 2 * math.pi)
+        return s["robot.x"] + r * math.cos(a), s["robot.y"] + r * math.sin(a)
+
     for i in range(25):
         s = dict(CONSTRUCTION_BASE)
         s["robot.x"], s["robot.y"] = rng.uniform(-20, 20), rng.uniform(-20, 20)
         r = rng.choice([1.5, 1.0, 0.5]) if i % 2 else rng.uniform(0, 5)
-        a = rng.uniform(0, 2 * math.pi)
-        s["human.x"], s["human.y"] = s["robot.x"] + r * math.cos(a), s["robot.y"] + r * math.sin(a)
+        s["human.x"], s["human.y"] = near(s, r)
         s["human.side"] = rng.choice(["left", "right"])
+        s["crew"] = [dict(zip("xy", near(s, rng.choice([1.5, rng.uniform(0, 4)]))))
+                     for _ in range(rng.randint(0, 1))]
+        s["forklifts"] = [dict(zip("xy", near(s, rng.uniform(0, 6))), moving=rng.random() < 0.5)
+                          for _ in range(rng.randint(0, 2))]
         margins = construction.margins(s)
+        inst = instance(construction, s)
+        spec = inst.spec
         low = Lowering(spec, "float")
         verdicts = [low.holds(c) if m >= 0 else neg_bool(low.holds(c)) for c, m in margins.items()
                     if not uses_time(spec.constraints[c].holds)]    # a tick's own readings
-        pins = [cmp("eq", low.var(k), const(v, spec.variables[k].type)) for k, v in s.items()]
+        pins = [cmp("eq", low.var(k), const(v, spec.variables[k].type))
+                for k, v in slot_state(inst, s).items()]
         sc = Script(spec)
         sc.add(low.lower(conj(pins + verdicts)))
         text = sc.text()

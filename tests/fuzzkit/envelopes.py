@@ -196,36 +196,89 @@ def mutate(text: str, rng: random.Random, n: int = 1) -> str:
     return text
 
 
+def _reading(rng: random.Random, var, hostile: float):
+    """One reading of a variable: valid (an edge of its range now and then), or hostile."""
+    if rng.random() < hostile:
+        return rng.choice(HOSTILE_NUMBERS + ["missing"])
+    k = var.type.kind
+    if k in ("real", "int"):
+        lo, hi = var.range
+        v = rng.choice([lo, hi]) if rng.random() < 0.2 else rng.uniform(lo, hi)
+        return int(round(v)) if k == "int" and math.isfinite(v) else v
+    if k == "bool":
+        return rng.random() < 0.5
+    return rng.choice(list(var.type.values))
+
+
+def random_members(rng: random.Random, coll, hostile: float = 0.2):
+    """A collection's list for a state: 0..max members (ids now and then), or, with
+    probability `hostile`, a bad list (too many members, a repeated id, not a list, a member
+    that is not a table, a missing or hostile field). "missing" means no list at all."""
+    if rng.random() < 0.1:
+        return "missing"
+    out = []
+    ids = rng.random() < 0.5
+    for i in range(rng.randint(0, coll.max)):
+        m = {"id": f"{coll.name[0]}{i}"} if ids else {}
+        for f, var in coll.fields.items():
+            v = _reading(rng, var, hostile / 4)
+            if not (isinstance(v, str) and v == "missing"):
+                m[f] = v
+        out.append(m)
+    if rng.random() < hostile:
+        kind = rng.choice(["too many", "repeated id", "not a list", "not a table"])
+        good = {f: _reading(rng, var, 0.0) for f, var in coll.fields.items()}
+        if kind == "too many":
+            out = out + [dict(good) for _ in range(coll.max + 1 - len(out))]
+        elif kind == "repeated id":
+            out = [dict(good, id="same"), dict(good, id="same")]
+        elif kind == "not a list":
+            return rng.choice([3, "crowd", 2.5, True])
+        else:
+            out = (out + [rng.choice([3, "m", None, [1.0]])])[-coll.max:]
+    return out
+
+
 def random_state(rng: random.Random, spec, hostile: float = 0.2) -> dict:
-    """A state for a loaded spec: valid readings, with some hostile ones."""
+    """A state for a loaded spec: valid readings, with some hostile ones; each collection's
+    members (random_members)."""
     out = {}
     for name, var in spec.variables.items():
-        if rng.random() < hostile:
-            v = rng.choice(HOSTILE_NUMBERS + ["missing"])
-            if not (isinstance(v, str) and v == "missing"):
-                out[name] = v
-            continue
-        k = var.type.kind
-        if k in ("real", "int"):
-            lo, hi = var.range
-            if rng.random() < 0.2:
-                v = rng.choice([lo, hi])
-            else:
-                v = rng.uniform(lo, hi)
-            out[name] = int(round(v)) if k == "int" and math.isfinite(v) else v
-        elif k == "bool":
-            out[name] = rng.random() < 0.5
-        else:
-            out[name] = rng.choice(list(var.type.values))
+        v = _reading(rng, var, hostile)
+        if not (isinstance(v, str) and v == "missing"):
+            out[name] = v
+    for name, coll in spec.collections.items():
+        ms = random_members(rng, coll, hostile)
+        if not (isinstance(ms, str) and ms == "missing"):
+            out[name] = ms
     return out
 
 
 def columns(env, states) -> dict:
-    """decide_batch columns (object arrays, entry by entry: a list stays one entry)."""
+    """decide_batch columns (object arrays, entry by entry: a list stays one entry). A
+    collection is padded member columns of width max + 1 and counts; a list that is not one
+    of tables within max is written as max + 1 members (a bad list, as too many is)."""
     out = {}
     for name in env.spec.variables:
         col = np.empty(len(states), dtype=object)
         for i, s in enumerate(states):
             col[i] = s.get(name)
         out[name] = col
+    for name, coll in env.spec.collections.items():
+        width = coll.max + 1
+        counts = np.zeros(len(states), dtype=np.int64)
+        fields = {f: np.full((len(states), width), None, dtype=object) for f in coll.fields}
+        for i, s in enumerate(states):
+            ms = s.get(name, [] if coll.absent == "empty" else None)
+            ids = [m.get("id") for m in ms if isinstance(m, dict) and "id" in m] if isinstance(ms, list) else []
+            if not isinstance(ms, list) or len(ms) > coll.max or len(set(ids)) < len(ids) \
+                    or not all(isinstance(m, dict) for m in ms):
+                counts[i] = coll.max + 1
+                continue
+            counts[i] = len(ms)
+            for j, m in enumerate(ms):
+                for f in coll.fields:
+                    fields[f][i, j] = m.get(f)
+        out[name] = counts
+        out.update({f"{name}.{f}": a for f, a in fields.items()})
     return out
