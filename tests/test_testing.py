@@ -117,3 +117,20 @@ def test_a_constraint_without_a_boundary_band_is_refused_when_drawn(construction
 
     with pytest.raises(InvalidArgument, match="has none in the domain"):
         run()
+
+
+def test_boundary_states_keep_a_fixed_member_list(construction):
+    """`fixed` may pin a collection's members: every boundary state lists exactly them (the
+    solver works in member slots), and the other collection stays free."""
+    crew = [{"x": 9.0, "y": -4.0}]
+    counts = set()
+
+    @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(boundary_states(construction, "proximity", width=0.01, fixed={"crew": crew}))
+    def run(s):
+        assert s["crew"] == crew or [{k: m[k] for k in "xy"} for m in s["crew"]] == crew
+        assert -0.01 <= PointView(construction).margins(s)["proximity"] <= 0.01
+        counts.add(len(s.get("forklifts", [])))
+
+    run()
+    assert len(counts) > 1                                  # the forklifts were drawn, not pinned

@@ -9,7 +9,7 @@ env = certexplain.load(CONSTRUCTION)
 
 
 @settings(max_examples=30, deadline=None)
-@given(boundary_states(env, "proximity", width=0.01))
+@given(boundary_states(env, "proximity", width=0.01, fixed={"crew": []}))   # nobody else on site
 def test_a_worker_at_the_safety_zone_edge_stops_the_robot_or_not(state):
     d = env.decide(state)                   # the nominal candidate: continue
     inside = env.margins(state)["proximity"] < 0

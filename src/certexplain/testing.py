@@ -109,7 +109,8 @@ class _Boundary:
         from .solve import Session
         self.top = env
         env = for_solvers(env)                   # collections: member slots, every count
-        self.env, self.pins, self.width = env, pins, width
+        self.env, self.width = env, width
+        self.pins = self.slot_pins(pins)         # in the solver's variables
         self.timeout_ms = timeout_ms
         enc = env.encoding("exact")
         low = enc.lowering
@@ -119,8 +120,26 @@ class _Boundary:
             m = low.margin(c.holds)
             self.m[cid] = s.prepared(m)
             self.d[cid] = s.prepared(low.defined(m))
-        s.add(*enc.pin(pins, list(pins)))
+        s.add(*enc.pin(self.pins, list(self.pins)))
         self.pool: dict[tuple[str, bool], dict | None] = {}
+
+    def slot_pins(self, pins: dict) -> dict:
+        """`fixed` in the solver's variables: a pinned member list is its count and its
+        members' fields by slot (the other collections stay free)."""
+        if self.env is self.top:
+            return dict(pins)
+        from .members import positional
+        spec = self.top.spec
+        out = {k: v for k, v in pins.items() if k in spec.variables}
+        lists = {c: v for c, v in pins.items() if c in spec.collections}
+        if lists:
+            slots = positional(self.top, lists)
+            for c, ms in lists.items():
+                n = slots[f"{c}.count"]
+                out[f"{c}.count"] = n
+                out.update({k: v for k, v in slots.items() for i in range(len(ms) if isinstance(n, int) else 0)
+                            if k.startswith(f"{c}[{i}].")})
+        return out
 
     def band(self, cid: str, holds: bool, shrink: float = 1.0):
         w, m = self.width, self.m[cid]
@@ -200,14 +219,15 @@ def _boundary_strategy(env: Envelope, pins: dict, w: float, cids: list, constrai
             base = {k: v for k, v in positional(env, base).items()
                     if k in solver.env.spec.variables}
         spec = solver.env.spec
-        free = sorted(spec.constraints[cid].variables - set(pins))
+        fixed = solver.pins
+        free = sorted(spec.constraints[cid].variables - set(fixed))
         if free:
             keep = draw(st.sampled_from(free))
-            pin = {n: v for n, v in base.items() if n != keep and n not in pins}
+            pin = {n: v for n, v in base.items() if n != keep and n not in fixed}
             found = solver.solve(cid, holds, pin)
             if found is None:                   # free every variable the constraint reads
                 pin = {n: v for n, v in base.items()
-                       if n not in spec.constraints[cid].variables and n not in pins}
+                       if n not in spec.constraints[cid].variables and n not in fixed}
                 found = solver.solve(cid, holds, pin)
             if found is not None:
                 return found
