@@ -14,6 +14,7 @@ import pytest
 import certexplain
 
 from conftest import CONSTRUCTION, CONSTRUCTION_BASE, ENVELOPES, SPECS
+from fuzzkit.envelopes import random_members
 
 DWELL_BASE = {"env.camera_conf": 0.7, "env.obstacle": False, "robot.load": 5.0}
 
@@ -30,12 +31,20 @@ def hostile(rng: random.Random, value, p: float):
                        -1e9, None, "0.5", True, np.int64(int(value)), value * 0.5, value + 0.3])
 
 
-def hostile_run(rng: random.Random, base: dict, n: int, dt: tuple[float, float], behaviours):
+def hostile_run(rng: random.Random, base: dict, n: int, dt: tuple[float, float], behaviours,
+                collections=()):
+    """Ticks with bad readings, times and requests now and then; each collection's list
+    (valid, now and then bad, or left out) when the spec has collections."""
     t, out = 3.0, []
     for _ in range(n):
         p = rng.choice([0.0, 0.0, 0.1, 0.4])
         s = {k: hostile(rng, v, p) for k, v in base.items()}
         s = {k: v for k, v in s.items() if v is not None}
+        for coll in collections:
+            if rng.random() < 0.6:
+                ms = random_members(rng, coll, hostile=p)
+                if not (isinstance(ms, str) and ms == "missing"):
+                    s[coll.name] = ms
         r = rng.random()
         t += rng.choice([dt[0], dt[1], rng.uniform(*dt)])
         s["t"] = t if r < 0.8 else rng.choice([t - 1.0, t + 10.0, math.nan, np.float64(t), int(t),
@@ -68,14 +77,19 @@ def test_the_fast_path_decides_as_the_general_path(spec, base, seed):
     env = certexplain.load(spec)
     rng = random.Random(seed)
     fast, general = env.controller(), env.controller()
-    run = hostile_run(rng, dict(base), 1500, env.temporal.dt, env.behaviours)
-    kinds = {"fast": 0, "general": 0}
+    run = hostile_run(rng, dict(base), 1500, env.temporal.dt, env.behaviours,
+                      env.spec.collections.values())
+    kinds = {"fast": 0, "general": 0, "fast with members": 0}
     for s, req in run:
         f = fast._fast if req is None else env.fast_tick(req)
-        if f is not None and s.__class__ is dict and len(s) == fast._n:
-            kinds["fast" if f(s, fast._mem) is not None else "general"] += 1
+        n = len(s) - sum(c in s for c in env.spec.collections)
+        if f is not None and s.__class__ is dict and n == fast._n:
+            took = f(s, fast._mem) is not None
+            kinds["fast" if took else "general"] += 1
+            kinds["fast with members"] += took and any(s.get(c) for c in env.spec.collections)
         assert outcome(fast, fast.step, s, req) == outcome(general, general._step, s, req), (s, req)
     assert kinds["fast"] > 300 and kinds["general"] > 300            # both paths were taken
+    assert kinds["fast with members"] > 100 or not env.spec.collections
 
 
 def test_the_fast_path_replays_a_clean_run_exactly():

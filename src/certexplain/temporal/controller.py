@@ -24,7 +24,8 @@ class Controller:
         self._t = None
         if self.temporal:                # the common tick as one function (temporal/runtime.py)
             self._fast = env.fast_tick(env.spec.nominal)
-            self._n = len(env._keys)
+            self._lists = tuple(env.spec.collections)     # a state may leave them out
+            self._n = len(env._keys) - len(self._lists)
 
     def reset(self) -> None:
         """Forget the run (memory back to its initial cells)."""
@@ -47,8 +48,9 @@ class Controller:
             return d
         fast = self._fast if request is None else env.fast_tick(request)
         memory = self._mem
+        n = len(state) - sum(c in state for c in self._lists) if self._lists else len(state)
         r = fast(state, memory) if fast is not None and state.__class__ is dict and \
-            len(state) == self._n else None
+            n == self._n else None
         if r is None:                    # a bad or unusual reading, or boxes: the general path
             return self._step(state, request)
         m, okt, self._mem, behaviour, active, binding = r

@@ -147,12 +147,11 @@ class TemporalEnvelope(Envelope):
 
     def fast_tick(self, candidate: str):
         """The controller's whole tick for `candidate` as one generated function
-        (temporal/runtime.py, the fast variant); None with declared uncertainties or
-        collections (member lists take the general path), and for
-        a name that is no behaviour (the general path reports it)."""
+        (temporal/runtime.py, the fast variant: it reads member lists as the runtime
+        does); None with declared uncertainties, and for a name that is no behaviour (the
+        general path reports it)."""
         tick = self._fast.get(candidate)
-        if tick is None and not self._uncertain and not self.spec.collections \
-                and candidate in self.spec.behaviours:
+        if tick is None and not self._uncertain and candidate in self.spec.behaviours:
             tick, _ = compile_step(self.temporal, chain=lambda result: self.chain_code(candidate, result))
             self._fast[candidate] = tick
         return tick
