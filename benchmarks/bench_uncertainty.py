@@ -85,6 +85,52 @@ def bench_batch(env, n):
     return tr / te
 
 
+def site_columns(n: int, rng) -> dict:
+    """The shipped construction site: the worker, a second worker (crew, max 1) and up to
+    two forklifts, as padded member columns."""
+    cols = {"human.x": rng.uniform(-4, 4, n), "human.y": rng.uniform(-4, 4, n),
+            "human.side": rng.choice(["left", "right", "front", "back"], n), "human.guiding": rng.random(n) < 0.5,
+            "robot.x": rng.uniform(-1, 1, n), "robot.y": rng.uniform(-1, 1, n), "robot.speed": rng.uniform(0, 0.6, n),
+            "robot.load": np.full(n, 200.0), "env.visibility": rng.uniform(0.2, 0.9, n),
+            "env.occluder": np.full(n, "none"), "env.occluder_zone": np.full(n, "none"),
+            "env.occluder_near": np.full(n, "none"),
+            "crew": rng.integers(0, 2, n), "crew.x": rng.uniform(-6, 6, (n, 1)), "crew.y": rng.uniform(-6, 6, (n, 1)),
+            "forklifts": rng.integers(0, 3, n), "forklifts.x": rng.uniform(-8, 8, (n, 2)),
+            "forklifts.y": rng.uniform(-8, 8, (n, 2)), "forklifts.moving": rng.random((n, 2)) < 0.5}
+    return cols
+
+
+def bench_site(n: int, ticks: int):
+    """specs/construction.toml as shipped (time, collections, declared uncertainties): the
+    robust batch over member columns vs the exact batch of the same columns, and the
+    robust controller's tick vs the exact copy's (tests/envelopes/construction.toml)."""
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    cols = site_columns(n, np.random.default_rng(2))
+    exact = lambda: env.decide_batch(cols, points=True)
+    robust = lambda: env.decide_batch(cols)
+    exact(); robust()
+    te, tr = best(exact, 3), best(robust, 3)
+    print(f"2b. shipped construction (members, time), decide_batch {n} states:   exact {te * 1e3:7.1f} ms"
+          f"   robust {tr * 1e3:7.1f} ms   ratio {tr / te:.2f}x (target <= 2x)")
+    point = certexplain.load(ROOT / "tests" / "envelopes" / "construction.toml")
+    r = random.Random(4)
+    run = []
+    for k in range(ticks):
+        s = construction_state(r)
+        if k % 3 == 0:
+            s["crew"] = [{"x": r.uniform(-6, 6), "y": r.uniform(-6, 6)}]
+        run.append({**s, "t": 0.1 * k})
+
+    def steps(e):
+        ctl = e.controller()
+        return lambda: [ctl.step(s) for s in run]
+    fe, fr = steps(point), steps(env)
+    fe(); fr()
+    te, tr = best(fe, 3), best(fr, 3)
+    print(f"1b. shipped construction, ctl.step {ticks} ticks:   exact copy {te / ticks * 1e6:7.2f} us/tick"
+          f"   robust {tr / ticks * 1e6:7.2f} us/tick   ratio {tr / te:.2f}x")
+
+
 def conservativeness(env, make_state, n):
     """Per constraint: (proved, reached) gaps between the solver's exact worst case and the
     runtime bound (the exact worst case lies between the solver's proved lower bound and
@@ -263,6 +309,7 @@ def main():
     states = [construction_state(r) for _ in range(2000 if QUICK else 20000)]
     bench_decide(env, states)
     bench_batch(env, 20000 if QUICK else 200000)
+    bench_site(20000 if QUICK else 200000, 2000 if QUICK else 20000)
     n = 10 if QUICK else 40
     print(f"3. runtime bound vs the solver's exact worst case ({n} random states per spec):")
     shipped = sorted(p for p in (ROOT / "specs").glob("*.toml")

@@ -8,8 +8,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
-CONSTRUCTION = SPECS / "construction.toml"
 ENVELOPES = Path(__file__).resolve().parent / "envelopes"
+SHIPPED_CONSTRUCTION = SPECS / "construction.toml"
+CONSTRUCTION = ENVELOPES / "construction.toml"   # the shipped spec with every reading exact
 COBOT = ENVELOPES / "palletiser.toml"          # a palletising cell: see the file's header
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -4,10 +4,56 @@ it, and benchmarks/bench_foundation.py times the two side by side."""
 from __future__ import annotations
 
 import math
+import re
 
 NINF = float("-inf")
+INF = float("inf")
+ID = re.compile(r"[A-Za-z0-9_:-]{1,64}")
 SIDES = frozenset(["left", "right", "front", "back"])
 OCC = frozenset(["none", "forklift", "materials"])
+
+
+def _num(v, lo=-30, hi=30) -> bool:
+    return (v.__class__ is float or v.__class__ is int) and lo <= v <= hi
+
+
+def _members(s, name: str, most: int):
+    """The listed members (absent: none), or None for a bad list (fail-safe)."""
+    ms = s.get(name, [])
+    if ms.__class__ is not list or len(ms) > most or any(m.__class__ is not dict for m in ms):
+        return None
+    ids = [m["id"] for m in ms if "id" in m]
+    if len(set(ids)) < len(ids) or any(i.__class__ is not str or not ID.fullmatch(i) or
+                                       re.fullmatch(r"[+-]?[0-9.eE+-]+", i) for i in ids):
+        return None
+    return ms
+
+
+def _crew_margin(s, rx, ry, okr) -> float:
+    """all(w.separation >= 1.5 for w in crew): the least member margin, +inf for nobody."""
+    crew = _members(s, "crew", 1)
+    if crew is None or (crew and not okr):
+        return NINF
+    out = INF
+    for w in crew:
+        if not (_num(w.get("x")) and _num(w.get("y"))):
+            return NINF
+        out = min(out, math.sqrt((w["x"] - rx) ** 2 + (w["y"] - ry) ** 2) - 1.5)
+    return out
+
+
+def _fork_margin(s, hx, hy, okh) -> float:
+    """all(dist^2 >= 2^2 or not f.moving for f in forklifts)."""
+    forks = _members(s, "forklifts", 2)
+    if forks is None or (forks and not okh):
+        return NINF
+    out = INF
+    for f in forks:
+        mv = f.get("moving")
+        if not (_num(f.get("x")) and _num(f.get("y")) and (mv is True or mv is False)):
+            return NINF
+        out = min(out, max((hx - f["x"]) ** 2 + (hy - f["y"]) ** 2 - 4.0, -1.0 if mv else 1.0))
+    return out
 
 
 def hand_decide(s, request=None):
@@ -29,9 +75,11 @@ def hand_decide(s, request=None):
         (1.0 if guiding else -1.0) if okg else NINF,
         vis - 0.25 if okvis else NINF,
         0.3 - speed if okspeed else NINF,
+        _crew_margin(s, rx, ry, _num(rx) and _num(ry)),          # 8: crew_proximity
+        _fork_margin(s, hx, hy, _num(hx) and _num(hy)),          # 9: fork_room
     )
-    chains = {"continue": [("continue", (0, 1)), ("slow", (0, 2)), ("pause", (0,)), ("stop", ())],
-              "manual_follow": [("manual_follow", (3, 4, 5, 6, 7)), ("pause", (0,)), ("stop", ())]}
+    chains = {"continue": [("continue", (0, 8, 9, 1)), ("slow", (0, 8, 2)), ("pause", (0, 8)), ("stop", ())],
+              "manual_follow": [("manual_follow", (8, 3, 4, 5, 6, 7)), ("pause", (0, 8)), ("stop", ())]}
     active, binding = set(), []
     cand = request or "continue"
     for b, req in chains[cand]:

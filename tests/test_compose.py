@@ -150,14 +150,71 @@ def test_uncertainty_on_a_member_field_is_refused_with_its_place(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr and "bad.toml" in r.stderr
 
 
-def test_a_robust_batch_over_members_is_refused_clearly_and_points_still_batch():
+def _draw(rng, var, shape):
+    k = var.type.kind
+    if k in ("real", "int"):
+        lo, hi = var.range
+        x = rng.uniform(lo, hi, shape) if k == "real" else rng.integers(int(lo), int(hi) + 1, shape)
+        return x.astype(float) if k == "real" else x
+    if k == "bool":
+        return rng.random(shape) < 0.5
+    return rng.choice(list(var.type.values), shape)
+
+
+def _columns_and_states(env, n, rng, near=None):
+    """Random columns (member columns padded to max, counts 0..max, NaN readings now and
+    then; `near`: variable -> (lo, hi) to draw in) and the same rows as states."""
     import numpy as np
-    from certexplain import QueryError
-    env = certexplain.load(CREW_NOISY)
-    with pytest.raises(QueryError, match="decide each state"):
-        env.decide_batch({"robot.x": np.array([0.0, 1.0])})
-    b = env.decide_batch({"robot.x": np.array([0.0, 1.0])}, points=True)
-    assert list(b.behaviour) == ["full_speed", "full_speed"]          # no workers present
+    spec = env.spec
+    cols = {}
+    for v, var in spec.variables.items():
+        cols[v] = rng.uniform(*near[v], n) if near and v in near else _draw(rng, var, n)
+        if var.type.kind == "real":
+            cols[v][rng.random(n) < 0.03] = np.nan
+    for c, coll in spec.collections.items():
+        cols[c] = rng.integers(0, coll.max + 1, n)
+        for f, var in coll.fields.items():
+            a = rng.uniform(*near[f"{c}.{f}"], (n, coll.max)) if near and f"{c}.{f}" in near \
+                else _draw(rng, var, (n, coll.max))
+            if var.type.kind == "real":
+                a[rng.random((n, coll.max)) < 0.02] = np.nan
+            cols[f"{c}.{f}"] = a
+    item = lambda x: x.item() if hasattr(x, "item") else x
+    states = []
+    for i in range(n):
+        s = {v: item(cols[v][i]) for v in spec.variables}
+        for c, coll in spec.collections.items():
+            s[c] = [{f: item(cols[f"{c}.{f}"][i, j]) for f in coll.fields} for j in range(cols[c][i])]
+        states.append(s)
+    return cols, states
+
+
+@pytest.mark.parametrize("which", ["crew_noisy", "construction"])
+def test_the_robust_batch_over_members_decides_as_robust_decide(which):
+    """Boxed scalar readings and exact member columns: the robust numpy batch gives every
+    row robust decide's behaviour, margin lower bounds and upper bounds, bit for bit (bad
+    readings, bad member fields, no members and full lists included)."""
+    import numpy as np
+    from conftest import SPECS
+    env = certexplain.load(CREW_NOISY if which == "crew_noisy" else SPECS / "construction.toml")
+    assert any(v.uncertainty for v in env.spec.variables.values()) and env.spec.collections
+    rng = np.random.default_rng(7)
+    near = None if which == "crew_noisy" else {
+        "human.x": (-3, 3), "human.y": (-3, 3), "robot.x": (-1, 1), "robot.y": (-1, 1),
+        "env.visibility": (0.3, 1.0), "crew.x": (-4, 4), "crew.y": (-4, 4),
+        "forklifts.x": (-6, 6), "forklifts.y": (-6, 6)}
+    cols, states = _columns_and_states(env, 1500, rng, near)
+    b = env.decide_batch(cols)
+    seen = set()
+    for i, s in enumerate(states):
+        d = env.decide(s)
+        assert d.behaviour == b.behaviour[i], (i, s)
+        for k, c in enumerate(env.constraint_ids):
+            assert d.margins[c] == b.margins[c][i] or (np.isnan(d.margins[c]) and np.isnan(b.margins[c][i])), (i, c)
+            assert (d.highs[k] if d.highs else d.margins[c]) == b.margins_hi[c][i], (i, c)
+        seen.add(d.behaviour)
+        seen |= {st for st in d.status.values()}
+    assert "uncertain" in seen and len(seen & set(env.spec.behaviours)) >= 3
 
 
 # the construction envelope's second worker and forklifts ----------------------------------
@@ -178,7 +235,8 @@ def test_the_construction_site_with_a_second_worker_and_forklifts():
     near = {"id": "f1", "x": 4.0, "y": 1.9, "moving": True}
     assert env.decide(_site(forklifts=[near])).behaviour == "slow"
     assert env.decide(_site(forklifts=[{**near, "moving": False}])).behaviour == "continue"
-    assert env.decide(_site(forklifts=[{**near, "y": 2.1}])).behaviour == "continue"
+    assert env.decide(_site(forklifts=[{**near, "y": 2.1}])).behaviour == "slow"   # within the
+    assert env.decide(_site(forklifts=[{**near, "y": 2.3}])).behaviour == "continue"  # worker's 0.1 m
     bad = env.decide(_site(forklifts=[{**near, "x": "?"}]))
     assert bad.behaviour == "slow" and any(e.get("variable", "").startswith("forklifts")
                                            for e in bad.input_errors)

@@ -16,7 +16,7 @@ import pytest
 from certexplain.dialogue import load_scenario, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
-SPEC = str(ROOT / "specs" / "construction.toml")
+SPEC = str(ROOT / "tests" / "envelopes" / "construction.toml")   # the fixture's (exact) envelope
 SCENARIO = ROOT / "scenarios" / "forklift_occlusion.toml"
 
 

@@ -18,7 +18,7 @@ from certexplain.loader import load_text
 
 ROOT = Path(__file__).resolve().parent.parent
 PALLET = ROOT / "specs" / "palletizing.toml"
-CONSTRUCTION = ROOT / "specs" / "construction.toml"
+CONSTRUCTION = ROOT / "tests" / "envelopes" / "construction.toml"   # the fixture's (exact) envelope
 
 
 @pytest.mark.parametrize("raw,needle", [

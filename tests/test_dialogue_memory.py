@@ -15,7 +15,7 @@ import pytest
 from certexplain.dialogue import Session, StateTimeline, TraceTimeline, load_scenario, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
-SPEC = str(ROOT / "specs" / "construction.toml")
+SPEC = str(ROOT / "tests" / "envelopes" / "construction.toml")   # the fixture's (exact) envelope
 SCENARIO = ROOT / "scenarios" / "forklift_occlusion.toml"
 CLOSE = {"human.x": 1.0, "human.y": 0.0, "human.side": "front", "human.guiding": False,
          "robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.0, "robot.load": 300.0,

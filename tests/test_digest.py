@@ -14,7 +14,7 @@ from certexplain.digest import digests, split
 from certexplain.loader import _Loader, load_text
 from certexplain.trace import TraceWriter, open_trace
 from certexplain.verify import certificate
-from conftest import CONSTRUCTION, CONSTRUCTION_BASE, ROOT
+from conftest import CONSTRUCTION, CONSTRUCTION_BASE, ROOT, SHIPPED_CONSTRUCTION
 
 TEXT = CONSTRUCTION.read_text()
 BASE = tomllib.loads(TEXT)
@@ -119,11 +119,13 @@ def test_a_trace_survives_a_lexicon_edit(tmp_path, construction):
 
 
 def test_a_certificate_stays_valid_after_a_docs_edit(tmp_path):
-    env = certexplain.load(CONSTRUCTION, lenient=True)
+    """The shipped spec's committed certificate, after an edit of its docs only."""
+    env = certexplain.load(SHIPPED_CONSTRUCTION, lenient=True)
     d = tmp_path / "proofs" / env.id
     shutil.copytree(ROOT / "proofs" / env.id, d)
     spec = tmp_path / "c.toml"
-    spec.write_text(TEXT.replace('doc = "minimum worker-robot separation', 'doc = "the separation', 1)
+    spec.write_text(SHIPPED_CONSTRUCTION.read_text()
+                    .replace('doc = "minimum worker-robot separation', 'doc = "the separation', 1)
                     .replace("[lexicon", "# words\n[lexicon", 1))
     assert certexplain.load(spec).digest == env.digest
     v = certificate.verify(d, str(spec))

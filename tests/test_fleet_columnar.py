@@ -12,7 +12,7 @@ pq = pytest.importorskip("pyarrow.parquet")
 import certexplain  # noqa: E402
 from certexplain.trace import TraceError, TraceWriter, open_trace  # noqa: E402
 
-from conftest import CONSTRUCTION, CONSTRUCTION_BASE  # noqa: E402
+from conftest import CONSTRUCTION, CONSTRUCTION_BASE, ROOT  # noqa: E402
 from fleetspec import cell, run_cli, states  # noqa: E402
 
 
@@ -119,7 +119,7 @@ def test_row_groups_and_lookup_by_time(construction, tmp_path):
 
 def test_every_command_reads_and_writes_parquet(tmp_path, capsys):
     """simulate writes it; ask and plot read it, with the same answers as from JSON Lines."""
-    scenario = CONSTRUCTION.parent.parent / "scenarios" / "forklift_occlusion.toml"
+    scenario = ROOT / "scenarios" / "forklift_occlusion.toml"
     for out in ("t.jsonl", "t.parquet"):
         rc, _, err = run_cli(capsys, "simulate", CONSTRUCTION, scenario, "--trace", tmp_path / out, "--json")
         assert rc == 0, err

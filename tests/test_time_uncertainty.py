@@ -134,15 +134,11 @@ def test_decide_why_and_a_trace_record_agree_with_the_controller(noisy_dwell):
     assert first.robust and first.behaviour == "reduced"       # nothing has held yet
 
 
-def test_the_construction_site_with_uncertainty_decides_robustly_every_tick(tmp_path):
-    """The construction envelope (with its settling time) and the worker's x to within
-    0.1 m: 1.55 m away may be 1.45 m, at every tick of the controller."""
-    text = (SPECS / "construction.toml").read_text()
-    old = 'x       = { type = "real", unit = "m", range = [-30, 30], actionable = true,'
-    assert old in text
-    p = tmp_path / "construction.toml"
-    p.write_text(text.replace(old, old + " uncertainty = 0.1,", 1))
-    env = certexplain.load(p)
+def test_the_construction_site_with_uncertainty_decides_robustly_every_tick():
+    """The shipped construction envelope (its settling time, the worker's position to within
+    0.1 m): 1.55 m away may be 1.45 m, at every tick of the controller."""
+    env = certexplain.load(SPECS / "construction.toml")
+    assert env.spec.variables["human.x"].uncertainty == 0.1
     ctl = env.controller()
     s = {"human.x": 1.55, "human.y": 0.0, "robot.x": 0.0, "robot.y": 0.0, "human.side": "front",
          "human.guiding": False, "robot.speed": 0.2, "robot.load": 0.0, "env.visibility": 0.9,

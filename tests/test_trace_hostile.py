@@ -10,7 +10,7 @@ import pytest
 
 from certexplain.trace import TraceError, TraceWriter, open_trace
 
-from conftest import CONSTRUCTION, CONSTRUCTION_BASE as BASE
+from conftest import CONSTRUCTION, CONSTRUCTION_BASE as BASE, ROOT
 from hostile import cli
 
 SPEC = str(CONSTRUCTION)
@@ -177,7 +177,7 @@ def test_bad_headers(tmp_path, header):
     p.write_text(header + "\n")
     r = cli("ask", SPEC, "--trace", p, "why?")
     assert r.clean_error and "t.jsonl:1: not a certexplain trace" in r.err, r.err
-    r = cli("simulate", SPEC, CONSTRUCTION.parent.parent / "scenarios" / "forklift_occlusion.toml", "--trace", p)
+    r = cli("simulate", SPEC, ROOT / "scenarios" / "forklift_occlusion.toml", "--trace", p)
     assert r.clean_error and "not a certexplain trace" in r.err
 
 

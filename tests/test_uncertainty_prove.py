@@ -69,14 +69,10 @@ claim = "implies(decision == 'continue', separation >= 1.55)"
     assert search(env, kept, 2000) is None               # a true claim: nothing to confirm
 
 
-def test_never_earlier_at_a_tick_of_a_spec_with_time_and_an_uncertainty(tmp_path):
+def test_never_earlier_at_a_tick_of_a_spec_with_time_and_an_uncertainty():
+    """The shipped construction envelope: time, collections and declared uncertainties."""
     from certexplain.temporal.prove import tick_envelope, tick_robust_obligations
-    text = (ROOT / "specs" / "construction.toml").read_text()
-    line = 'x       = { type = "real", unit = "m", range = [-30, 30], actionable = true,'
-    assert line in text
-    p = tmp_path / "construction_u.toml"
-    p.write_text(text.replace(line, line + " uncertainty = 0.1,", 1))
-    env = certexplain.load(p)
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
     (ob,) = tick_robust_obligations(env)
     out = discharge(tick_envelope(env), ob)
     assert ob.id == NEVER_EARLIER and out.status == "proved", out.results

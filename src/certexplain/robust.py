@@ -144,12 +144,10 @@ class RobustController:
         env, spec = self.env, self.spec
         if not isinstance(columns, dict):
             raise StateError(f"decide_batch takes a dict of columns, got {type(columns).__name__}")
-        if spec.collections and spec.layout is None:
-            from .errors import QueryError
-            raise QueryError(f"{env.id} has collections and declared uncertainties: decide_batch "
-                             "over boxes of member columns is not supported; decide each state "
-                             "(env.decide), or pass points=True for exact readings")
-        unknown = [k for k in columns if k not in env._varset]
+        known = env._varset
+        if spec.collections and spec.layout is None:   # padded member columns (never boxed)
+            known = known | {f"{c}.{f}" for c, coll in spec.collections.items() for f in coll.fields}
+        unknown = [k for k in columns if k not in known]
         if unknown:
             raise StateError(f"column {unknown[0]!r} names no variable of {env.id} "
                              f"(variables: {', '.join(spec.variables)})")
@@ -170,6 +168,9 @@ class RobustController:
                     boxed.discard(k)
                     continue
                 boxed.add(k)
+            elif k in spec.collections or k not in env._varset:   # counts / (n, W) members
+                a = np.asarray(c)
+                lengths.add(a.shape[0] if a.ndim else 1)
             else:
                 lengths.add(len(np.asarray(c).reshape(-1)))
             cols[k] = c

@@ -73,6 +73,10 @@ class _Batch:
         self.fuse_parent: dict[Node, Node] = {}       # inner quantifier -> the outer one
         self.deferred: set[Node] = set()
 
+    def interval(self, node: Node):
+        """An enclosure of a node's value (whether it may overflow, be NaN or infinite)."""
+        return self.lowering.intervals.walk(node)
+
     def temp(self) -> str:
         self.count += 1
         return f"t{self.count}"
@@ -124,7 +128,7 @@ class _Batch:
         outer = self.fuse_parent.get(q)
         if outer is None or self.fin.get(q.args[0]):
             return False
-        iv = self.lowering.intervals.walk
+        iv = self.interval
         if q.op in ("qmin", "qmax") and any(may_overflow(iv(x)) or _may_be_nan(x, iv)
                                             for x in (q.args[0], q)):
             return False
@@ -160,7 +164,7 @@ class _Batch:
             expr = f"_{'min' if op == 'qmin' else 'max'}(_where({P}, {b}, {big}), axis={j}, " \
                    f"keepdims=True, initial={big})"
         owed = list(self.fin.get(body, ()))
-        iv = self.lowering.intervals.walk
+        iv = self.interval
         if op in ("qmin", "qmax") and (may_overflow(iv(body)) or _may_be_nan(body, iv)):
             # the runtime checks each member it absorbs, but not a min / max over no
             # members (+-inf by definition, e.g. an inner `all` over no forklifts)

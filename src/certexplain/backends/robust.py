@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..ir import Node, variables
+from ..ir import QUANTIFIERS, Node, variables
 from ..ir.parse import may_be_infinite
 from ..ir.nodes import REAL, TRUE, var
 from ..ir.passes import Lowering
@@ -30,7 +30,7 @@ from ..ir.passes.boxes import STEP, Box, BoxIntervals, Boxes
 from ..ir.passes.defined import defined
 from ..ir.passes.float_model import ROUNDING
 from ..ir.passes.intervals import may_overflow
-from ..ir.walk import iter_nodes
+from ..ir.walk import iter_nodes, post_order
 from . import batch as _batch
 from .runtime import GLOBALS, MemberReaders, _Codegen, _member_deps, _shared, _strict_nodes, _valid_code
 
@@ -233,7 +233,10 @@ def compile_box_expr(node: Node, spec, lowering: Lowering, boxed) -> Callable[[d
 
 # numpy ---------------------------------------------------------------------------------------
 class _BoxBatch(_batch._Batch):
-    """The numpy code generator, knowing the box ends as columns."""
+    """The numpy code generator, knowing the box ends as columns (and their ranges)."""
+
+    def interval(self, node: Node):
+        return self.static.walk(node)
 
     def leaf(self, n: Node) -> str:
         if n.op == "var" and n.value in self.end_index:
@@ -375,19 +378,40 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
         else:
             kind = "e" if spec.variables[v].type.kind == "enum" else "x"
             gen.lines.append(f"    {kind}{i}, ok{i} = _col{i}(cols.get({v!r}), n)")
-    gen.lines.append("    with _errstate(all='ignore'):")
-    start = len(gen.lines)
     boxes = Boxes(endv, lowering.intervals, outward=True)
-    static = BoxIntervals(box_ranges(spec, boxed), lowering.params)
-    lows, highs = [], []
-    for k, (cid, c) in enumerate(spec.constraints.items()):
+    static = gen.static = BoxIntervals(box_ranges(spec, boxed), lowering.params)
+    parts = {}                  # cid -> (box IR, its definedness condition)
+    for cid, c in spec.constraints.items():
         b = boxes(lowering.margin(c.holds))
-        reads = [f"ok{gen.index[v]}" for v in sorted(c.variables, key=gen.index.__getitem__)]
-        ok = gen.conjunction(reads) if reads else ""
-        lo = gen.value(b.lo)
         over = frozenset(x for x in iter_nodes(b.lo) if x.op in ROUNDING and x.type.kind == "real"
                          and may_overflow(static.walk(x)))
-        d = defined(b.lo, over, static.walk)
+        parts[cid] = (b, defined(b.lo, over, static.walk))
+    # collections: padded member columns, one axis per (member name, collection), as the
+    # exact batch reads them (backends/batch.py); member fields are never boxed
+    colls = spec.collections if spec.layout is None else {}
+    used = [c for c in colls if any(c in k.collections for k in spec.constraints.values())]
+    gen.colls = {c: k for k, c in enumerate(used)}
+    for b, d in parts.values():
+        for x in post_order([b.lo, b.hi, b.ok, d]):
+            if x.op in QUANTIFIERS and x.value not in gen.axes:
+                gen.axes[x.value] = len(gen.axes) + 1
+    for c, k in gen.colls.items():
+        fs = ", ".join(f"y{k}_{f}" for f in colls[c].fields)
+        oks = ", ".join(f"oky{k}_{f}" for f in colls[c].fields)
+        gen.lines.append(f"    p{k}, okc{k}, ({fs}{',' if fs else ''}), ({oks}{',' if oks else ''}) = "
+                         f"_mem{k}(cols, n)")
+    if gen.axes:
+        gen.lines.append(f"    _L = (slice(None),) + (None,) * {len(gen.axes)}")
+    gen.lines.append("    with _errstate(all='ignore'):")
+    start = len(gen.lines)
+    lows, highs = [], []
+    for k, (cid, c) in enumerate(spec.constraints.items()):
+        b, d = parts[cid]
+        reads = [f"ok{gen.index[v]}" for v in sorted(c.variables, key=gen.index.__getitem__)]
+        reads += [f"okc{gen.colls[x]}" for x in sorted(c.collections) if x in gen.colls]
+        reads += [f"oky{gen.colls[x]}_{f}" for x, f in sorted(c.members) if x in gen.colls]
+        ok = gen.conjunction(reads) if reads else ""
+        lo = gen.value(b.lo)
         conds = [ok] if ok else []
         if d.op != "const":
             conds.append(gen.value(d))
@@ -395,7 +419,9 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
             conds.append("_false(n)")
         if b.ok is not TRUE:
             conds.append(gen.value(b.ok))
-        conds.append(f"_isfinite({lo})")
+        conds += list(gen.fin.get(b.lo, ()))       # finiteness a member's body owes
+        # +inf is the bound of an `all` / min over no members (it holds), as in the runtime
+        conds.append(f"({lo} > -_inf)" if may_be_infinite(b.lo) else f"_isfinite({lo})")
         gen.lines.append(f"    l{k} = _where({' & '.join(conds)}, {lo}, -_inf)")
         if b.point:
             gen.lines.append(f"    u{k} = l{k}")
@@ -406,21 +432,32 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
                 gen.lines.append(f"    {clamped} = _maximum({hi}, -1.7976931348623157e+308)")
                 hi = clamped
             base = f"_where(_isnan({hi}), _inf, {hi})" if _batch._may_be_nan(b.hi, static.walk) else hi
+            owed = gen.fin.get(b.hi, ())
+            if owed:                                  # +inf bounds what could not be computed
+                base = f"_where({' & '.join(owed)}, {base}, _inf)"
             gen.lines.append(f"    u{k} = _where({ok}, {base}, -_inf)" if ok else
                              f"    u{k} = _full(n, {base})")
         lows.append(f"l{k}")
         highs.append(f"u{k}")
     gen.lines[start:] = ["    " + line for line in gen.lines[start:]]
     comma = "," if len(lows) == 1 else ""
+    oks = [f"{v!r}: ok{i}" for v, i in gen.index.items()]
+    for c, k in gen.colls.items():
+        oks.append(f"{c!r}: okc{k}")
+        oks += [f"{f'{c}.{f}'!r}: oky{k}_{f}" for f in colls[c].fields]
     gen.lines.append(f"    return ({', '.join(lows)}{comma}), ({', '.join(highs)}{comma}), "
-                     f"{{{', '.join(f'{v!r}: ok{i}' for v, i in gen.index.items())}}}")
+                     f"{{{', '.join(oks)}}}")
     gen.lines = _release(gen.lines)
     ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
           "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
           "_isfinite": np.isfinite, "_isnan": np.isnan, "_copysign": np.copysign,
           "_inf": np.inf, "_NINF": -np.inf, "_codes": _batch._codes,
           "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
-          "_false": lambda n: np.zeros(n, dtype=bool)}
+          "_false": lambda n: np.zeros(n, dtype=bool),
+          "_INF": np.inf, "_all": np.all, "_any": np.any, "_sum": np.sum, "_min": np.min,
+          "_max": np.max, "_seqsum": _batch._seqsum, "_axis": _batch._axis_of(len(gen.axes))}
+    for c, k in gen.colls.items():
+        ns[f"_mem{k}"] = _batch._members(colls[c])
     for v, i in gen.index.items():
         var_ = spec.variables[v]
         if v in endv:

@@ -167,8 +167,7 @@ def run_demo(args) -> int:
         if scratch is not None:
             scratch.cleanup()               # the trace is kept only when asked (--trace OUT)
     from ..dialogue.uncertain import demo_turns           # a decision only uncertainty explains
-    from ..resources import spec_path
-    coda = demo_turns(load(spec_path("construction_noisy.toml")), args.role)
+    coda = demo_turns(env, args.role)
     if args.json:
         print(json.dumps({**r.to_json(), "trace": args.trace,
                           **({"epilogue": after.to_json()} if after is not None else {}),
@@ -176,8 +175,8 @@ def run_demo(args) -> int:
                          default=str))
     else:
         if coda:
-            print("\n[after the run, under specs/construction_noisy.toml (positions known to within 0.1 m, "
-                  "visibility to within 0.02) | the worker stands 1.55 m in front]")
+            print("\n[after the run: perception knows the worker's position to within 0.1 m and "
+                  "visibility to within 0.02 | the worker stands 1.55 m in front]")
             for q, a in coda:
                 print(f"  Human: {q}\n  Robot: {a.text}")
         print("\nDecisions over the run: " + " -> ".join(f"{c['behaviour']}@{c['t']:g}s" for c in r.changes))

@@ -330,9 +330,10 @@ class Speaker:
             for f in temporal.get(cid, []):
                 if f["operator"] == "held_for" and f["holds_now"]:
                     bits.append(f"so far {f['held']:g} s of {f['must']:g} s")
-                elif f["operator"] in ("within", "earlier") and f["last_held"] is not None \
-                        and f["ago"] is not None:
-                    bits.append(f"{f['ago']:g} s of the {f['window']:g} s have passed")
+                elif f["operator"] in ("within", "earlier") and f["ago"] is not None:
+                    since = f" since t = {f['last_unsure']:g} s, when I could not be sure" \
+                        if f.get("last_unsure") is not None else ""
+                    bits.append(f"{f['ago']:g} s of the {f['window']:g} s have passed{since}")
         return f" ({join(bits)})" if bits else ""
 
     def _worker_status(self, a: Answer) -> str:

@@ -66,9 +66,9 @@ def sure(s, q, rec: dict) -> Answer:
         for w in worst_cases(env, state, c, deadline):
             worst.setdefault(c, []).append(w)
     if cids:
-        said = [worst_words(s.voice, w) for c in cids for w in worst.get(c, []) if w.worst is not None]
+        said = [worst_words(s.voice, w) for c in cids for w in worst.get(c, []) if w.turns]
         parts.append("so I cannot be sure: " + (join(said) if said else "a requirement could go either "
-                                                "way within that range"))
+                                                "way within that range (a past reading included)"))
     else:
         parts.append("within that range every requirement either holds everywhere or fails everywhere, "
                      "so the uncertainty does not change what I do")
@@ -100,7 +100,10 @@ def why_words(voice, result, focus) -> str | None:
     unsure = [c for c in focus if getattr(facts.get(c), "status", None) == "uncertain"]
     if not unsure:
         return None
-    said = [worst_words(voice, w) for c in unsure for w in facts[c].worst if w.worst is not None]
+    said = [worst_words(voice, w) for c in unsure for w in facts[c].worst if w.turns]
+    model = getattr(voice.env, "temporal", None)
+    if not said and model is not None and any(c in model.timed for c in unsure):
+        return None             # the doubt is in the memory (a past reading): the temporal answer
     out = "I cannot be sure: " + join(said) if said else "I cannot be sure my readings are good enough"
     if result.exact_behaviour and result.exact_behaviour != result.behaviour:
         out += f". Exactly at my readings I would {voice.verb(result.exact_behaviour)}: only the uncertainty stops me"
@@ -172,8 +175,7 @@ def demo_state(env) -> dict:
 
 def demo_turns(env, role: str = "worker") -> list:
     """(question, Answer) for the coda, asked of `env` (the demo passes the construction
-    envelope with its uncertainties declared, specs/construction_noisy.toml); [] when the
-    envelope declares no uncertainty."""
+    envelope, which declares its uncertainties); [] when the envelope declares none."""
     if not any(v.uncertainty for v in env.spec.variables.values()) or \
             not {"human.x", "robot.x"} <= set(env.spec.variables):
         return []

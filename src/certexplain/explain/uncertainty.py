@@ -60,6 +60,18 @@ class WorstCase:
     threshold_name: str | None = None
 
     @property
+    def turns(self) -> bool:
+        """The worst case is why the comparison is in doubt: it holds at the readings'
+        centres (or no centre is known) and not at the worst case. A comparison that fails
+        at the centre too (an escape in a disjunction, a past reading under a temporal
+        operator) is not what the uncertainty puts in doubt."""
+        if self.worst is None or self.threshold is None:
+            return self.worst is not None
+        def bad(x: float) -> bool:
+            return x < self.threshold if self.low else x > self.threshold
+        return bad(self.worst) and (self.centre is None or not bad(self.centre))
+
+    @property
     def pm(self) -> float | None:
         if self.centre is None or self.worst is None:
             return None

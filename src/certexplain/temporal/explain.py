@@ -37,20 +37,23 @@ def temporal_facts(env, tick, cids=None) -> dict[str, list[dict]]:
                               "since": _num(cell("start")) if run else None,
                               "remaining": _num(max(0.0, T[op.index] - held)) if run else T[op.index],
                               "tainted": bool(cell("tainted")) if run else False, "known": known})
-            elif op.kind == "within":
-                seen = bool(cell("seen"))
-                last = cell("last") if seen else None
-                items.append({"operator": "within", "condition": show(op.arg),
-                              "holds_now": seen and t is not None and last == t,
-                              "last_held": _num(last), "ago": _num(t - last) if seen and t is not None else None,
-                              "window": T[op.index], "known": known})
-            elif op.kind == "earlier":              # the memory before this tick: earlier ticks
-                before = dict(zip(env._cell_names, tick.memory))
-                seen = bool(before[op.cells["seen"].name])
-                last = before[op.cells["last"].name] if seen else None
-                items.append({"operator": "earlier", "condition": show(op.arg), "last_held": _num(last),
-                              "ago": _num(t - last) if seen and t is not None else None,
-                              "window": T[op.index], "known": known})
+            elif op.kind in ("within", "earlier"):   # earlier: the memory before this tick
+                mem = after if op.kind == "within" else dict(zip(env._cell_names, tick.memory))
+                seen = bool(mem[op.cells["seen"].name])
+                last = mem[op.cells["last"].name] if seen else None
+                # a tick where it could not be told (a bad reading, or a box that straddles
+                # the condition): the window waits on it as on a tick where it held
+                unsure = mem[op.cells["last_unknown"].name] if mem[op.cells["unknown"].name] else None
+                if unsure is not None and last is not None and unsure <= last:
+                    unsure = None
+                latest = unsure if unsure is not None else last
+                item = {"operator": op.kind, "condition": show(op.arg), "last_held": _num(last),
+                        "last_unsure": _num(unsure),
+                        "ago": _num(t - latest) if latest is not None and t is not None else None,
+                        "window": T[op.index], "known": known}
+                if op.kind == "within":
+                    item["holds_now"] = seen and t is not None and last == t
+                items.append(item)
             else:
                 before = dict(zip(env._cell_names, tick.memory))
                 b = lambda f: before[op.cells[f].name]
@@ -74,8 +77,13 @@ def _sentence(cid: str, f: dict) -> str:
         return f"{cid}: {f['condition']} has held for {f['held']:g} s of the {f['must']:g} s it must"
     if f["operator"] in ("within", "earlier"):
         before = " before this tick" if f["operator"] == "earlier" else ""
+        unsure = f.get("last_unsure")
+        doubt = f"; at t = {unsure:g} s it could not be told ({f['ago']:g} s ago; the window is " \
+            f"{f['window']:g} s)" if unsure is not None else ""
         if f["last_held"] is None:
-            return f"{cid}: {f['condition']} has not held{before} in the last {f['window']:g} s"
+            return f"{cid}: {f['condition']} has not held{before} in the last {f['window']:g} s" + doubt
+        if doubt:
+            return f"{cid}: {f['condition']} last held{before} at t = {f['last_held']:g} s" + doubt
         return (f"{cid}: {f['condition']} last held{before} at t = {f['last_held']:g} s "
                 f"({f['ago']:g} s ago; the window is {f['window']:g} s)")
     if f["value"] is None:

@@ -1,0 +1,41 @@
+"""What the robot says when the doubt is in its memory: on the shipped construction spec,
+after the forklift drives off, visibility passes 0.596 +- 0.02 at t = 1.6 s (it could have
+been below 0.6), so the settling window counts from there; and a worst case is said in words
+only for a comparison the box puts in doubt."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import certexplain
+from certexplain.dialogue import load_scenario, simulate
+from certexplain.explain.uncertainty import WorstCase
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_settling_window_counts_from_the_tick_that_could_not_be_told(tmp_path):
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    r = simulate(env, load_scenario(ROOT / "scenarios" / "forklift_clears.toml"), tmp_path / "t.jsonl")
+    said = {t.said: t.answer for t in r.turns}
+    why = said["Why are you still slow?"].text
+    assert "since t = 1.6 s, when I could not be sure" in why and "1.4 s of the 2 s" in why
+    assert "below the 0.6" not in why and "above the 0.6" not in why      # 0.88..0.92 is fine
+    when = said["When will you go again?"].text
+    assert "1.6 s of the 2 s have passed since t = 1.6 s" in when
+    back = [c["t"] for c in r.changes if c["behaviour"] == "continue"]
+    assert back and back[0] >= 3.6                     # not before the window from 1.6 s passed
+    exact = certexplain.load(ROOT / "tests" / "envelopes" / "construction.toml")
+    r2 = simulate(exact, load_scenario(ROOT / "scenarios" / "forklift_clears.toml"), tmp_path / "e.jsonl")
+    why2 = {t.said: t.answer for t in r2.turns}["Why are you still slow?"].text
+    assert "could not be sure" not in why2 and "1.4 s of the 2 s have passed" in why2
+
+
+def test_a_worst_case_turns_the_comparison_only_from_good_to_bad():
+    def w(centre, worst, low=True, threshold=1.5):
+        return WorstCase("c", "separation", "m", centre, worst, worst, True, low, threshold)
+    assert w(1.55, 1.45).turns                       # holds at the reading, fails at the worst
+    assert not w(1.7, 1.6).turns                     # holds everywhere
+    assert not w(1.2, 1.1).turns                     # fails at the reading too: not the doubt
+    assert w(0.58, 0.62, low=False, threshold=0.6).turns      # an upper bound, from below
+    assert not w(0.9, 0.92, low=False, threshold=0.6).turns   # an escape that fails anyway
+    assert w(None, 1.45).turns and not w(None, None).turns
