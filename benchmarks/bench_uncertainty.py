@@ -137,7 +137,8 @@ def conservativeness(env, make_state, n):
     the value it reached, bisected to a relative 1e-18), and status disagreements."""
     low = env.lowering("exact")
     declared = {v for v, x in env.spec.variables.items() if x.uncertainty}
-    nodes = {c: low.prepare(margin(k.holds)) for c, k in env.spec.constraints.items()}
+    nodes = {c: low.prepare(margin(k.holds)) for c, k in env.spec.constraints.items()
+             if not k.collections}          # member constraints: no member in these states
     nodes = {c: m for c, m in nodes.items() if variables(m) & declared}
     r = random.Random(7)
     gaps = {c: [] for c in nodes}

@@ -70,12 +70,35 @@ claim = "implies(decision == 'continue', separation >= 1.55)"
 
 
 def test_never_earlier_at_a_tick_of_a_spec_with_time_and_an_uncertainty():
-    """The shipped construction envelope: time, collections and declared uncertainties."""
-    from certexplain.temporal.prove import tick_envelope, tick_robust_obligations
+    """The shipped construction envelope: time, collections and declared uncertainties. At
+    one tick from any memory the robust decision is never earlier than the exact one, and a
+    property that reads no time holds over boxes (the claim read at every point)."""
+    from certexplain.temporal.prove import per_tick, tick_envelope, tick_robust_obligations
     env = certexplain.load(ROOT / "specs" / "construction.toml")
-    (ob,) = tick_robust_obligations(env)
-    out = discharge(tick_envelope(env), ob)
-    assert ob.id == NEVER_EARLIER and out.status == "proved", out.results
+    obs = {o.id: o for o in tick_robust_obligations(env)}
+    assert "robust.continue-only-after-settling" not in obs            # it reads time
+    for oid in (NEVER_EARLIER, "robust.close-means-stop", "robust.continue-needs-visibility",
+                "robust.moving-keeps-clearance"):
+        out = per_tick(discharge(tick_envelope(env), obs[oid]))
+        assert out.status == "proved", (oid, out.results)
+
+
+def test_a_per_tick_robust_claim_not_proved_is_unknown_never_refuted(tmp_path):
+    """At one tick the memory is free, so a counterexample may need a memory no run reaches:
+    a false claim is `unknown` there (with the reason), never `refuted`."""
+    from certexplain.temporal.prove import per_tick, tick_envelope, tick_robust_obligations
+    text = (ROOT / "specs" / "construction.toml").read_text() + """
+[[properties]]
+id = "continue-means-far"
+claim = "implies(decision == 'continue', separation >= 5.0)"
+"""
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    env = certexplain.load(p)
+    ob = next(o for o in tick_robust_obligations(env) if o.id == "robust.continue-means-far")
+    out = per_tick(discharge(tick_envelope(env), ob))
+    assert out.status == "unknown" and out.counterexample is None
+    assert "memory no run reaches" in out.note
 
 
 def test_ssm_with_uncertain_positions_and_speed_proved(tmp_path):

@@ -26,7 +26,7 @@ from ..backends.smtlib import Script
 from ..ir import BOOL, REAL, Node, cmp, conj, const, disj, implies, neg_bool, substitute, var, variables
 from ..ir.passes import Lowering
 from ..ir.passes import decision as _decision
-from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME
+from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME, uses_time
 from .model import TemporalModel
 from .runtime import compile_step
 
@@ -401,24 +401,29 @@ def obligations(env, depths: dict) -> list:
 
 
 def tick_envelope(env):
-    """The tick spec as an ordinary envelope (memory, t and ~okt its exact variables, no
-    properties): what a tick over boxes is judged by (temporal/boxes.py)."""
+    """The tick spec as an ordinary envelope (memory, t and ~okt its exact variables; the
+    properties that read no time): what a tick over boxes is judged by (temporal/boxes.py)."""
     tick = getattr(env, "_tick_envelope", None)
     if tick is None:
         from dataclasses import replace
         from ..envelope import Envelope
-        tick = Envelope(replace(model_of(env).tick, properties=[]))
+        model = model_of(env)
+        timeless = {p.id for p in model.spec.properties if not uses_time(p.claim)}
+        tick = Envelope(replace(model.tick, properties=[q for q in model.tick.properties
+                                                        if q.id in timeless]))
         env._tick_envelope = tick
     return tick
 
 
 def tick_robust_obligations(env) -> list:
-    """For a spec that declares an uncertainty: `builtin.robust-never-earlier` at one tick,
-    from any memory (the memory, t and ~okt free): the robust decision over the readings' box
-    is never earlier in the chain than the exact decision at any point of it, with the same
-    memory. Claims over runs are proved for exact readings (docs/uncertainty.md)."""
+    """For a spec that declares an uncertainty, at one tick from any memory (the memory, t
+    and ~okt free): `builtin.robust-never-earlier` (the robust decision over the readings'
+    box is never earlier in the chain than the exact decision at any point of it, with the
+    same memory), and `robust.<property>` for each property that reads no time (the claim
+    read at every point of the box, of the robust decision). A property over time is proved
+    over runs for exact readings (docs/uncertainty.md)."""
     from ..verify.prove import Obligation
-    from ..verify.robust_prove import NEVER_EARLIER, obligations as robust
+    from ..verify.robust_prove import NEVER_EARLIER, PREFIX, obligations as robust
     if not any(v.uncertainty > 0 for v in model_of(env).spec.variables.values()):
         return []
     out = []
@@ -427,8 +432,26 @@ def tick_robust_obligations(env) -> list:
             ob.claim = ("at every tick, whatever the controller's memory: the robust decision is "
                         "never earlier in the candidate's chain than the exact decision at any "
                         "point of the box")
-            out.append(ob)
+        elif ob.id.startswith(PREFIX):
+            ob.claim += ", at every tick, whatever the controller's memory"
+        out.append(ob)
     return out
+
+
+def per_tick(outcome):
+    """A robust property at one tick from any memory that is not proved is `unknown`, not
+    refuted: the memory a counterexample needs may be one no run reaches."""
+    from ..verify.prove import PROVED, UNKNOWN
+    from ..verify.robust_prove import PREFIX
+    ob = outcome.obligation
+    if ob.kind == "robust" and ob.id.startswith(PREFIX) and outcome.status != PROVED:
+        sat = any(r.result == "sat" for r in outcome.results.values())
+        why = "its counterexample may need a memory no run reaches" if sat else \
+            "a solver gave no answer in time"
+        outcome.status, outcome.counterexample, outcome.confirmed = UNKNOWN, None, None
+        outcome.note = (f"not proved at one tick from any memory ({why}); over runs the "
+                        "property is proved for exact readings")
+    return outcome
 
 
 def search(env, ob, timeout_ms: int):
@@ -560,7 +583,8 @@ def prove(env, *, timeout_ms: int = 10000, progress=None):
         if progress is not None:
             progress(ob.id, i, len(obs))
         outs.append(search(env, ob, timeout_ms) if ob.temporal is not None else
-                    discharge(tick_envelope(env) if ob.kind == "robust" else env, ob, timeout_ms))
+                    per_tick(discharge(tick_envelope(env), ob, timeout_ms)) if ob.kind == "robust"
+                    else discharge(env, ob, timeout_ms))
     return ProveReport(env.id, env.version, env.digest, outs,
                        {"z3": z3_version(), "cvc5": cvc5_version()})
 
