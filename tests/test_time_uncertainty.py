@@ -148,3 +148,31 @@ def test_the_construction_site_with_uncertainty_decides_robustly_every_tick():
         assert d.robust and d.status["proximity"] == "uncertain" and d.behaviour == "stop"
     d = ctl.step({**s, "human.x": 1.7, "t": 1.5})
     assert d.status["proximity"] == "holds" and d.behaviour == "continue"
+
+
+def test_the_robust_tick_needs_only_the_times_validity_of_the_exact_step():
+    """boxed_tick (the time's validity alone, compile_okt) gives what the exact step then
+    the box evaluator gave: margins, bounds, bad readings (t among them) and next memory,
+    on hostile runs of the shipped construction envelope (bad times included)."""
+    import random
+    env = certexplain.load(SPECS / "construction.toml")
+    rng = random.Random(5)
+    base = {"human.x": 3.0, "human.y": 0.5, "robot.x": 0.0, "robot.y": 0.0, "human.side": "right",
+            "human.guiding": False, "robot.speed": 0.2, "robot.load": 10.0, "env.visibility": 0.7,
+            "env.occluder": "none", "env.occluder_zone": "none", "env.occluder_near": "none"}
+    ctl = env.controller()
+    t, bad_t = 0.0, 0
+    for k in range(400):
+        t += rng.choice([0.05, 0.2, 0.5, 0.01, 2.0])
+        s = {**base, "human.x": rng.uniform(0.5, 3), "env.visibility": rng.choice([0.59, 0.61, 0.7, float("nan")]),
+             "t": rng.choice([t, t, t, float("nan"), t - 5.0, "soon"])}
+        if rng.random() < 0.3:
+            s["crew"] = [{"x": rng.uniform(-2, 2), "y": 0.0}]
+        run, _ = env.split(s)
+        memory = ctl._mem
+        m, bad, okt, nxt = env._step(run, memory)
+        old = env.boxed(run, memory, okt, bad) + (okt,)
+        assert env.boxed_tick(run, memory) == old, s
+        bad_t += not okt
+        ctl.step(s)
+    assert bad_t > 50

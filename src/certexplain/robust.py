@@ -40,11 +40,13 @@ class RobustController:
             self._declared_f = self.evaluator(self.declared)
 
     # readings --------------------------------------------------------------------------
-    def readings(self, state: dict) -> tuple[dict, frozenset]:
+    def readings(self, state: dict, normalized: bool = False) -> tuple[dict, frozenset]:
         """(the state as the evaluator reads it, the boxed variables): an interval reading
         becomes its (lo, hi) box, or its value where the box has no width; a number keeps
-        its place (the evaluator adds the declared uncertainty)."""
-        if state.__class__ is not dict or not self.env._varset.issuperset(state) or not plain(state):
+        its place (the evaluator adds the declared uncertainty). `normalized`: the caller
+        has normalised the state already (the controller's tick)."""
+        if not normalized and (state.__class__ is not dict or not self.env._varset.issuperset(state)
+                               or not plain(state)):
             state = normalize(self.spec, state)
         if plain(state):
             return state, self.declared

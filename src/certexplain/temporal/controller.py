@@ -69,10 +69,11 @@ class Controller:
         candidate = env.spec.nominal if request is None else request
         choose = env._chains.get(candidate) or env._chain(candidate)
         memory = self._mem
-        m, bad, okt, nxt = env._step(state, memory)
         highs = ()
         if env._uncertain or has_interval(state):        # readings are boxes (boxes.py)
-            m, highs, bad, nxt = env.boxed(state, memory, okt, bad)
+            m, highs, bad, nxt, okt = env.boxed_tick(state, memory)
+        else:
+            m, bad, okt, nxt = env._step(state, memory)
         behaviour, active, binding = choose(m)
         errors = env.tick_errors(state, bad, okt, m, memory) \
             if bad is not None or not okt or _NINF in m else []

@@ -20,7 +20,7 @@ from ..ir.passes.temporal import MEMORY, PREVIOUS, T_MAX
 from ..robust import has_interval
 from ..state import input_errors, normalize, plain, reading, reading_problem, show
 from .model import TemporalModel
-from .runtime import compile_step
+from .runtime import compile_okt, compile_step
 
 _NINF = float("-inf")
 _AT_CACHE = 16
@@ -51,6 +51,7 @@ class TemporalEnvelope(Envelope):
         self.temporal = model
         self.original = spec
         self._step, self.step_source = compile_step(model)
+        self._okt = None                 # the time's validity alone (the robust tick's)
         self._cell_names = model.cell_names
         self._initial = model.initial
         self._previous = model.lowering.previous is not None
@@ -120,10 +121,11 @@ class TemporalEnvelope(Envelope):
         run = s if "t" in s or not first else {**s, "t": 0.0}
         candidate = self.spec.nominal if request is None else request
         choose = self._chains.get(candidate) or self._chain(candidate)
-        m, bad, okt, nxt = self._step(run, memory)
         highs = ()
         if self._uncertain or has_interval(s):            # readings are boxes (boxes.py)
-            m, highs, bad, nxt = self.boxed(run, memory, okt, bad)
+            m, highs, bad, nxt, okt = self.boxed_tick(run, memory)
+        else:
+            m, bad, okt, nxt = self._step(run, memory)
         behaviour, active, binding = choose(m)
         errors = self.tick_errors(s, bad, okt, m, memory) if bad is not None or not okt or _NINF in m else []
         after = nxt + (behaviour,) if self._previous else nxt
@@ -132,6 +134,15 @@ class TemporalEnvelope(Envelope):
                      () if first else self._cell_names, highs)
         return Tick({k: v for k, v in s.items() if k != "t"}, run.get("t"), memory, okt, d, after)
 
+    def boxed_tick(self, run: dict, memory: tuple) -> tuple:
+        """(lows, highs, bad, next memory, okt) of a tick over the readings' boxes: of the
+        exact step only the time's validity is needed (compile_okt)."""
+        if self._okt is None:
+            self._okt, _ = compile_okt(self.temporal)
+        okt, okT = self._okt(run, memory)
+        lows, highs, bad, nxt = self.boxed(run, memory, okt, None if okT else ["t"])
+        return lows, highs, bad, nxt, okt
+
     def boxed(self, run: dict, memory: tuple, okt: bool, bad) -> tuple:
         """(lows, highs, bad, next memory) of a tick over the readings' boxes; `bad` the
         point step's (it names an unusable t)."""
@@ -139,7 +150,8 @@ class TemporalEnvelope(Envelope):
             from .boxes import RobustTick
             self._boxes = RobustTick(self.temporal)
         t = run.get("t")
-        readings, boxed = self.robust().readings({k: v for k, v in run.items() if k != "t"})
+        readings, boxed = self.robust().readings({k: v for k, v in run.items() if k != "t"},
+                                                 normalized=True)
         lows, highs, rbad, nxt = self._boxes(readings, boxed, t, memory, okt)
         if bad is not None and "t" in bad:
             rbad = (rbad or []) + ["t"]

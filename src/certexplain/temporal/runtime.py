@@ -238,6 +238,33 @@ def compile_update(model, lowering: Lowering | None = None):
     return ns["update"], source
 
 
+def compile_okt(model, lowering: Lowering | None = None):
+    """`okt(s, M) -> (okt, okT)`: whether the tick's time is usable (okt: the interval since
+    the last tick lies in [time] dt, as the step computes it) and whether `t` is a usable
+    reading at all (okT). The robust tick needs only this of the exact step."""
+    spec = model.tick
+    low = lowering or Lowering(spec, "exact")
+    temporal = model.lowering
+    cells = temporal.cells()
+    loc: dict[str, str] = {TIME: "vt", OKT: "okt", OK_T: "okT"}
+    for j, c in enumerate(cells):
+        loc[MEMORY + c.name] = f"c{j}"
+    gen = _Codegen(loc, _guard(low), lazy=False)
+    lines = gen.lines
+    lines += ["def okt(s, M):", "    vt = s.get('t', _M)",
+              f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
+              f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
+              "    if not okT:", "        return False, False"]
+    if cells:
+        lines.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
+    name = gen.value(low.prepare(temporal.okt_ir()), {}, "    ")
+    lines.append(f"    return {name}, True")
+    source = "\n".join(lines)
+    ns = dict(GLOBALS)
+    exec(compile(source, f"<certexplain-okt:{model.spec.id}>", "exec"), ns)
+    return ns["okt"], source
+
+
 def _next_memory(gen: _Codegen, low: Lowering, cells, update: dict) -> list[str]:
     """Emit each cell's next value (previous_decision left to the caller); their locals."""
     nxt = []
