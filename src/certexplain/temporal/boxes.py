@@ -27,6 +27,7 @@ from dataclasses import replace
 from ..backends.robust import compile_robust
 from ..ir.nodes import REAL, Node, cmp, const
 from ..ir.passes import Lowering
+from ..ir.passes.temporal import MEMORY, OKT, TIME
 from .model import _constraint
 from .runtime import compile_update
 
@@ -57,6 +58,7 @@ class RobustTick:
         self.lowering = Lowering(self.spec, "exact")
         self.n = len(tick.constraints)
         self.kinds = tuple("rate" if op.kind == "rate" else "cond" for op in ops)
+        self.memory_keys = tuple(MEMORY + c for c in model.cell_names)   # as model.values
         self.update, _ = compile_update(model)
         self.declared = frozenset(v for v, x in model.spec.variables.items() if x.uncertainty > 0)
         self._evaluators: OrderedDict = OrderedDict()
@@ -77,8 +79,10 @@ class RobustTick:
         (without previous_decision). `readings` as the robust controller reads them (a box
         as a (lo, hi) tuple); `t` the tick's time reading."""
         model = self.model
-        fixed = model.values(dict(zip(model.cell_names, memory)), t if okt else None, okt)
-        s = {**readings, **fixed}
+        s = dict(readings)                       # the readings, then what model.values fixes
+        s.update(zip(self.memory_keys, memory))
+        s[TIME] = float(t) if t is not None and okt else 0.0
+        s[OKT] = bool(okt)
         lows, highs, bad = self.evaluator(boxed)(s)
         statuses = []
         n = self.n

@@ -150,8 +150,7 @@ class TemporalEnvelope(Envelope):
             from .boxes import RobustTick
             self._boxes = RobustTick(self.temporal)
         t = run.get("t")
-        readings, boxed = self.robust().readings({k: v for k, v in run.items() if k != "t"},
-                                                 normalized=True)
+        readings, boxed = self.robust().readings(run, normalized=True)   # t: the evaluator's own
         lows, highs, rbad, nxt = self._boxes(readings, boxed, t, memory, okt)
         if bad is not None and "t" in bad:
             rbad = (rbad or []) + ["t"]
