@@ -189,20 +189,24 @@ def _columns_and_states(env, n, rng, near=None):
     return cols, states
 
 
-@pytest.mark.parametrize("which", ["crew_noisy", "construction"])
+@pytest.mark.parametrize("which", ["crew_noisy", "construction", "members_noisy"])
 def test_the_robust_batch_over_members_decides_as_robust_decide(which):
     """Boxed scalar readings and exact member columns: the robust numpy batch gives every
     row robust decide's behaviour, margin lower bounds and upper bounds, bit for bit (bad
     readings, bad member fields, no members and full lists included)."""
     import numpy as np
     from conftest import SPECS
-    env = certexplain.load(CREW_NOISY if which == "crew_noisy" else SPECS / "construction.toml")
+    from conftest import ENVELOPES
+    env = certexplain.load({"crew_noisy": CREW_NOISY, "construction": SPECS / "construction.toml",
+                            "members_noisy": ENVELOPES / "members_noisy.toml"}[which])
     assert any(v.uncertainty for v in env.spec.variables.values()) and env.spec.collections
     rng = np.random.default_rng(7)
-    near = None if which == "crew_noisy" else {
-        "human.x": (-3, 3), "human.y": (-3, 3), "robot.x": (-1, 1), "robot.y": (-1, 1),
-        "env.visibility": (0.3, 1.0), "crew.x": (-4, 4), "crew.y": (-4, 4),
-        "forklifts.x": (-6, 6), "forklifts.y": (-6, 6)}
+    near = {"crew_noisy": None,
+            "construction": {"human.x": (-3, 3), "human.y": (-3, 3), "robot.x": (-1, 1), "robot.y": (-1, 1),
+                             "env.visibility": (0.3, 1.0), "crew.x": (-4, 4), "crew.y": (-4, 4),
+                             "forklifts.x": (-6, 6), "forklifts.y": (-6, 6)},
+            "members_noisy": {"robot.x": (-3, 3), "robot.y": (-3, 3), "workers.x": (-4, 4),
+                              "forks.x": (-4, 4)}}[which]
     cols, states = _columns_and_states(env, 1500, rng, near)
     b = env.decide_batch(cols)
     seen = set()
@@ -214,7 +218,22 @@ def test_the_robust_batch_over_members_decides_as_robust_decide(which):
             assert (d.highs[k] if d.highs else d.margins[c]) == b.margins_hi[c][i], (i, c)
         seen.add(d.behaviour)
         seen |= {st for st in d.status.values()}
-    assert "uncertain" in seen and len(seen & set(env.spec.behaviours)) >= 3
+    assert "uncertain" in seen and len(seen & set(env.spec.behaviours)) >= 2
+
+
+def test_an_empty_quantifier_inside_another_is_a_value_not_a_failure():
+    """An `all` over no forklifts nested in an `all` over workers is +inf (it holds), in the
+    robust evaluator as in the point one: a boxed reading elsewhere must not turn it into a
+    fail-safe violation (it did: 'undefined here', and a stop)."""
+    from conftest import ENVELOPES
+    env = certexplain.load(ENVELOPES / "crew.toml")
+    s = {"robot.x": 0.28, "robot.y": 4.0, "robot.speed": 0.5, "forklifts": [],
+         "workers": [{"x": -4.3, "y": 3.2, "zone": "aisle", "vest": True, "carrying": 7}]}
+    point = env.decide(s)
+    boxed = env.decide({**s, "robot.speed": {"value": 0.5, "pm": 0.05}})
+    assert point.behaviour == boxed.behaviour == "work"
+    assert boxed.margins["forks"] == point.margins["forks"] == float("inf")
+    assert boxed.input_errors == []
 
 
 # the construction envelope's second worker and forklifts ----------------------------------

@@ -39,3 +39,39 @@ def test_a_worst_case_turns_the_comparison_only_from_good_to_bad():
     assert w(0.58, 0.62, low=False, threshold=0.6).turns      # an upper bound, from below
     assert not w(0.9, 0.92, low=False, threshold=0.6).turns   # an escape that fails anyway
     assert w(None, 1.45).turns and not w(None, None).turns
+
+
+def _clear(**kw):
+    base = {"human.x": 6.0, "human.y": 0.0, "robot.x": 0.0, "robot.y": 0.0, "human.side": "front",
+            "human.guiding": False, "robot.speed": 0.2, "robot.load": 0.0, "env.visibility": 0.9,
+            "env.occluder": "none", "env.occluder_zone": "none", "env.occluder_near": "none"}
+    return {**base, **kw}
+
+
+def test_a_doubt_outside_the_window_is_not_said():
+    """A box that straddled v_min at t = 1.5 s counts while the 2 s window lasts, and not
+    17 s later (the controller's memory still holds it: the words must not)."""
+    from certexplain.temporal.explain import temporal_facts
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    ctl = env.controller()
+    ctl.step(_clear(**{"env.visibility": 0.5}, t=1.0))
+    ctl.step(_clear(**{"env.visibility": 0.61}, t=1.5))       # 0.61 +- 0.02: could be below
+
+    def window(t):
+        (f,) = temporal_facts(env, env.tick(_clear(t=t), ctl._mem), ["visibility_settled"])["visibility_settled"]
+        return f
+    soon = window(2.0)
+    assert soon["last_unsure"] == 1.5 and soon["ago"] == 0.5
+    for k in range(36):
+        ctl.step(_clear(t=2.0 + 0.5 * k))
+    late = window(20.0)
+    assert late["last_unsure"] is None and late["ago"] == 19.0            # from t = 1.0 s
+
+
+def test_an_interval_time_is_a_bad_reading_not_a_crash():
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    ctl = env.controller()
+    ctl.step(_clear(t=0.0))
+    d = ctl.step(_clear(t={"lo": 0.1, "hi": 0.2}))
+    assert d.behaviour != "continue"
+    assert any(e.get("variable") == "t" and "one number" in e["problem"] for e in d.input_errors)

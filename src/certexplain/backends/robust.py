@@ -116,7 +116,9 @@ def compile_robust(spec, lowering: Lowering, boxed) -> tuple[Callable, tuple[str
     boxes = Boxes(endv, lowering.intervals, outward=True)
     static = BoxIntervals(box_ranges(spec, boxed), lowering.params)
     members = MemberReaders(spec, okname)                # as the runtime reads them
-    gen = _Codegen(locals_, lambda n: n.type.numeric and may_overflow(static.walk(n)), lazy=False,
+    # as the point runtime's guard: +inf from an `all` / min over no members is a value
+    gen = _Codegen(locals_, lambda n: n.type.numeric and may_overflow(static.walk(n))
+                   and not may_be_infinite(n), lazy=False,
                    literal=_literal, columns=members.columns, sizes=members.sizes)
     lines = gen.lines
     lines += ["def evaluate(s):", "    g = s.get"]

@@ -67,8 +67,10 @@ def sure(s, q, rec: dict) -> Answer:
             worst.setdefault(c, []).append(w)
     if cids:
         said = [worst_words(s.voice, w) for c in cids for w in worst.get(c, []) if w.turns]
+        model = getattr(env, "temporal", None)
+        past = " (a past reading included)" if model is not None and any(c in model.timed for c in cids) else ""
         parts.append("so I cannot be sure: " + (join(said) if said else "a requirement could go either "
-                                                "way within that range (a past reading included)"))
+                                                f"way within that range{past}"))
     else:
         parts.append("within that range every requirement either holds everywhere or fails everywhere, "
                      "so the uncertainty does not change what I do")

@@ -200,6 +200,8 @@ class TemporalEnvelope(Envelope):
         p = reading_problem(Variable("t", "", REAL, "s", (-T_MAX, T_MAX)), t)
         if p:
             return p
+        if t.__class__ not in (float, int):      # an interval: the tick's time is one number
+            return f"t must be one number (the tick's time), got {type(t).__name__}"
         started, last = memory[0], memory[1]
         if not started:
             return None

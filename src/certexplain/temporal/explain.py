@@ -44,8 +44,10 @@ def temporal_facts(env, tick, cids=None) -> dict[str, list[dict]]:
                 # a tick where it could not be told (a bad reading, or a box that straddles
                 # the condition): the window waits on it as on a tick where it held
                 unsure = mem[op.cells["last_unknown"].name] if mem[op.cells["unknown"].name] else None
-                if unsure is not None and last is not None and unsure <= last:
-                    unsure = None
+                if unsure is not None and ((last is not None and unsure <= last) or
+                                           t is None or t - unsure > T[op.index]):
+                    unsure = None                      # older than the last sure one, or
+                                                       # outside the window: it no longer counts
                 latest = unsure if unsure is not None else last
                 item = {"operator": op.kind, "condition": show(op.arg), "last_held": _num(last),
                         "last_unsure": _num(unsure),
