@@ -190,7 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=200, help="blocked states for the counterfactual rows")
     ap.add_argument("--seed", type=int, default=7)
     args = ap.parse_args(argv)
-    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    env = certexplain.load(ROOT / "tests" / "envelopes" / "construction.toml")   # exact, as the naive baseline
     rnd = random.Random(args.seed)
     mixed = [random_state(rnd, rnd.random() < 0.5) for _ in range(max(50, args.n // 2))]
     blocked = []

@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from hand_construction import NINF, hand_decide  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-ENV = certexplain.load(ROOT / "specs" / "construction.toml")
+ENV = certexplain.load(ROOT / "tests" / "envelopes" / "construction.toml")   # exact readings, as the hand-written baseline
 def hand_batch(c):
     """The same envelope in hand-written numpy: all eight margins, fail-safe masks, decision."""
     hx, hy, rx, ry = c["human.x"], c["human.y"], c["robot.x"], c["robot.y"]

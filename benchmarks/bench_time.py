@@ -26,7 +26,7 @@ import certexplain
 
 ROOT = Path(__file__).resolve().parent.parent
 DWELL = certexplain.load(ROOT / "tests" / "envelopes" / "dwell.toml")
-CONSTRUCTION = certexplain.load(ROOT / "specs" / "construction.toml")
+CONSTRUCTION = certexplain.load(ROOT / "tests" / "envelopes" / "construction.toml")   # exact readings, as the baseline
 SWITCH = certexplain.load(ROOT / "tests" / "envelopes" / "switch.toml")
 N = 100_000
 JITTER = 1e-6
@@ -145,7 +145,7 @@ NEAR = frozenset(["none", "column", "stack"])
 
 
 class HandConstruction:
-    """specs/construction.toml by hand (nominal request): every reading validated, time
+    """The construction envelope by hand (exact readings, nominal request): every reading validated, time
     checked, visibility_settled's window in O(1) memory (the last occlusion, the last tick
     that hid one, whether the last tick's time was unusable); margins, active, binding."""
 

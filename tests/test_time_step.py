@@ -148,3 +148,33 @@ def test_generated_chains_follow_the_definition(spec, tmp_path):
         for _ in range(400):
             m = tuple(rng.choice([1.0, 0.0, -0.0, -1.0, math.nan, -math.inf, 2.5]) for _ in ids)
             assert choose(m) == reference_chain(env.spec, ids, candidate, m), (candidate, m)
+
+
+@pytest.mark.parametrize("spec,base,seed", [(ENVELOPES / "dwell.toml", DWELL_BASE, 4),
+                                            (CONSTRUCTION, CONSTRUCTION_BASE, 5)])
+def test_decide_takes_the_fast_tick_from_the_initial_memory_as_the_general_tick_does(spec, base, seed):
+    """env.decide on a spec with time is a first tick: the fast tick from the initial memory
+    where the readings are plain and valid, the general tick otherwise — the same decision."""
+    env = certexplain.load(spec)
+    rng = random.Random(seed)
+    run = hostile_run(rng, dict(base), 1500, env.temporal.dt, env.behaviours,
+                      env.spec.collections.values())
+    fast = 0
+    for s, req in run:
+        if rng.random() < 0.3 and isinstance(s, dict):
+            s = {k: v for k, v in s.items() if k != "t"}           # a first tick needs no t
+        try:
+            want = env.tick(s, None, req).decision
+        except Exception as e:                              # the error the caller meets
+            with pytest.raises(type(e)):
+                env.decide(s, req)
+            continue
+        d = env.decide(s, req)
+        assert json.dumps(d.to_json(), default=repr, sort_keys=True) == \
+            json.dumps(want.to_json(), default=repr, sort_keys=True), (s, req)
+        assert (d.active, d.binding, repr(d.values), d.highs) == (want.active, want.binding, repr(want.values), want.highs)
+        f = env.fast_tick(env.spec.nominal if req is None else req) if req in (None, *env.behaviours) else None
+        r = f({**s, "t": s.get("t", 0.0)}, env._initial) if f is not None and isinstance(s, dict) else None
+        fast += r is not None and r[1] and float("-inf") not in r[0]
+    # dwell's rate is undefined at a first tick (-inf: the general tick says so)
+    assert fast > 300 or spec.name == "dwell.toml"

@@ -168,7 +168,22 @@ class TemporalEnvelope(Envelope):
         return tick
 
     def decide(self, state: dict, request: str | None = None) -> Decision:
-        """The decision for one tick (see the module doc: without memory, a first tick)."""
+        """The decision for one tick (see the module doc: without memory, a first tick).
+        Plain valid readings take the controller's fast tick from the initial memory; the
+        rest (bad readings, boxes, numpy scalars, requests that name no behaviour) the
+        general tick."""
+        if state.__class__ is dict and not self._uncertain:
+            fast = self.fast_tick(self.spec.nominal if request is None else request) \
+                if request is None or request in self.spec.behaviours else None
+            if fast is not None:
+                run = state if "t" in state else {**state, "t": 0.0}
+                n = len(run) - sum(c in run for c in self.spec.collections)
+                r = fast(run, self._initial) if n == len(self._keys) - len(self.spec.collections) else None
+                if r is not None and r[1] and _NINF not in r[0]:
+                    m, _, _, behaviour, active, binding = r
+                    return Decision(behaviour, self.spec.nominal if request is None else request,
+                                    request, active, binding, self.constraint_ids, m, state, [],
+                                    self.margin_units, (), (), ())
         return self.tick(state, None, request).decision
 
     def controller(self):
