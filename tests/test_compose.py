@@ -275,3 +275,35 @@ def test_the_dialogue_moves_the_member_it_is_told_about(tmp_path):
                         "--state", str(p), "what if w2 steps back?"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "w2's x" in r.stdout and "full speed" in r.stdout
+
+
+def test_who_is_too_close_on_the_shipped_site_with_uncertainty():
+    """The shipped construction envelope boxes the worker's position: its why is robust, and
+    still names the members that violate a constraint over a collection (it said 'Nobody')."""
+    from conftest import SPECS
+    from certexplain.dialogue import Session, StateTimeline
+    env = certexplain.load(SPECS / "construction.toml")
+    state = _site(crew=[{"id": "w2", "x": 1.2, "y": 0.3}],
+                  forklifts=[{"id": "f1", "x": 4.0, "y": 1.5, "moving": True}])
+    w = env.why(state)
+    assert w.members == {"crew_proximity": ["w2"], "fork_room": ["f1"]}
+    a = Session(env, StateTimeline(env, env.state(state))).ask("who is too close?")
+    assert a.text.lower().startswith("w2 and f1") and "1.2 m away" in a.text
+
+
+def test_the_worker_by_the_forklift_steps_back():
+    """ "by the forklift" says where the worker is: the worker moves; the forklift neither
+    leaves nor becomes the occluder (it did: 'the forklift steps back' read as it leaving)."""
+    from conftest import CONSTRUCTION
+    from certexplain.dialogue import Session, StateTimeline
+    env = certexplain.load(CONSTRUCTION)
+    state = _site(crew=[{"id": "w2", "x": 1.2, "y": 0.3}],
+                  forklifts=[{"id": "f1", "x": 4.0, "y": 1.5, "moving": True}])
+    s = Session(env, StateTimeline(env, env.state(state)))
+    a = s.ask("what if the worker by the forklift steps back?")
+    assert a.intent == "what_if" and set(a.content["changes"]) == {"human.x"}
+    assert a.content["changes"]["human.x"]["to"] == 5.0
+    hidden = dict(state, **{"env.occluder": "forklift", "env.occluder_zone": "zone_c",
+                            "env.occluder_near": "column", "env.visibility": 0.5})
+    gone = Session(env, StateTimeline(env, env.state(hidden))).ask("what if the forklift leaves?")
+    assert gone.content["changes"]["env.occluder"]["to"] == "none"     # the forklift as occluder

@@ -94,8 +94,14 @@ def _assign(r: _Reading, us: list[Unit]) -> Step | None:
     return Step(var=key, options=opts, value=truth) if truth is not None else None
 
 
+LOCATOR = re.compile(r"\b(by|near|beside|next to|behind|at|close to|nearest)\s*(the|a|that)?\s*$")
+
+
 def _entity_moves(r: _Reading, us: list[Unit]) -> Step | None:
-    """ "the forklift moves away": that entity is gone."""
+    """ "the forklift moves away": that entity is gone. Not when the entity only says where
+    someone is ("the worker by the forklift steps back": the worker moves)."""
+    if LOCATOR.search(r.text(us[0].start - 3, us[0].start)):
+        return None
     facts = r.lex.entities[us[0].mention.keys[0]].facts
     return Step(clear=dict(facts)) if r.clearable(facts) else None
 
@@ -124,6 +130,8 @@ def _entity(r: _Reading, us: list[Unit]) -> Step | None:
     e = r.lex.entities[u.mention.keys[0]]
     if any(s.clear for _, s in r.steps) or set(e.facts) & {s.var for _, s in r.steps}:
         return None
+    if LOCATOR.search(r.text(u.start - 3, u.start)) and any(s.action for _, s in r.steps):
+        return None                   # "the worker by the forklift steps back": where, not what
     near = r.text(u.start - 3, u.start) + " | " + r.text(u.end, u.end + 4)
     if CLEAR.search(near):
         return Step(clear=dict(e.facts))

@@ -410,6 +410,10 @@ def robust_why(env, state: dict, request: str | None = None, *, sufficient: bool
         if reason:
             reason = {v: reading_like(spec.variables[v], state.get(v), x) if v in spec.variables
                       else x for v, x in reason.items()}
+    crowd = {}
+    if spec.collections and spec.layout is None:      # members are read exactly: at the centres
+        from ..members import violating
+        crowd = violating(env, d, env.values(centres(spec, state)))
     binding = [facts[c] for c in d.binding]
     active = [facts[c] for c in d.active]
     text = _why_text(env, d, binding, exact, previous(env, d.candidate, d.behaviour), facts)
@@ -417,7 +421,7 @@ def robust_why(env, state: dict, request: str | None = None, *, sufficient: bool
         given = ", ".join(f"{k} = {_reading(v)}" for k, v in reason.items())
         text += f" Proved: every state with {given} (the same uncertainties) gets the same decision."
     return RobustWhyAnswer(d.behaviour, d.candidate, request, binding, active, reason, minimal, text,
-                           d.input_errors, note, constraints=facts,
+                           d.input_errors, note, constraints=facts, members=crowd,
                            boxes=_readings_json(env, state), exact_behaviour=exact)
 
 
