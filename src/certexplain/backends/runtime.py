@@ -344,7 +344,7 @@ class MemberReaders:
         self.readers = []
         for k, (cname, coll) in enumerate(self.colls.items()):
             okname[cname] = f"okc{k}"
-            self.sizes[cname] = f"n{k}"
+            self.sizes[cname] = f"nc{k}"         # not n<k>: the tick's next-memory locals
             for j, f in enumerate(coll.fields):
                 self.columns[(cname, f)] = f"q{k}_{j}"
                 okname[f"{cname}.{f}"] = f"okq{k}_{j}"
@@ -360,7 +360,7 @@ class MemberReaders:
         out = []
         for k, (cname, coll) in enumerate(self.colls.items()):
             nf = len(coll.fields)
-            out.append(f"{ind}okc{k}, n{k}, ({''.join(f'q{k}_{j}, ' for j in range(nf))}), "
+            out.append(f"{ind}okc{k}, nc{k}, ({''.join(f'q{k}_{j}, ' for j in range(nf))}), "
                        f"({''.join(f'okq{k}_{j}, ' for j in range(nf))}) = "
                        f"_R{k}(g({cname!r}, {'_NONE' if coll.absent == 'empty' else '_M'}))")
         return out
