@@ -75,3 +75,20 @@ def test_an_interval_time_is_a_bad_reading_not_a_crash():
     d = ctl.step(_clear(t={"lo": 0.1, "hi": 0.2}))
     assert d.behaviour != "continue"
     assert any(e.get("variable") == "t" and "one number" in e["problem"] for e in d.input_errors)
+
+
+def test_an_interval_on_an_enum_is_a_bad_reading_in_every_engine():
+    """The fuzz campaign's traceback: an enum reading given as a table ({}) on the shipped
+    spec (which boxes other readings) crashed the counterfactual while restating its state."""
+    from certexplain.errors import CertexplainError
+    env = certexplain.load(ROOT / "specs" / "construction.toml")
+    s = {**_clear(), "human.side": {}, "env.occluder_zone": {"lo": 0, "hi": 1}, "forklifts": []}
+    d = env.decide(s)
+    assert {"human.side", "env.occluder_zone"} <= {e.get("variable") for e in d.input_errors}
+    for target in env.behaviours:
+        for ask in (lambda: env.counterfactual(s, target, timeout=2), lambda: env.why_not(s, target),
+                    lambda: env.why(s)):
+            try:
+                ask().to_json()
+            except CertexplainError:
+                pass

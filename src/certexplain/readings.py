@@ -109,8 +109,10 @@ def box_problem(var, value) -> str | None:
 def box(var, value) -> tuple | None:
     """The box of a reading of var: (lo, hi) inside its range (floats for real, ints for
     int), or None when the reading is unusable (checked as state.reading_problem checks)."""
-    rlo, rhi = var.range
     kind = var.type.kind
+    if kind not in ("real", "int"):            # an enum or bool has no box (a dict: a bad reading)
+        return None
+    rlo, rhi = var.range
     if value.__class__ is dict:
         got = _parts(var, value)
         if isinstance(got, str):

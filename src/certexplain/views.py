@@ -130,7 +130,7 @@ class BoxView(_View):
 def reading_like(var, original, value):
     """`value` written as `original` was: a number stays a number (plus or minus the
     declared uncertainty); an interval reading keeps its half-width around the new value."""
-    if original.__class__ is not dict:
+    if original.__class__ is not dict or var.type.kind not in ("real", "int"):
         return value
     if value == centre(var, original):
         return original
