@@ -26,7 +26,7 @@ def test_manual_follow_only_with_a_guide_on_the_right():
     from hypothesis import strategies as st
     from certexplain.testing import states
     near = states(env, fixed={"robot.x": 0.0, "robot.y": 0.0, "robot.speed": 0.1,
-                              "env.visibility": 0.9}).flatmap(
+                              "env.visibility": 0.9, "crew": []}).flatmap(     # one worker on site
         lambda s: st.tuples(st.floats(0.3, 1.2), st.floats(-3.2, 3.2), st.booleans(),
                             st.sampled_from(["right", "right", "left", "front", "back"])).map(
             lambda p: {**s, "human.x": p[0] * math.cos(p[1]), "human.y": p[0] * math.sin(p[1]),
