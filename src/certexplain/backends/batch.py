@@ -269,6 +269,47 @@ class _Batch:
             self.lines.append(f"    {self.masks[key]} = {' & '.join(names)}")
         return self.masks[key]
 
+    def read_members(self, roots) -> None:
+        """The collections the constraints read, as padded member columns: one axis per
+        (member name, collection) of the quantifiers under `roots`, the lines that read each
+        collection's presence, list ok, fields and field oks, and `_L` (a row value lifted
+        to the member rank). The exact and the robust batch alike."""
+        spec = self.spec
+        colls = spec.collections if spec.layout is None else {}
+        used = [c for c in colls if any(c in k.collections for k in spec.constraints.values())]
+        self.colls = {c: k for k, c in enumerate(used)}
+        self.collections = colls
+        for x in post_order(roots):
+            if x.op in QUANTIFIERS and x.value not in self.axes:
+                self.axes[x.value] = len(self.axes) + 1
+        for c, k in self.colls.items():
+            fs = ", ".join(f"y{k}_{f}" for f in colls[c].fields)
+            oks = ", ".join(f"oky{k}_{f}" for f in colls[c].fields)
+            self.lines.append(f"    p{k}, okc{k}, ({fs}{',' if fs else ''}), ({oks}{',' if oks else ''}) = "
+                              f"_mem{k}(cols, n)")
+        self.lines.append(f"    _L = (slice(None),) + (None,) * {len(self.axes)}")
+
+    def member_reads(self, c) -> list[str]:
+        """The ok masks of the member lists and fields constraint c reads."""
+        return [f"okc{self.colls[x]}" for x in sorted(c.collections) if x in self.colls] + \
+            [f"oky{self.colls[x]}_{f}" for x, f in sorted(c.members) if x in self.colls]
+
+    def ok_entries(self) -> list[str]:
+        """The returned ok masks: each reading, each collection and each member field."""
+        oks = [f"{v!r}: ok{i}" for v, i in self.index.items()]
+        for c, k in self.colls.items():
+            oks.append(f"{c!r}: okc{k}")
+            oks += [f"{f'{c}.{f}'!r}: oky{k}_{f}" for f in self.collections[c].fields]
+        return oks
+
+    def member_namespace(self, ns: dict) -> dict:
+        """What the member code calls: reductions, the axis lifter, each collection's reader."""
+        ns.update({"_INF": np.inf, "_all": np.all, "_any": np.any, "_sum": np.sum, "_min": np.min,
+                   "_max": np.max, "_seqsum": _seqsum, "_axis": _axis_of(len(self.axes))})
+        for c, k in self.colls.items():
+            ns[f"_mem{k}"] = _members(self.collections[c])
+        return ns
+
     def compile(self):
         spec, low = self.spec, self.lowering
         needed = [v for v in spec.variables if any(v in c.variables for c in spec.constraints.values())]
@@ -279,22 +320,11 @@ class _Batch:
         for v, i in self.index.items():
             name = "e" if spec.variables[v].type.kind == "enum" else "x"
             self.lines.append(f"    {name}{i}, ok{i} = _col{i}(cols.get({v!r}), n)")
-        colls = spec.collections if spec.layout is None else {}
-        used = [c for c in colls if any(c in k.collections for k in spec.constraints.values())]
-        self.colls = {c: k for k, c in enumerate(used)}
         margins = {cid: _hoist(low.margin(c.holds), low.intervals.walk)
                    for cid, c in spec.constraints.items()}
-        for m in margins.values():
-            for x in post_order([m, low.defined(m)]):
-                if x.op in QUANTIFIERS and x.value not in self.axes:
-                    self.axes[x.value] = len(self.axes) + 1
-        self.fuse_parent = _fusable([r for m in margins.values() for r in (m, low.defined(m))])
-        for c, k in self.colls.items():
-            fs = ", ".join(f"y{k}_{f}" for f in colls[c].fields)
-            oks = ", ".join(f"oky{k}_{f}" for f in colls[c].fields)
-            self.lines.append(f"    p{k}, okc{k}, ({fs}{',' if fs else ''}), ({oks}{',' if oks else ''}) = "
-                              f"_mem{k}(cols, n)")
-        self.lines.append(f"    _L = (slice(None),) + (None,) * {len(self.axes)}")
+        roots = [r for m in margins.values() for r in (m, low.defined(m))]
+        self.read_members(roots)
+        self.fuse_parent = _fusable(roots)
         self.lines.append("    with _errstate(all='ignore'):")
         body_start = len(self.lines)
         iv = low.intervals.walk
@@ -303,8 +333,7 @@ class _Batch:
             m = margins[cid]
             mname = self.value(m)
             reads = [f"ok{self.index[v]}" for v in sorted(c.variables, key=self.index.__getitem__)]
-            reads += [f"okc{self.colls[x]}" for x in sorted(c.collections) if x in self.colls]
-            reads += [f"oky{self.colls[x]}_{f}" for x, f in sorted(c.members) if x in self.colls]
+            reads += self.member_reads(c)
             d = _drop_nonneg(low.defined(m), iv)
             if d.op != "const":
                 reads.append(self.value(d))
@@ -322,23 +351,16 @@ class _Batch:
                 self.lines.append(f"    m{k} = _full(n, {mname})")
             outs.append(f"m{k}")
         self.lines[body_start:] = ["    " + line for line in _free(self.lines[body_start:])]
-        oks = [f"{v!r}: ok{i}" for v, i in self.index.items()]
-        for c, k in self.colls.items():
-            oks.append(f"{c!r}: okc{k}")
-            oks += [f"{f'{c}.{f}'!r}: oky{k}_{f}" for f in colls[c].fields]
         self.lines.append(f"    return ({', '.join(outs)}{',' if len(outs) == 1 else ''}), "
-                          f"{{{', '.join(oks)}}}")
-        ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
-              "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
-              "_isfinite": np.isfinite, "_NINF": -np.inf, "_codes": _codes,
-              "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
-              "_false": lambda n: np.zeros(n, dtype=bool),
-              "_INF": np.inf, "_all": np.all, "_any": np.any, "_sum": np.sum, "_min": np.min,
-              "_max": np.max, "_seqsum": _seqsum, "_axis": _axis_of(len(self.axes))}
+                          f"{{{', '.join(self.ok_entries())}}}")
+        ns = self.member_namespace({
+            "_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
+            "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
+            "_isfinite": np.isfinite, "_NINF": -np.inf, "_codes": _codes,
+            "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
+            "_false": lambda n: np.zeros(n, dtype=bool)})
         for v, i in self.index.items():
             ns[f"_col{i}"] = _converter(spec.variables[v])
-        for c, k in self.colls.items():
-            ns[f"_mem{k}"] = _members(colls[c])
         source = "\n".join(self.lines)
         exec(compile(source, f"<certexplain-batch:{spec.id}>", "exec"), ns)
         return ns["evaluate"], source

@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..ir import QUANTIFIERS, Node, variables
+from ..ir import Node, variables
 from ..ir.parse import may_be_infinite
 from ..ir.nodes import REAL, TRUE, var
 from ..ir.passes import Lowering
@@ -30,7 +30,7 @@ from ..ir.passes.boxes import STEP, Box, BoxIntervals, Boxes
 from ..ir.passes.defined import defined
 from ..ir.passes.float_model import ROUNDING
 from ..ir.passes.intervals import may_overflow
-from ..ir.walk import iter_nodes, post_order
+from ..ir.walk import iter_nodes
 from . import batch as _batch
 from .runtime import GLOBALS, MemberReaders, _Codegen, _member_deps, _shared, _strict_nodes, _valid_code
 
@@ -388,30 +388,15 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
         over = frozenset(x for x in iter_nodes(b.lo) if x.op in ROUNDING and x.type.kind == "real"
                          and may_overflow(static.walk(x)))
         parts[cid] = (b, defined(b.lo, over, static.walk))
-    # collections: padded member columns, one axis per (member name, collection), as the
-    # exact batch reads them (backends/batch.py); member fields are never boxed
-    colls = spec.collections if spec.layout is None else {}
-    used = [c for c in colls if any(c in k.collections for k in spec.constraints.values())]
-    gen.colls = {c: k for k, c in enumerate(used)}
-    for b, d in parts.values():
-        for x in post_order([b.lo, b.hi, b.ok, d]):
-            if x.op in QUANTIFIERS and x.value not in gen.axes:
-                gen.axes[x.value] = len(gen.axes) + 1
-    for c, k in gen.colls.items():
-        fs = ", ".join(f"y{k}_{f}" for f in colls[c].fields)
-        oks = ", ".join(f"oky{k}_{f}" for f in colls[c].fields)
-        gen.lines.append(f"    p{k}, okc{k}, ({fs}{',' if fs else ''}), ({oks}{',' if oks else ''}) = "
-                         f"_mem{k}(cols, n)")
-    if gen.axes:
-        gen.lines.append(f"    _L = (slice(None),) + (None,) * {len(gen.axes)}")
+    # collections: padded member columns, as the exact batch reads them; fields are never boxed
+    gen.read_members([r for b, d in parts.values() for r in (b.lo, b.hi, b.ok, d)])
     gen.lines.append("    with _errstate(all='ignore'):")
     start = len(gen.lines)
     lows, highs = [], []
     for k, (cid, c) in enumerate(spec.constraints.items()):
         b, d = parts[cid]
         reads = [f"ok{gen.index[v]}" for v in sorted(c.variables, key=gen.index.__getitem__)]
-        reads += [f"okc{gen.colls[x]}" for x in sorted(c.collections) if x in gen.colls]
-        reads += [f"oky{gen.colls[x]}_{f}" for x, f in sorted(c.members) if x in gen.colls]
+        reads += gen.member_reads(c)
         ok = gen.conjunction(reads) if reads else ""
         lo = gen.value(b.lo)
         conds = [ok] if ok else []
@@ -443,23 +428,16 @@ def compile_robust_batch(spec, lowering: Lowering, boxed) -> tuple[Callable, str
         highs.append(f"u{k}")
     gen.lines[start:] = ["    " + line for line in gen.lines[start:]]
     comma = "," if len(lows) == 1 else ""
-    oks = [f"{v!r}: ok{i}" for v, i in gen.index.items()]
-    for c, k in gen.colls.items():
-        oks.append(f"{c!r}: okc{k}")
-        oks += [f"{f'{c}.{f}'!r}: oky{k}_{f}" for f in colls[c].fields]
     gen.lines.append(f"    return ({', '.join(lows)}{comma}), ({', '.join(highs)}{comma}), "
-                     f"{{{', '.join(oks)}}}")
+                     f"{{{', '.join(gen.ok_entries())}}}")
     gen.lines = _release(gen.lines)
     ns = {"_errstate": np.errstate, "_where": np.where, "_minimum": np.minimum,
           "_maximum": np.maximum, "_abs": np.abs, "_sqrt": np.sqrt, "_div": np.true_divide,
           "_isfinite": np.isfinite, "_isnan": np.isnan, "_copysign": np.copysign,
           "_inf": np.inf, "_NINF": -np.inf, "_codes": _batch._codes,
           "_full": lambda n, v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy(),
-          "_false": lambda n: np.zeros(n, dtype=bool),
-          "_INF": np.inf, "_all": np.all, "_any": np.any, "_sum": np.sum, "_min": np.min,
-          "_max": np.max, "_seqsum": _batch._seqsum, "_axis": _batch._axis_of(len(gen.axes))}
-    for c, k in gen.colls.items():
-        ns[f"_mem{k}"] = _batch._members(colls[c])
+          "_false": lambda n: np.zeros(n, dtype=bool)}
+    gen.member_namespace(ns)
     for v, i in gen.index.items():
         var_ = spec.variables[v]
         if v in endv:

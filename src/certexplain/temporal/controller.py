@@ -24,8 +24,7 @@ class Controller:
         self._t = None
         if self.temporal:                # the common tick as one function (temporal/runtime.py)
             self._fast = env.fast_tick(env.spec.nominal)
-            self._lists = tuple(env.spec.collections)     # a state may leave them out
-            self._n = len(env._keys) - len(self._lists)
+            self._lists, self._n = env._lists, env._plain_n
 
     def reset(self) -> None:
         """Forget the run (memory back to its initial cells)."""

@@ -56,6 +56,8 @@ class TemporalEnvelope(Envelope):
         self._initial = model.initial
         self._previous = model.lowering.previous is not None
         self._keys = self._varset | {"t"}
+        self._lists = tuple(spec.collections)          # a state may leave a list out
+        self._plain_n = len(self._keys) - len(self._lists)   # readings + t: the fast tick's
         self._at: OrderedDict = OrderedDict()
         self._timed = tuple(c for c in self.constraint_ids if c in model.timed)
         for name in ("decide", "margins", "permitted"):   # the point overrides of an envelope
@@ -177,8 +179,8 @@ class TemporalEnvelope(Envelope):
                 if request is None or request in self.spec.behaviours else None
             if fast is not None:
                 run = state if "t" in state else {**state, "t": 0.0}
-                n = len(run) - sum(c in run for c in self.spec.collections)
-                r = fast(run, self._initial) if n == len(self._keys) - len(self.spec.collections) else None
+                n = len(run) - sum(c in run for c in self._lists) if self._lists else len(run)
+                r = fast(run, self._initial) if n == self._plain_n else None
                 if r is not None and r[1] and _NINF not in r[0]:
                     m, _, _, behaviour, active, binding = r
                     return Decision(behaviour, self.spec.nominal if request is None else request,

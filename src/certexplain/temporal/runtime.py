@@ -221,12 +221,7 @@ def compile_update(model, lowering: Lowering | None = None):
             names.append(f"{what}{op.index}")
     gen = _Codegen(loc, _guard(low), lazy=False)
     lines = gen.lines
-    lines += ["def update(s, M, okt, S):", "    vt = s.get('t', _M)",
-              f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
-              f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
-              "    if not okT:", "        vt = 0.0"]
-    if cells:
-        lines.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
+    lines += _time_head("update(s, M, okt, S)", cells, "vt = 0.0")
     if names:
         lines.append(f"    {', '.join(names)}, = S")
     update = temporal.update()
@@ -251,18 +246,25 @@ def compile_okt(model, lowering: Lowering | None = None):
         loc[MEMORY + c.name] = f"c{j}"
     gen = _Codegen(loc, _guard(low), lazy=False)
     lines = gen.lines
-    lines += ["def okt(s, M):", "    vt = s.get('t', _M)",
-              f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
-              f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
-              "    if not okT:", "        return False, False"]
-    if cells:
-        lines.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
+    lines += _time_head("okt(s, M)", cells, "return False, False")
     name = gen.value(low.prepare(temporal.okt_ir()), {}, "    ")
     lines.append(f"    return {name}, True")
     source = "\n".join(lines)
     ns = dict(GLOBALS)
     exec(compile(source, f"<certexplain-okt:{model.spec.id}>", "exec"), ns)
     return ns["okt"], source
+
+
+def _time_head(signature: str, cells, unusable: str) -> list[str]:
+    """The head of a generated function over one tick's time and memory: `t` read and
+    checked (okT), `unusable` run where it is not, the memory tuple M unpacked into c<j>."""
+    out = [f"def {signature}:", "    vt = s.get('t', _M)",
+           f"    okT = (vt.__class__ is float or vt.__class__ is int or _num(vt)) "
+           f"and {-T_MAX!r} <= vt <= {T_MAX!r}",
+           "    if not okT:", f"        {unusable}"]
+    if cells:
+        out.append(f"    {', '.join(f'c{j}' for j in range(len(cells)))}, = M")
+    return out
 
 
 def _next_memory(gen: _Codegen, low: Lowering, cells, update: dict) -> list[str]:
