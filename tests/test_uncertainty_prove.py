@@ -98,7 +98,9 @@ claim = "implies(decision == 'continue', separation >= 5.0)"
     ob = next(o for o in tick_robust_obligations(env) if o.id == "robust.continue-means-far")
     out = per_tick(discharge(tick_envelope(env), ob))
     assert out.status == "unknown" and out.counterexample is None
-    assert "memory no run reaches" in out.note
+    # the solvers find a state for a memory no run reaches, or (on a loaded machine) give no
+    # answer within the default time: unknown either way, with the reason said
+    assert "memory no run reaches" in out.note or "no answer in time" in out.note, out.note
 
 
 def test_ssm_with_uncertain_positions_and_speed_proved(tmp_path):

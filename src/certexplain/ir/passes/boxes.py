@@ -59,7 +59,10 @@ class Box:
 
     @property
     def point(self) -> bool:
-        return self.lo is self.hi
+        """Its own bounds, defined everywhere it is defined at a point: a Box whose `ok`
+        reads the box (a guard, a denominator that may be 0) is not a point, else a parent
+        would compute it as the point runtime does, on the raw readings."""
+        return self.lo is self.hi and self.ok is TRUE
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,7 @@ class Cond:
 
     @property
     def point(self) -> bool:
-        return self.must is self.may
+        return self.must is self.may and self.ok is TRUE
 
 
 def _n(op: str, args, t) -> Node:
@@ -338,8 +341,13 @@ class Boxes:
 
     def _guard(self, n, c, a):
         """guard(c, v): v where c holds, undefined elsewhere - defined over the box only
-        where c must hold (a condition of the temporal pass, ir/passes/temporal.py)."""
-        return Box(a.lo, a.hi, conj([c.ok, c.must, a.ok]))
+        where c must hold (a condition of the temporal pass, ir/passes/temporal.py). Where
+        it need not hold, nothing bounds v from above (an unknown tick in a window: the value
+        could be any), so the runtime's upper end is +inf there: the status is uncertain, not
+        violated, as docs/uncertainty.md says of a window with a doubtful tick."""
+        known = conj([c.ok, c.must])
+        hi = a.hi if not self.outward or known is TRUE else ite(known, a.hi, const(math.inf))
+        return Box(a.lo, hi, conj([known, a.ok]))
 
     # quantifiers: member fields are points, a body may read boxed readings --------------
     def _q(self, n, op, body: Node) -> Node:
