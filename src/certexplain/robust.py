@@ -181,7 +181,10 @@ class RobustController:
         boxed = frozenset(boxed)
         if not boxed:
             return env.decide_batch(cols, request, points=True)
-        n = lengths.pop() if lengths else 0
+        n = lengths.pop() if lengths else 1 if columns else 0    # columns of one: one row
+        flat = self._flat_rows(cols, boxed, n)
+        if flat:
+            return self._grouped(cols, flat, n, candidate, request)
         f = self._batch(boxed)
         lows, highs, oks = f(cols, n)
         ids = env.constraint_ids
@@ -199,6 +202,59 @@ class RobustController:
         out.behaviour = names[idx]
         return out
 
+    def _flat_rows(self, cols: dict, boxed: frozenset, n: int) -> dict[str, np.ndarray]:
+        """{variable: mask} of the interval columns whose box has no width in some rows but
+        not all: there the reading is a point, as `decide` reads it (the point's arithmetic,
+        not the box's outward-rounded one), so a row never depends on its neighbours."""
+        out = {}
+        for k in boxed:
+            c = cols[k]
+            if not isinstance(c, dict) or n < 2:
+                continue
+            with np.errstate(invalid="ignore"):
+                if set(c) == {"lo", "hi"}:
+                    flat = np.asarray(c["lo"], dtype=float) == np.asarray(c["hi"], dtype=float)
+                elif set(c) == {"value", "pm"}:
+                    flat = np.asarray(c["pm"], dtype=float) == 0
+                else:
+                    continue
+            flat = np.broadcast_to(flat.reshape(-1), (n,))
+            if flat.any() and not flat.all():
+                out[k] = flat
+        return out
+
+    def _grouped(self, cols: dict, flat: dict, n: int, candidate: str, request) -> BatchDecision:
+        """decide_batch one group of rows at a time, a group per pattern of point readings
+        among the interval columns (few patterns occur), merged back in row order."""
+        names = sorted(flat)
+        key = np.zeros(n, dtype=np.int64)
+        for k in names:
+            key = key * 2 + flat[k]
+        ids = self.env.constraint_ids
+        margins = {c: np.empty(n) for c in ids}
+        highs = {c: np.empty(n) for c in ids}
+        behaviour = np.empty(n, dtype=object)
+        bad: dict[str, np.ndarray] = {}
+        for pattern in np.unique(key).tolist():
+            rows = np.flatnonzero(key == pattern)
+            # within a group each such column is flat in every row or in none: decide_batch
+            # then reads it whole as points (no declared box either) or as boxes
+            sub = {k: {p: _rows(x, rows, n) for p, x in c.items()} if isinstance(c, dict)
+                   else _rows(c, rows, n) for k, c in cols.items()}
+            d = self.decide_batch(sub, request)
+            behaviour[rows] = d.behaviour
+            for c in ids:
+                margins[c][rows] = d.margins[c]
+                highs[c][rows] = d.margins_hi.get(c, d.margins[c])
+            for v, mask in d.bad_inputs.items():
+                bad.setdefault(v, np.zeros(n, dtype=bool))[rows] = mask
+        requires = {b: beh.requires for b, beh in self.spec.behaviours.items()}
+        out = BatchDecision(None, candidate, {c: m >= 0 for c, m in margins.items()}, margins,
+                            requires, n, bad)
+        out.margins_hi = highs
+        out.behaviour = behaviour.astype(str)
+        return out
+
     def _batch(self, boxed: frozenset):
         f = self._batches.get(boxed)
         if f is None:
@@ -208,6 +264,12 @@ class RobustController:
                 self._batches.pop(next(iter(self._batches)))
             self._batches[boxed] = f
         return f
+
+
+def _rows(column, rows: np.ndarray, n: int):
+    """The given rows of a column (a column of one value applies to every row as it is)."""
+    a = np.asarray(column)
+    return a[rows] if a.ndim and a.shape[0] == n else column
 
 
 def has_interval(state) -> bool:
