@@ -1,5 +1,5 @@
 """`ingest`: bags written with rosbags (MCAP, sqlite3, ROS 1) become traces whose every tick
-is what a brute-force sample-and-hold over the messages gives, decided by `Envelope.decide`;
+is what a brute-force sample-and-hold over the messages gives, decided by one controller;
 mapping mistakes are exit 2 naming the mapping's line."""
 from __future__ import annotations
 
@@ -69,8 +69,11 @@ def messages(ros1: bool) -> dict:
 
 
 def brute_force(env, topics: dict, rate=10.0, max_age=0.5, own=None):
-    """Sample-and-hold by scanning every message at every tick (own: {var: max_age})."""
+    """Sample-and-hold by scanning every message at every tick (own: {var: max_age}), each
+    tick stepped through one controller (the state carries its time for a spec with memory)."""
     own = own or {}
+    ctl = env.controller()
+    timed = getattr(env, "temporal", None) is not None
     last = max(t for _, msgs in topics.values() for t, _ in msgs)
     first = min(t for _, msgs in topics.values() for t, _ in msgs)
     out, k = [], 0
@@ -81,7 +84,10 @@ def brute_force(env, topics: dict, rate=10.0, max_age=0.5, own=None):
             seen = [(t, m) for t, m in topics[topic][1] if t <= tick]
             if seen and tick - seen[-1][0] <= own.get(var, max_age) * 1e9 and not isinstance(seen[-1][1], bytes):
                 state[var] = get(seen[-1][1])
-        out.append((round(k / rate, 9), state, env.decide(state)))
+        t = round(k / rate, 9)
+        if timed:
+            state["t"] = t
+        out.append((t, state, ctl.step(state)))
         k += 1
     return out
 

@@ -23,14 +23,17 @@ from certexplain.fleet.replay import replay  # noqa: E402
 from certexplain.state import flatten  # noqa: E402
 from certexplain.trace import TraceError, TraceWriter, open_trace  # noqa: E402
 
-from conftest import CONSTRUCTION, CONSTRUCTION_BASE  # noqa: E402
+from conftest import CONSTRUCTION, CONSTRUCTION_BASE, SPECS  # noqa: E402
 from fleetspec import cell, run_cli, states  # noqa: E402
 
 
 def record(env, path, pairs, t0=0.0):
+    """A trace as the robot's controller records it (one controller stepped through)."""
+    ctl = env.controller()
     with TraceWriter(path, env) as w:
         for i, (s, req) in enumerate(pairs):
-            w.append(env.decide(s, request=req), round(t0 + i * 0.1, 9))
+            t = round(t0 + i * 0.1, 9)
+            w.append(ctl.step({**s, "t": t}, request=req), t)
     return str(path)
 
 
@@ -132,13 +135,11 @@ def clean(tmp_path_factory):
 
 
 def changed_construction(tmp_path):
-    text = CONSTRUCTION.read_text()
-    for old, new in (("d_min         = { value = 1.5,", "d_min         = { value = 2.0,"),
-                     ("v_min         = { value = 0.6,", "v_min         = { value = 0.7,")):
-        assert old in text
-        text = text.replace(old, new)
-    (tmp_path / "construction2.toml").write_text(text)
-    return certexplain.load(tmp_path / "construction2.toml")
+    """The shipped construction-v2 (a 2.0 m clearance, visibility 0.7): it keeps no memory,
+    so replay decides it in batches (a spec with memory steps one controller a trace)."""
+    env = certexplain.load(SPECS / "construction-v2.toml")
+    assert getattr(env, "temporal", None) is None
+    return env
 
 
 def test_json_lines_fast_and_exact_readers_agree(clean, fleet, monkeypatch, tmp_path):

@@ -27,10 +27,11 @@ from ..decision import Decision
 from ..state import jsonable
 from ..trace import FORMAT, Trace, TraceError, header
 
-LAYOUT = "certexplain-parquet/1"
+LAYOUT = "certexplain-parquet/2"
 META = b"certexplain"
 ROW_GROUP = 131_072
-STATE, MARGIN = "state/", "margin/"
+STATE, MARGIN, MEMBERS, MEMORY = "state/", "margin/", "members/", "memory"
+TIME = STATE + "t"                       # the state's own `t` (a controller with memory reads it)
 
 
 def _pa():
@@ -42,6 +43,14 @@ def _pa():
     return pyarrow
 
 
+def memory_cells(env) -> list[tuple[str, str]]:
+    """(cell name, kind) of the controller's memory cells: bool, real or word."""
+    names = getattr(env, "_cell_names", ()) or ()
+    initial = getattr(env, "_initial", ()) or ()
+    kinds = {bool: "bool", str: "enum"}
+    return [(n, kinds.get(type(v), "real")) for n, v in zip(names, initial)]
+
+
 def schema(env):
     """The Arrow schema of a trace recorded under `env` (header facts in its metadata)."""
     pa = _pa()
@@ -49,6 +58,17 @@ def schema(env):
     types = {"real": pa.float64(), "int": pa.int64(), "bool": pa.bool_(), "enum": word}
     fields = [pa.field("t", pa.float64(), nullable=False)]
     fields += [pa.field(STATE + name, types[v.type.kind]) for name, v in env.spec.variables.items()]
+    if "t" not in env.spec.variables:
+        fields.append(pa.field(TIME, pa.float64()))
+    colls = env.spec.collections if getattr(env.spec, "layout", None) is None else {}
+    plain = {"real": pa.float64(), "int": pa.int64(), "bool": pa.bool_(), "enum": pa.string()}
+    for cname, coll in colls.items():
+        member = pa.struct([pa.field("id", pa.string())]
+                           + [pa.field(f, plain[v.type.kind]) for f, v in coll.fields.items()])
+        fields.append(pa.field(MEMBERS + cname, pa.list_(member)))
+    cells = memory_cells(env)
+    if cells:
+        fields.append(pa.field(MEMORY, pa.struct([pa.field(n, plain[k]) for n, k in cells])))
     fields += [pa.field("state_other", pa.string()), pa.field("request", word),
                pa.field("candidate", word), pa.field("behaviour", word),
                pa.field("active", pa.list_(pa.string())), pa.field("binding", pa.list_(pa.string()))]
@@ -56,7 +76,9 @@ def schema(env):
     fields.append(pa.field("input_errors", pa.string()))
     meta = dict(header(env), layout=LAYOUT,
                 variables={n: v.type.kind for n, v in env.spec.variables.items()},
-                constraints=list(env.constraint_ids))
+                constraints=list(env.constraint_ids),
+                collections={c: {f: v.type.kind for f, v in k.fields.items()} for c, k in colls.items()},
+                memory=[n for n, _ in cells])
     return pa.schema(fields, metadata={META: json.dumps(meta).encode()})
 
 
@@ -92,6 +114,45 @@ _OTHER = object()
 _CONVERT = {"real": _real, "int": _int, "bool": _bool, "enum": _word}
 
 
+def _kinds():
+    pa = _pa()
+    return {pa.float64(): "real", pa.int64(): "int", pa.bool_(): "bool", pa.string(): "enum"}
+
+
+class _Kinds(dict):
+    def __missing__(self, typ):
+        self.update(_kinds())
+        return dict.__getitem__(self, typ)
+
+
+_KIND = _Kinds()
+
+
+def _member_rows(ws, fields) -> list | object:
+    """A member list as rows of the list<struct> column, or _OTHER when a column cannot
+    hold it exactly (not a list of objects, an unknown key, a value of another type)."""
+    if ws.__class__ is not list:
+        return _OTHER
+    known = {f for f, _ in fields}
+    out = []
+    for m in ws:
+        if m.__class__ is not dict or not known.issuperset(k for k in m if k != "id"):
+            return _OTHER
+        i = m.get("id")
+        if i is not None and i.__class__ is not str:
+            return _OTHER
+        row = {"id": i}
+        for f, conv in fields:
+            v = m.get(f)
+            if v is not None:
+                v = conv(v)
+                if v is _OTHER:
+                    return _OTHER
+            row[f] = v
+        out.append(row)
+    return out
+
+
 class ParquetTraceWriter:
     """Writes decisions to a Parquet trace; same use as trace.TraceWriter (append, close).
 
@@ -105,6 +166,11 @@ class ParquetTraceWriter:
         self.schema = schema(envelope)
         self.row_group = row_group
         self._vars = [(n, _CONVERT[v.type.kind]) for n, v in envelope.spec.variables.items()]
+        self._time = TIME in self.schema.names
+        self._colls = [(f.name[len(MEMBERS):], [(g.name, _CONVERT[_KIND[g.type]]) for g in f.type.value_type
+                                                if g.name != "id"])
+                       for f in self.schema if f.name.startswith(MEMBERS)]
+        self._cells = [(n, _CONVERT[k]) for n, k in memory_cells(envelope)]
         self._cids = list(envelope.constraint_ids)
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         existing = None
@@ -143,6 +209,25 @@ class ParquetTraceWriter:
                     x = None
                 v = x
             c[STATE + name].append(v)
+        if self._time:
+            v = state.get("t")
+            if v is not None and _real(v) is _OTHER:
+                other = other or {}
+                other["t"] = jsonable(v)
+                v = None
+            c[TIME].append(None if v is None else _real(v))
+        for cname, fields in self._colls:
+            ws = state.get(cname)
+            rows = None if ws is None else _member_rows(ws, fields)
+            if rows is _OTHER:
+                other = other or {}
+                other[cname] = jsonable(ws)
+                rows = None
+            c[MEMBERS + cname].append(rows)
+        if self._cells:
+            mem = decision.memory_values
+            c[MEMORY].append({n: (x if (x := conv(v)) is not _OTHER else None)
+                              for (n, conv), v in zip(self._cells, mem)} if mem else None)
         c["state_other"].append(json.dumps(other, allow_nan=False) if other else None)
         c["request"].append(decision.request)
         c["candidate"].append(decision.candidate)
@@ -298,10 +383,14 @@ def records_of(table) -> list[dict]:
     cols = {n: table.column(n).to_pylist() for n in names}
     svars = [(n[len(STATE):], cols[n]) for n in names if n.startswith(STATE)]
     mids = [(n[len(MARGIN):], cols[n]) for n in names if n.startswith(MARGIN)]
-    other, errs = cols.get("state_other"), cols.get("input_errors")
+    lists = [(n[len(MEMBERS):], cols[n]) for n in names if n.startswith(MEMBERS)]
+    other, errs, mem = cols.get("state_other"), cols.get("input_errors"), cols.get(MEMORY)
     out = []
     for i, t in enumerate(cols["t"]):
         state = {v: c[i] for v, c in svars if c[i] is not None}
+        for cname, c in lists:
+            if c[i] is not None:
+                state[cname] = [{k: x for k, x in m.items() if x is not None} for m in c[i]]
         if other is not None and other[i]:
             state.update(json.loads(other[i]))
         rec = {"t": t, "state": state, "request": cols["request"][i],
@@ -310,6 +399,8 @@ def records_of(table) -> list[dict]:
                "margins": {c: m[i] for c, m in mids}}
         if errs is not None and errs[i]:
             rec["input_errors"] = json.loads(errs[i])
+        if mem is not None and mem[i] is not None:
+            rec["memory"] = {k: jsonable(x) for k, x in mem[i].items()}
         out.append(rec)
     return out
 

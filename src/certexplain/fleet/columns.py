@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import StateError
+from ..members import fold
 from ..state import flatten, reading_problem
 from ..trace import TraceError
 
@@ -37,6 +39,7 @@ class Slice:
     start: int
     stop: int
     last: bool = False              # the trace's final slice (a torn last line may end it)
+    recording: bool = False         # the whole trace, stepped through one controller
 
 
 @dataclass
@@ -52,6 +55,8 @@ class Columns:
     ignored: set = field(default_factory=set)
     warnings: list = field(default_factory=list)
     state_of: object = None          # row -> recorded state (dict), for explanations
+    members: dict = field(default_factory=dict)   # padded member columns (decide_batch's layout)
+    exact: np.ndarray | None = None  # rows decided one by one with Envelope.decide
 
 
 def have_pyarrow() -> bool:
@@ -59,7 +64,68 @@ def have_pyarrow() -> bool:
     return importlib.util.find_spec("pyarrow") is not None
 
 
+def live_collections(spec) -> dict:
+    """The collections a state of this spec lists (none for an instance spec)."""
+    return spec.collections if getattr(spec, "layout", None) is None else {}
+
+
+def kept_key(spec, key: str) -> bool:
+    """Whether a recorded state key is read by `spec`: a variable, a member list, a flat
+    member key, or the tick's time `t` (never listed as ignored)."""
+    if key in spec.variables or key == "t":
+        return True
+    colls = live_collections(spec)
+    return key in colls or ("[" in key and key.split("[", 1)[0] in colls)
+
+
+def member_columns(spec, lists: dict[str, list]) -> tuple[dict, np.ndarray]:
+    """(decide_batch's padded member columns, rows to decide one by one) from each row's
+    member list (None: absent). An unusable list (too many members, a repeated id, not a
+    list) gets the count -1, so the batch judges it a bad reading, as `decide` does; real,
+    int and enum fields are object columns, each reading judged as `decide` judges it. A
+    bool column has no spare value for a bad reading: a row with a present member's bad
+    bool field is left to `Envelope.decide` (the second item)."""
+    from ..members import list_problem
+    out, exact = {}, set()
+    for cname, rows in lists.items():
+        coll = spec.collections[cname]
+        n = len(rows)
+        counts = np.zeros(n, dtype=np.int64)
+        width = min(max((len(ws) for ws in rows if ws.__class__ is list), default=0), coll.max)
+        fields = {f: np.zeros((n, width), dtype=bool) if v.type.kind == "bool"
+                  else np.full((n, width), None, dtype=object) for f, v in coll.fields.items()}
+        bools = {f for f, v in coll.fields.items() if v.type.kind == "bool"}
+        for i, ws in enumerate(rows):
+            if ws is None and coll.absent == "empty":
+                continue
+            if list_problem(spec, cname, ws):
+                counts[i] = -1
+                continue
+            counts[i] = len(ws)
+            for j, m in enumerate(ws):
+                for f, col in fields.items():
+                    x = m.get(f)
+                    if f in bools and x is not True and x is not False:
+                        exact.add(i)
+                    else:
+                        col[i, j] = x
+        out[cname] = counts
+        out.update({f"{cname}.{f}": a for f, a in fields.items()})
+    return out, np.array(sorted(exact), dtype=np.intp)
+
+
 # planning -------------------------------------------------------------------------------
+def plan_recordings(paths: list[str]) -> list[Slice]:
+    """One slice a trace, whole: a spec with memory steps one controller through it."""
+    from ..trace import open_trace
+    out = []
+    for i, p in enumerate(paths):
+        open_trace(p)
+        kind = "parquet" if str(p).lower().endswith(".parquet") else "jsonl"
+        out.append(Slice(i, str(p), kind, 0, 0, True, recording=True))
+    return out
+
+
 def plan(paths: list[str], *, rows: int = SLICE_ROWS, size: int = SLICE_BYTES) -> list[Slice]:
     """Slices of every trace, in trace order; opens each trace's header first (TraceError
     for a file that is not a trace)."""
@@ -102,13 +168,14 @@ def read_slice(s: Slice, spec) -> Columns:
 
 def _parquet(s: Slice, spec) -> Columns:
     import pyarrow.parquet as pq
-    from .columnar import STATE, read_meta
+    from .columnar import MEMBERS, STATE, read_meta
     meta = read_meta(Path(s.path))
-    recorded_vars = set(meta.get("variables", {}))
+    recorded_vars = set(meta.get("variables", {})) | set(meta.get("collections", {}))
     f = pq.ParquetFile(s.path)
     names = set(f.schema_arrow.names)
+    colls = [c for c in live_collections(spec) if MEMBERS + c in names]
     want = ["t", "request", "behaviour", "state_other"] + [
-        STATE + v for v in spec.variables if STATE + v in names]
+        STATE + v for v in spec.variables if STATE + v in names] + [MEMBERS + c for c in colls]
     if s.stop > s.start:
         table = f.read_row_groups(list(range(s.start, s.stop)), columns=want, use_threads=False)
     else:
@@ -118,19 +185,27 @@ def _parquet(s: Slice, spec) -> Columns:
     for v in spec.variables:
         if STATE + v in names:
             cols.from_arrow(v, table.column(STATE + v))
+    lists = {c: [None if ws is None else [{k: x for k, x in m.items() if x is not None} for m in ws]
+                 for ws in table.column(MEMBERS + c).to_pylist()] for c in colls}
+    lists.update({c: [None] * n for c in live_collections(spec) if c not in lists})
     other = table.column("state_other")
     if other.null_count < n:
         for i in np.flatnonzero(other.is_valid().to_numpy(zero_copy_only=False)):
             for v, x in json.loads(other[int(i)].as_py()).items():
                 if v in spec.variables:
                     cols.set(v, int(i), x)
+                elif v in lists:
+                    lists[v][int(i)] = x
     reqs, code = _codes(table.column("request"))
     out = cols.finish(table.column("t").to_numpy(), reqs, code, *_codes(table.column("behaviour")))
-    out.ignored = recorded_vars - set(spec.variables)
+    if lists:
+        out.members, out.exact = member_columns(spec, lists)
+    out.ignored = {v for v in recorded_vars if not kept_key(spec, v)}
 
     def state_of(i: int) -> dict:
         row = table.slice(i, 1).to_pylist()[0]
         st = {k[len(STATE):]: x for k, x in row.items() if k.startswith(STATE) and x is not None}
+        st.update({c: ws[i] for c, ws in lists.items() if ws[i] is not None})
         if row.get("state_other"):
             st.update(json.loads(row["state_other"]))
         return st
@@ -180,7 +255,8 @@ def _jsonl(s: Slice, spec) -> Columns:
         except (json.JSONDecodeError, UnicodeDecodeError):
             warnings.append(f"{s.path}: torn last record ignored (the writer stopped mid-line)")
             buf = buf[:cut]
-    out = _jsonl_arrow(buf, spec) if have_pyarrow() and len(buf) else None
+    fast = have_pyarrow() and len(buf) and not live_collections(spec)
+    out = _jsonl_arrow(buf, spec) if fast else None
     if out is None:
         out = _jsonl_lines(bytes(buf), spec, s.path, a)
     out.warnings += warnings
@@ -224,7 +300,7 @@ def _jsonl_arrow(buf, spec) -> Columns | None:
     first = bytes(buf[:4096])
     line = first.split(b"\n", 1)[0] if b"\n" in first else bytes(buf).split(b"\n", 1)[0]
     try:
-        out.ignored = {k for k in json.loads(line)["state"] if k not in spec.variables}
+        out.ignored = {k for k in json.loads(line)["state"] if not kept_key(spec, k)}
     except (ValueError, KeyError, TypeError):
         out.ignored = set()
 
@@ -239,6 +315,7 @@ def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
     ts, states, requests, behaviours = [], [], [], []
     ignored = set()
     variables = spec.variables
+    colls = live_collections(spec)
     paused = gc.isenabled()
     gc.disable()                     # many small dicts kept alive: no collections meanwhile
     try:
@@ -260,8 +337,13 @@ def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
                 except Exception as e:                 # a reading given twice
                     raise TraceError(f"{path}:{_line_of(path, offset, k)}: {e}") from None
             for key in st:
-                if key not in variables:
+                if key not in variables and not kept_key(spec, key):
                     ignored.add(key)
+            if colls and any("[" in key for key in st):
+                try:
+                    st = fold(spec, st, f"{path}:{_line_of(path, offset, k)}")
+                except StateError as e:
+                    raise TraceError(str(e)) from None
             ts.append(float(rec["t"]))
             states.append(st)
             requests.append(rec.get("request"))
@@ -275,6 +357,8 @@ def _jsonl_lines(buf: bytes, spec, path: str, offset: int) -> Columns:
     reqs, code = _index(requests)
     words, recorded = _index(behaviours)
     out = cols.finish(np.array(ts, dtype=float), reqs, code, words, recorded)
+    if colls:
+        out.members, out.exact = member_columns(spec, {c: [st.get(c) for st in states] for c in colls})
     out.ignored = ignored
     out.state_of = lambda i: dict(states[i])
     return out

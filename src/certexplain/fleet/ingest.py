@@ -6,8 +6,9 @@ message of its topic at or before the tick; if there is none yet, or it is older
 max_age (the variable's own, else the mapping's), or it could not be read, or it lacks the
 indexed element, the reading is missing, so every constraint that reads it is violated
 (fail-safe) and the trace records why under input_errors. Each tick is decided by the
-envelope's own runtime (`Envelope.decide`, nominal candidate), exactly as the robot's
-controller would. The bag is streamed in time order: memory does not grow with its length."""
+envelope's own runtime (nominal candidate), exactly as the robot's controller would: for
+an envelope with memory one controller steps through the ticks (each state carries its
+`t`), so `held_for`, `within`, `rate` and `previous_decision` see the bag's history. The bag is streamed in time order: memory does not grow with its length."""
 from __future__ import annotations
 
 from collections import Counter
@@ -76,7 +77,8 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
         latest: list = [None] * len(b.topics)
         counts: Counter = Counter()
         consts = dict(mapping.constants)
-        decide = env.decide
+        timed = getattr(env, "temporal", None) is not None
+        decide = env.controller().step if timed else env.decide
         k = 0
         t, tick_ns = tick_time(b.start, 0, rate)
         with TraceWriter(trace, env) as w:
@@ -98,6 +100,8 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
                             stale[var] += 1
                     reasons = reasons or {}
                     reasons[var] = why
+                if timed:
+                    state["t"] = t
                 d = decide(state)
                 if reasons:
                     for e in d.input_errors:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .columns import Columns, Slice, plan, read_slice
+from .columns import Columns, Slice, kept_key, plan, plan_recordings, read_slice
 from .errors import ReplayError
 
 
@@ -73,6 +73,7 @@ def decide_columns(env, cols: Columns, path: str = "") -> tuple[np.ndarray, dict
         rows = None if whole else np.flatnonzero(inverse == g)
         dropped = {badvars[len(badvars) - 1 - j] for j in range(len(badvars)) if pattern >> j & 1}
         sub = {v: (a if rows is None else a[rows]) for v, a in cols.values.items() if v not in dropped}
+        sub.update({k: (a if rows is None else a[rows]) for k, a in cols.members.items()})
         bd = env.decide_batch(sub)
         code = cols.request_code if rows is None else cols.request_code[rows]
         here = np.zeros(len(bd), dtype=np.int16)
@@ -102,7 +103,22 @@ def decide_columns(env, cols: Columns, path: str = "") -> tuple[np.ndarray, dict
             for c in cids:
                 margins[c][rows] = bd.margins[c]
                 binding[c][rows] = bind[c]
+    if cols.exact is not None and len(cols.exact):
+        _decide_rows(env, cols, now, margins, binding)
     return now, margins, binding
+
+
+def _decide_rows(env, cols: Columns, now, margins: dict, binding: dict) -> None:
+    """Rows the batch cannot hold exactly, decided one by one (written into the arrays)."""
+    bindex = {b: i for i, b in enumerate(env.spec.behaviours)}
+    margins.update({c: np.array(m, dtype=float) for c, m in margins.items()})
+    for r in cols.exact.tolist():
+        st = {k: v for k, v in cols.state_of(r).items() if k != "t" and kept_key(env.spec, k)}
+        d = env.decide(st, request=cols.requests[cols.request_code[r]])
+        now[r] = bindex[d.behaviour]
+        for c, m in zip(d.ids, d.values):
+            margins[c][r] = m
+            binding[c][r] = c in d.binding
 
 
 def replay_columns(env, cols: Columns, trace: int, start: int, path: str, explain: int = 0) -> Partial:
@@ -155,6 +171,9 @@ def replay_columns(env, cols: Columns, trace: int, start: int, path: str, explai
 
 
 def replay_slice(env, s: Slice, explain: int = 0) -> Partial:
+    if s.recording:
+        from .recording import replay_recording
+        return replay_recording(env, s, explain)
     return replay_columns(env, read_slice(s, env.spec), s.trace, s.start, s.path, explain)
 
 
@@ -319,6 +338,11 @@ def merge(env, paths: list[str], parts: list[Partial], headers: list[dict]) -> R
                         sorted(ignored), warnings)
 
 
+def has_memory(env) -> bool:
+    """Whether the envelope's controller keeps a memory (a spec with time operators)."""
+    return getattr(env, "temporal", None) is not None
+
+
 def replay(env, paths: list[str], *, scheduler: str | None = None, explain: int = 0,
            spec_text: str | None = None, spec_name: str = "<spec>", progress=None,
            workers: int | None = None, client=None, slices: list[Slice] | None = None) -> ReplayResult:
@@ -330,7 +354,8 @@ def replay(env, paths: list[str], *, scheduler: str | None = None, explain: int 
             raise TraceError(f"{p}: not a trace file")
     paths = [str(Path(p).resolve()) if scheduler or client else str(p) for p in paths]
     headers = [open_trace(p).header for p in paths]
-    slices = slices if slices is not None else plan(paths)
+    if slices is None:
+        slices = plan_recordings(paths) if has_memory(env) else plan(paths)
     if progress:
         progress.total(len(slices))
     if scheduler or client:
