@@ -74,7 +74,7 @@ def test_bad_visibility_reading_fails_safe(construction, bad):
     [err] = d.input_errors
     assert err["variable"] == "env.visibility"
     assert set(err["constraints"]) == {"visibility", "visibility_settled", "visibility_slow", "guide_visible"}
-    assert d.to_json()["constraints"]["visibility"]["margin"] is None
+    assert d.to_json()["constraints"]["visibility"]["margin"] == "-Infinity"
 
 
 def test_bad_position_reading_stops(construction):

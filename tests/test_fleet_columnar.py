@@ -49,7 +49,7 @@ def test_same_records_as_json_lines(tmp_path):
 def test_header_facts_in_metadata(construction, tmp_path):
     _, p = write_both(construction, tmp_path, [(CONSTRUCTION_BASE, None)] * 3)
     meta = json.loads(pq.read_schema(p).metadata[b"certexplain"])
-    assert meta["format"] == "certexplain-trace/1"
+    assert meta["format"] == "certexplain-trace/2"
     assert (meta["envelope"], meta["version"], meta["digest"]) == (construction.id, construction.version,
                                                                     construction.digest)
     tr = open_trace(p, construction)

@@ -150,7 +150,7 @@ def test_missing_readings_are_recorded_with_why(construction, tmp_path):
     assert problems[4.0]["human.x"] == "missing: the last /worker/pose message could not be read"
     assert problems[5.0]["env.occluder"].startswith("'truck' is not one of")
     stop = recs[25]                                            # no worker position: fail-safe
-    assert stop["behaviour"] == "stop" and stop["margins"]["proximity"] is None
+    assert stop["behaviour"] == "stop" and stop["margins"]["proximity"] == "-Infinity"
 
 
 

@@ -23,7 +23,7 @@ def test_header_and_records(construction, tmp_path):
     write(construction, p)
     lines = p.read_text().splitlines()
     h = json.loads(lines[0])
-    assert h == {"format": "certexplain-trace/1", "envelope": construction.id,
+    assert h == {"format": "certexplain-trace/2", "envelope": construction.id,
                  "version": construction.version, "digest": construction.digest}
     tr = open_trace(p, construction)
     recs = tr.records()

@@ -61,7 +61,11 @@ def emit(args, payload: dict, text: str) -> None:
         return
     try:
         if getattr(args, "json", False):
-            print(json.dumps(payload, indent=None, default=str))
+            try:
+                line = json.dumps(payload, indent=None, default=str, allow_nan=False)
+            except ValueError:               # +-inf as "Infinity" / "-Infinity" (margins' encoding)
+                line = json.dumps(_finite(payload), indent=None, default=str, allow_nan=False)
+            print(line)
         else:
             print(text)
         sys.stdout.flush()
@@ -70,6 +74,19 @@ def emit(args, payload: dict, text: str) -> None:
     except OSError as e:
         _stdout_gone()
         raise CertexplainError(f"cannot write the output: {e.strerror or e}") from None
+
+
+def _finite(v):
+    """A JSON payload with +inf / -inf as "Infinity" / "-Infinity" and NaN as null, so that
+    what --json prints is JSON every parser reads (the encoding of margins everywhere)."""
+    from .decision import margin_json
+    if isinstance(v, float):
+        return margin_json(v)
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    return v
 
 
 def _stdout_gone() -> None:

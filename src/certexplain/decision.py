@@ -9,8 +9,32 @@ import numpy as np
 from .state import jsonable
 
 
+POS_INF, NEG_INF = "Infinity", "-Infinity"      # float() and JavaScript's Number() read them
+_WORDS = {POS_INF: math.inf, NEG_INF: -math.inf}
+
+
 def margin_json(m: float):
-    return m if math.isfinite(m) else None
+    """A margin as JSON writes it: finite margins as numbers, +inf (nothing constrains, as
+    `all` over no members) as "Infinity", -inf (a bad reading: violated) as "-Infinity";
+    NaN, which no evaluator returns, as null."""
+    if math.isfinite(m):
+        return m
+    return POS_INF if m > 0 else NEG_INF if m < 0 else None
+
+
+def margin_value(x) -> float | None:
+    """A margin read back from JSON: numbers, "Infinity", "-Infinity" as floats; null (a
+    trace of format 1, which wrote every non-finite margin as null) as None, sign unknown."""
+    if x is None:
+        return None
+    if x.__class__ is str:
+        return _WORDS[x]
+    return float(x)
+
+
+def is_margin_json(x) -> bool:
+    """Whether a JSON value is a margin: a number, "Infinity", "-Infinity" or null."""
+    return x is None or x.__class__ is float or x.__class__ is int or (x.__class__ is str and x in _WORDS)
 
 
 @dataclass(slots=True)

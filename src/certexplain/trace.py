@@ -21,12 +21,13 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .decision import Decision, margin_json
+from .decision import Decision, is_margin_json, margin_json, margin_value
 from .errors import CertexplainError, StateError
 from .outfile import OutputError, Replacement, WriterLock, check_target
 from .state import is_number, json_value, jsonable
 
-FORMAT = "certexplain-trace/1"
+FORMAT = "certexplain-trace/2"      # non-finite margins as "Infinity" / "-Infinity"
+FORMATS = ("certexplain-trace/1", FORMAT)   # format 1 wrote them as null; still read
 MAX_LINE_BYTES = 16 * 2**20         # a longer line is not a record
 _BAD = object()
 
@@ -135,6 +136,9 @@ class TraceWriter:
 
     def _check_envelope(self, target: Path) -> None:
         existing = read_header(target)
+        if existing.get("format") != FORMAT:
+            raise TraceError(f"{self.path}: a {existing.get('format')} trace; this writer writes "
+                             f"{FORMAT} records: write a new trace")
         if existing.get("digest") != self.envelope.digest:
             raise TraceError(f"{self.path}: recorded under envelope digest "
                              f"{existing['digest'][:12]}, not {self.envelope.digest[:12]}; "
@@ -239,7 +243,7 @@ def read_header(path: Path) -> dict:
     except OSError as e:
         raise TraceError(f"{path}: cannot read the trace: {e.strerror or e}") from None
     h = _loads(first)
-    if not isinstance(h, dict) or h.get("format") != FORMAT:
+    if not isinstance(h, dict) or h.get("format") not in FORMATS:
         got = h.get("format") if isinstance(h, dict) else None
         raise TraceError(f"{path}:1: not a certexplain trace "
                          + (f"(format {got!r})" if got is not None else "(no header line)"))
@@ -284,9 +288,8 @@ def record_problem(rec) -> str | None:
         if v.__class__ is not list or not all(x.__class__ is str for x in v):
             return f"{k!r} must be a list of constraint ids"
     m = rec.get("margins")
-    if m.__class__ is not dict or not all(x is None or x.__class__ is float or x.__class__ is int
-                                          for x in m.values()):
-        return "'margins' must map constraint ids to numbers (or null)"
+    if m.__class__ is not dict or not all(map(is_margin_json, m.values())):
+        return "'margins' must map constraint ids to numbers, \"Infinity\" or \"-Infinity\" (or null)"
     e = rec.get("input_errors")
     if e is not None and (e.__class__ is not list or not all(x.__class__ is dict for x in e)):
         return "'input_errors' must be a list of objects"
@@ -300,14 +303,15 @@ def _brief(v) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def _holds(margins: dict) -> dict:
-    return {c: m is not None and m >= 0 for c, m in margins.items()}
-
-
-def _close(a, b) -> bool:
+def _close(recorded, now) -> bool:
+    """Whether a recorded margin is the one re-decided (JSON values; a format-1 null stands
+    for either infinity)."""
+    a, b = margin_value(recorded), margin_value(now)
     if a is None or b is None:
-        return a is b
-    return abs(a - b) <= 1e-9 * (1 + abs(a))
+        return (a is None and (b is None or not math.isfinite(b))) or (b is None and a is None)
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return a == b
+    return (a >= 0) == (b >= 0) and abs(a - b) <= 1e-9 * (1 + abs(a))
 
 
 @dataclass
@@ -391,8 +395,7 @@ class Trace:
         differs = {k: rec[k] for k in ("behaviour", "candidate", "active", "binding")
                    if rec[k] != new[k]}
         old_m = rec["margins"]
-        if (set(old_m) != set(new["margins"]) or _holds(old_m) != _holds(new["margins"])
-                or not all(_close(old_m[c], new["margins"][c]) for c in old_m)):
+        if set(old_m) != set(new["margins"]) or not all(_close(old_m[c], new["margins"][c]) for c in old_m):
             differs["margins"] = old_m
         if differs:
             new["mismatch"] = differs

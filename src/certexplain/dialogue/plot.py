@@ -64,7 +64,7 @@ def plot_timeline(trace, out: str, at: float | None = None, env=None) -> dict:
     top.set_title(title, fontsize=11, loc="left", pad=16)
     for ax, cid in zip(axes[1:], cids):
         ys = [r["margins"].get(cid) for r in recs]
-        ys = [float("nan") if y is None else y for y in ys]
+        ys = [float("nan") if y is None else float(y) for y in ys]   # "Infinity" / "-Infinity" too
         for a, b, name in bands:
             ax.axvspan(a, b, color=colour.get(name, "#999"), alpha=0.15, lw=0)
         ax.axhline(0, color="black", lw=0.8)

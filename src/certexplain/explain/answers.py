@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ..decision import margin_json
 from ..state import jsonable
 
 
@@ -26,7 +27,7 @@ class ConstraintFact:
     about: dict[str, object] = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        return {"constraint": self.id, "holds": self.holds, "margin": _num(self.margin),
+        return {"constraint": self.id, "holds": self.holds, "margin": margin_json(self.margin),
                 "values": {k: jsonable(v) for k, v in self.values.items()},
                 "thresholds": self.thresholds, "says": self.says,
                 "about": {k: jsonable(v) for k, v in self.about.items()}}
@@ -103,7 +104,7 @@ class WhyNotAnswer:
     def to_json(self) -> dict:
         return {"behaviour": self.behaviour, "decision": self.decision, "permitted": self.permitted,
                 "members": {k: list(v) for k, v in self.members.items()},
-                "violated": [{"constraint": f.id, "margin": _num(f.margin), "says": f.says,
+                "violated": [{"constraint": f.id, "margin": margin_json(f.margin), "says": f.says,
                               "thresholds": f.thresholds,
                               "values": {k: jsonable(v) for k, v in f.values.items()}}
                              for f in self.violated],

@@ -3,7 +3,12 @@
 One column per state variable (`state/<var>`: float64 for real, int64 for int, bool, and
 dictionary-encoded strings for enum; null when the reading is missing), `request`,
 `candidate`, `behaviour`, `active` and `binding` (lists of constraint ids), one column per
-margin (`margin/<id>`; null when not finite, as JSON Lines writes it), and `input_errors`
+margin (`margin/<id>`; +inf and -inf as themselves, null in traces of format 1, which
+could not tell them apart), `members/<collection>` (each tick's member list, a list of
+structs {id, fields...}; null when the state lists none), `state/t` (the state's own time,
+read by a controller with memory) and `memory` (a struct of the controller's memory cells,
+by their names, `clock.started`, `within1.last`, ...; null for an envelope without memory),
+and `input_errors`
 (JSON text, null when there are none). A reading the column's type cannot hold (a string
 for a real variable, say) is kept exactly in `state_other` (JSON text). The header facts
 (format, envelope id, version, digest) are the file's key-value metadata under
@@ -23,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..decision import Decision
+from ..decision import Decision, margin_json
 from ..state import jsonable
-from ..trace import FORMAT, Trace, TraceError, header
+from ..trace import FORMAT, FORMATS, Trace, TraceError, header
 
 LAYOUT = "certexplain-parquet/2"
 META = b"certexplain"
@@ -176,6 +181,9 @@ class ParquetTraceWriter:
         existing = None
         if self.path.exists() and self.path.stat().st_size > 0:
             existing = open_parquet_trace(self.path)
+            if existing.header.get("format") != FORMAT:
+                raise TraceError(f"{self.path}: a {existing.header.get('format')} trace; this writer "
+                                 f"writes {FORMAT} records: write a new trace")
             if existing.header.get("digest") != envelope.digest:
                 raise TraceError(f"{self.path}: recorded under envelope digest "
                                  f"{str(existing.header.get('digest', '?'))[:12]}, not "
@@ -235,7 +243,7 @@ class ParquetTraceWriter:
         c["active"].append(list(decision.active))
         c["binding"].append(list(decision.binding))
         for cid, m in zip(decision.ids, decision.values):
-            c[MARGIN + cid].append(m if math.isfinite(m) else None)
+            c[MARGIN + cid].append(None if m != m else m)
         c["input_errors"].append(json.dumps(decision.input_errors, default=str)
                                  if decision.input_errors else None)
         if len(c["t"]) >= self.row_group:
@@ -340,9 +348,34 @@ class ParquetTrace:
         for g in range(f.num_row_groups):
             n = f.metadata.row_group(g).num_rows
             if i < start + n:
-                return records_of(f.read_row_group(g).slice(i - start, 1))[0]
+                rec = records_of(f.read_row_group(g).slice(i - start, 1))[0]
+                if "memory" not in rec and self._memoryless_layout():
+                    rec["memory"] = self._memories()[i]
+                    rec["state"].setdefault("t", rec["t"])
+                return rec
             start += n
         raise IndexError(i)
+
+    def _memoryless_layout(self) -> bool:
+        """A trace of the first Parquet layout (no memory column) served under an envelope
+        with memory: the memory each tick read is recomputed from the ticks before it."""
+        return (self.envelope is not None and self.meta.get("layout") == "certexplain-parquet/1"
+                and bool(memory_cells(self.envelope)))
+
+    def _memories(self) -> list[dict]:
+        if getattr(self, "_mem", None) is None:
+            ctl = self.envelope.controller()
+            out = []
+            for rec in self:
+                state = dict(rec["state"])
+                state.setdefault("t", rec["t"])
+                out.append({k: jsonable(v) for k, v in ctl.memory.items()})
+                try:
+                    ctl.step(state, rec.get("request"))
+                except Exception:          # an odd record: its own re-decision reports it
+                    ctl.reset()
+            self._mem = out
+        return self._mem
 
     # records served for explanation are re-decided, as trace.Trace does
     redecide = Trace.redecide
@@ -396,7 +429,7 @@ def records_of(table) -> list[dict]:
         rec = {"t": t, "state": state, "request": cols["request"][i],
                "candidate": cols["candidate"][i], "behaviour": cols["behaviour"][i],
                "active": cols["active"][i] or [], "binding": cols["binding"][i] or [],
-               "margins": {c: m[i] for c, m in mids}}
+               "margins": {c: None if m[i] is None else margin_json(m[i]) for c, m in mids}}
         if errs is not None and errs[i]:
             rec["input_errors"] = json.loads(errs[i])
         if mem is not None and mem[i] is not None:
@@ -418,7 +451,7 @@ def read_meta(path: Path) -> dict:
         meta = json.loads(raw) if raw else None
     except (json.JSONDecodeError, UnicodeDecodeError):
         meta = None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+    if not isinstance(meta, dict) or meta.get("format") not in FORMATS:
         raise TraceError(f"{path}: a Parquet file but not a certexplain trace "
                          "(no certexplain header in its metadata)")
     return meta
