@@ -551,7 +551,7 @@ def what_if(env, state: dict, changes, target=None, *, request=None, **options):
     are neither added nor removed."""
     from .errors import QueryError
     from .explain.answers import WhatIfAnswer
-    from .explain.what_if import _text, apply_changes
+    from .explain.what_if import _text, apply_changes, judge
     state = env.state(state)
     if target is not None:
         env.check_behaviour(target, "target")
@@ -573,11 +573,7 @@ def what_if(env, state: dict, changes, target=None, *, request=None, **options):
     new, diff = apply_changes(inst, slot_state(env, state), changes)
     new = listed(inst.spec, new)
     d = env.decide(new, request=request)
-    permitted, cf = None, None
-    if target is not None:
-        permitted = env.permitted(target, new)
-        if not permitted:
-            cf = counterfactual(env, new, target, **options)
+    permitted, cf = judge(env, d, target, lambda: counterfactual(env, new, target, **options))
     return WhatIfAnswer(diff, before, d, target, permitted, cf, _text(diff, before, d, target, permitted, cf))
 
 

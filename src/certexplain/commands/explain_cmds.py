@@ -39,8 +39,12 @@ def register(sub) -> None:
     add_state(p, trace=True)
     p.add_argument("--target", metavar="B", required=True, help="the behaviour to reach")
     _add_search(p)
-    p.add_argument("--robust", action="store_true",
-                   help="the whole box of the readings (same uncertainties) must permit the target")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--robust", action="store_true",
+                      help="the whole box of the readings (same uncertainties) must permit the target "
+                           "(the default where the spec declares uncertainty)")
+    mode.add_argument("--exact", action="store_true",
+                      help="judge point readings at their central values, not their boxes")
     p.set_defaults(run=run_counterfactual)
 
 
@@ -123,7 +127,7 @@ def run_counterfactual(args) -> int:
     env = envelope(args)
     s = state(args, env)
     c = env.counterfactual(s, args.target, metric=args.metric, k=_k(args), timeout=args.timeout,
-                           robust=args.robust)
+                           robust=args.robust or None, exact=args.exact)
     emit(args, c.to_json(), "\n".join(_cf_lines(c)))
     return 0
 

@@ -62,22 +62,30 @@ class _Stats:
 
 def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int = 1,
                    timeout: float | None = DEFAULT_TIMEOUT, multistart: int = 4,
-                   robust: bool = False) -> CounterfactualAnswer:
+                   robust: bool | None = None, exact: bool = False) -> CounterfactualAnswer:
     """The closest state permitting `target`, and up to k-1 alternatives: the optima of
     other regions (other variables moved, or another alternative of a disjunction).
-    `robust`: the whole box of the readings must permit it (explain/uncertainty.py);
-    without it, box readings are taken at their central values."""
+
+    Where the controller decides over boxes (a declared uncertainty, or an interval
+    reading) the whole box of the answer's readings must permit the target, as the
+    controller judges it (`robust`, the default there); `exact=True` asks for point
+    readings at their central values instead. The answer is re-checked by the
+    controller's own decision (`env.decide`) before it is returned."""
     from ..views import _View
+    if robust and exact:
+        raise QueryError("robust and exact exclude each other: ask for one of them")
     if env.spec.collections and env.spec.layout is None:      # on this state's instance
         from ..members import counterfactual as on_members
-        return on_members(env, state, target, metric=metric, k=k, timeout=timeout,
-                          multistart=multistart, robust=robust)
+        return recheck(env, on_members(env, state, target, metric=metric, k=k, timeout=timeout,
+                                       multistart=multistart, robust=robust, exact=exact), target,
+                       exact=exact)
     if not isinstance(env, _View):
         from .uncertainty import is_robust
-        if robust or is_robust(env, env.state(state)):
+        if robust or exact or is_robust(env, env.state(state)):
             from .uncertainty import routed_counterfactual
-            return routed_counterfactual(env, state, target, metric, robust=robust, k=k,
-                                         timeout=timeout, multistart=multistart)
+            return recheck(env, routed_counterfactual(env, state, target, metric, robust=not exact,
+                                                      k=k, timeout=timeout, multistart=multistart),
+                           target, exact=exact)
     if metric not in METRICS:
         raise QueryError(f"metric {metric!r} is not known (metrics: {', '.join(METRICS)})")
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:
@@ -120,6 +128,30 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
     ans = _answer(env, target, metric, main, state, alts, cores, stats, None)
     if boundary:
         ans.reason = "; ".join(x for x in (boundary, ans.reason) if x)
+    return ans
+
+
+def recheck(env, ans: CounterfactualAnswer, target: str, *, exact: bool = False) -> CounterfactualAnswer:
+    """`ans` with every state the controller's own decision (`env.decide`, over the boxes of
+    the readings where it decides over boxes) does not let permit `target` withdrawn: such
+    an answer is never returned (`exact`: judged at the readings' central values)."""
+    reqs = env.spec.behaviours[target].requires
+
+    def permits(state) -> bool:
+        if exact:
+            from ..views import PointView
+            margins = PointView(env).decide(state).margins
+        else:
+            margins = env.decide(state).margins
+        return all(margins[c] >= 0 for c in reqs)
+
+    if ans.state is not None and ans.status in ("optimal", "feasible") and not permits(ans.state):
+        why = (f"the state found does not permit {target} by the controller's own decision "
+               "(over the boxes of its readings); it is withdrawn")
+        ans.status, ans.state, ans.changes, ans.cost, ans.lower_bound = "unknown", None, {}, None, None
+        ans.reason = "; ".join(x for x in (ans.reason, why) if x)
+        ans.text = f"I could not decide how to reach {target}: {why}."
+    ans.alternatives = [a for a in ans.alternatives if a.state is None or permits(a.state)]
     return ans
 
 

@@ -98,13 +98,24 @@ def what_if(env, state: dict, changes, target: str | None = None, *, request: st
     before = env.decide(state, request=request).behaviour
     new, diff = apply_changes(env, state, changes)
     d = env.decide(new, request=request)
-    permitted, cf = None, None
-    if target is not None:
-        permitted = env.permitted(target, new)
-        if not permitted:
-            cf = counterfactual(env, new, target, **options)
+    permitted, cf = judge(env, d, target, lambda: counterfactual(env, new, target, **options))
     text = _text(diff, before, d, target, permitted, cf)
     return WhatIfAnswer(diff, before, d, target, permitted, cf, text)
+
+
+def judge(env, d, target: str | None, reach) -> tuple[bool | None, object]:
+    """(is `target` permitted by the decision `d` in S', the counterfactual from S' if not).
+
+    One judge: the controller's decision in S' (over the boxes of the readings where it
+    decides over boxes); `reach()` computes the counterfactual, which is robust in the
+    same cases, so an answer never says both "still not permitted" and "already
+    permitted"."""
+    if target is None:
+        return None, None
+    permitted = all(d.margins[c] >= 0 for c in env.spec.behaviours[target].requires)
+    if permitted:
+        return True, None
+    return False, reach()
 
 
 def _text(diff, before, d, target, permitted, cf) -> str:

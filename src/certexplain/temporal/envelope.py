@@ -276,8 +276,8 @@ class TemporalEnvelope(Envelope):
         return why_not(self, self.tick(state), behaviour, **options)
 
     def what_if(self, state: dict, changes: dict, target: str | None = None, **options):
-        tk = self.tick(state, None, options.get("request"))
-        return self.at(tk).what_if(tk.readings, changes, target=target, **options)
+        from .explain import what_if
+        return what_if(self, self.tick(state, None, options.get("request")), changes, target, **options)
 
     def counterfactual(self, state: dict, target: str, metric: str = "l1", **options):
         from .explain import counterfactual

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 
-from ..explain.answers import CounterfactualAnswer, WhyAnswer, WhyNotAnswer
+from ..explain.answers import CounterfactualAnswer, WhatIfAnswer, WhyAnswer, WhyNotAnswer
 from ..ir import show
 from ..state import jsonable
 from .resume import durations, resume_at
@@ -196,9 +196,45 @@ def why_not(env, tick, behaviour: str, **options) -> TemporalWhyNotAnswer:
     return _lift(TemporalWhyNotAnswer, wn, t=tick.time, temporal=facts, resume_at=resume, wait=wait)
 
 
+def what_if(env, tick, changes, target: str | None = None, *, request: str | None = None,
+            **options) -> WhatIfAnswer:
+    """What-if at a tick: S' is formed on the tick's instantiation, then judged by the
+    controller's own tick (the same memory and time) and, for a target it does not permit,
+    answered by the counterfactual at that tick (with its wait)."""
+    from ..explain.what_if import _text, judge
+    if target is not None:
+        env.check_behaviour(target, "target")
+    base = env.at(tick).what_if(tick.readings, changes, target=None, request=request)
+    run = {**base.decision.state, "t": tick.t}
+    new = env.tick(run, tick.memory, request)
+    d = new.decision
+    permitted, cf = judge(env, d, target,
+                          lambda: counterfactual(env, new, target, **options))
+    text = _text(base.changes, tick.decision.behaviour, d, target, permitted, cf)
+    return WhatIfAnswer(base.changes, tick.decision.behaviour, d, target, permitted, cf, text)
+
+
+def _recheck(env, tick, cf, target: str) -> None:
+    """Withdraw (in place) every state of `cf` that the controller's own tick - the same
+    memory and time, over the boxes of the readings where it decides over boxes - does not
+    let permit `target` (the instantiated envelope is the engines' model of that tick)."""
+    from ..explain.counterfactual import recheck
+
+    class _Tick:                               # env.decide of the tick, for recheck
+        spec = env.spec
+
+        @staticmethod
+        def decide(state):
+            return env.tick({**state, "t": tick.t}, tick.memory, tick.decision.request).decision
+
+    recheck(_Tick, cf, target)
+
+
 def counterfactual(env, tick, target: str, metric: str = "l1", **options) -> TemporalCounterfactualAnswer:
     cf = env.at(tick).counterfactual(tick.readings, target, metric=metric, **options)
     cf.input_errors = tick.decision.input_errors or cf.input_errors
+    if not options.get("exact"):
+        _recheck(env, tick, cf, target)
     resume = resume_at(env, tick, target)
     wait = None if resume is None or tick.time is None else round(resume - tick.time, 9)
     if wait is not None and wait > 0:
@@ -206,5 +242,5 @@ def counterfactual(env, tick, target: str, metric: str = "l1", **options) -> Tem
     return _lift(TemporalCounterfactualAnswer, cf, t=tick.time, resume_at=resume, wait=wait)
 
 
-__all__ = ["why", "why_not", "counterfactual", "temporal_facts", "TemporalWhyAnswer",
+__all__ = ["why", "why_not", "what_if", "counterfactual", "temporal_facts", "TemporalWhyAnswer",
            "TemporalWhyNotAnswer", "TemporalCounterfactualAnswer"]
