@@ -477,7 +477,14 @@ def robust_why_not(env, state: dict, behaviour: str, *, cores: bool = True,
     violated = [facts[c] for c in reqs if status[c] != "holds"]
     permitted = not violated
     found, complete, fixable = [], True, True
-    view, mid = BoxView.of(env, state)
+    crowd = {}
+    if spec.collections and spec.layout is None:     # the solver: this state's instance
+        from ..members import instance, slot_state, violating
+        view, mid = BoxView.of(instance(env, state), slot_state(env, state))
+        crowd = {c: ids for c, ids in violating(env, d, env.values(centres(spec, state))).items()
+                 if c in reqs}
+    else:
+        view, mid = BoxView.of(env, state)
     if not permitted:
         if cores:
             res = blocking_cores(view, mid, behaviour, deadline=deadline.part(1.0))
@@ -503,7 +510,8 @@ def robust_why_not(env, state: dict, behaviour: str, *, cores: bool = True,
         text += (f" It would hold with {v} known to within ±{_g(pm)}{' ' + u if u else ''} (now ±{_g(now)})."
                  if pm is not None else f" Even an exact {v} would not make it hold.")
     return RobustWhyNotAnswer(behaviour, d.behaviour, permitted, violated, found, complete, fixable,
-                              text, pointer, d.input_errors, status={c: status[c] for c in reqs},
+                              text, pointer, d.input_errors, members=crowd,
+                              status={c: status[c] for c in reqs},
                               uncertainty_needed=needed, uncertainty_needed_by=by)
 
 

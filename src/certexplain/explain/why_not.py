@@ -15,10 +15,6 @@ def why_not(env, state: dict, behaviour: str, *, cores: bool = True,
     from .uncertainty import is_robust
     if is_robust(env, state):                    # readings are boxes (explain/uncertainty.py)
         from .uncertainty import robust_why_not
-        if env.spec.collections and env.spec.layout is None:   # on this state's instance
-            from ..members import instance, slot_state
-            return robust_why_not(instance(env, state), slot_state(env, state), behaviour,
-                                  cores=cores, timeout=timeout)
         return robust_why_not(env, state, behaviour, cores=cores, timeout=timeout)
     d = env.decide(state)
     margins = d.margins
