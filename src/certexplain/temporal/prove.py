@@ -282,6 +282,17 @@ class Temporal:
         return None
 
 
+def _members_positional(spec, state: dict) -> dict:
+    """A recorded state with member lists (as `_members_listed` writes it) in the slot
+    model's variables (member slots and counts): the inverse, for the replay."""
+    if spec.layout is None or not any(isinstance(state.get(c), list) for c in spec.collections):
+        return state
+    from types import SimpleNamespace
+    from ..members import positional
+    rest = {k: v for k, v in state.items() if k not in spec.collections}
+    return {**rest, **positional(SimpleNamespace(spec=spec), state)}
+
+
 def _members_listed(spec, state: dict) -> dict:
     """A state of the slot model (member slots and counts) with member lists, as users and
     `ctl.step` write it."""
@@ -561,6 +572,7 @@ def replay_problem(env, tm: Temporal, recorded) -> str:
         state, request = tk.get("state"), tk.get("request")
         if not isinstance(state, dict) or (request is not None and request not in spec.behaviours):
             return f"tick {i} has no state or names no behaviour as its request"
+        state = _members_positional(spec, state)
         extra = [k for k in state if k not in spec.variables]
         if extra:
             return f"tick {i} reads {extra[0]!r}, which is no variable of {spec.id}"
