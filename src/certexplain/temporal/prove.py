@@ -449,9 +449,11 @@ def tick_robust_obligations(env) -> list:
     return out
 
 
-def per_tick(outcome):
+def per_tick(outcome, over_runs: dict | None = None):
     """A robust property at one tick from any memory that is not proved is `unknown`, not
-    refuted: the memory a counterexample needs may be one no run reaches."""
+    refuted: the memory a counterexample needs may be one no run reaches. The note says
+    what the proof over runs (for exact readings) found: `over_runs` maps a property's id
+    to the status of its obligation over runs."""
     from ..verify.prove import PROVED, UNKNOWN
     from ..verify.robust_prove import PREFIX
     ob = outcome.obligation
@@ -460,9 +462,21 @@ def per_tick(outcome):
         why = "its counterexample may need a memory no run reaches" if sat else \
             "a solver gave no answer in time"
         outcome.status, outcome.counterexample, outcome.confirmed = UNKNOWN, None, None
-        outcome.note = (f"not proved at one tick from any memory ({why}); over runs the "
-                        "property is proved for exact readings")
+        outcome.note = (f"not proved at one tick from any memory ({why}); "
+                        + over_runs_words((over_runs or {}).get(ob.id[len(PREFIX):])))
     return outcome
+
+
+def over_runs_words(status: str | None) -> str:
+    """What the proof over runs (exact readings) says of a property, in words."""
+    from ..verify.prove import PROVED, REFUTED
+    if status == PROVED:
+        return "over runs the property is proved for exact readings"
+    if status == REFUTED:
+        return "over runs the property is refuted, even for exact readings"
+    if status is None:
+        return "the property is not proved over runs"
+    return f"over runs the property is {status} for exact readings"
 
 
 def search(env, ob, timeout_ms: int):
@@ -591,12 +605,16 @@ def prove(env, *, timeout_ms: int = 10000, progress=None):
     from ..verify.solvers import cvc5_version, z3_version
     obs = obligations(env, {})
     outs = []
+    runs: dict = {}                        # property id -> its status over runs
     for i, ob in enumerate(obs):
         if progress is not None:
             progress(ob.id, i, len(obs))
-        outs.append(search(env, ob, timeout_ms) if ob.temporal is not None else
-                    per_tick(discharge(tick_envelope(env), ob, timeout_ms)) if ob.kind == "robust"
-                    else discharge(env, ob, timeout_ms))
+        out = (search(env, ob, timeout_ms) if ob.temporal is not None else
+               per_tick(discharge(tick_envelope(env), ob, timeout_ms), runs) if ob.kind == "robust"
+               else discharge(env, ob, timeout_ms))
+        if ob.temporal is not None:
+            runs[ob.id] = out.status
+        outs.append(out)
     return ProveReport(env.id, env.version, env.digest, outs,
                        {"z3": z3_version(), "cvc5": cvc5_version()})
 
