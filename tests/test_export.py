@@ -40,6 +40,9 @@ def test_both_solvers_read_the_export_and_it_decides_as_the_controller(float_mod
             b = env.behaviours.index(want)
             pins = " ".join(f"(assert (= |{k}| {_literal(env, k, v)}))" for k, v in s.items())
             pins += "".join(f" (assert (= |{c}.count| 0))" for c in env.spec.collections)  # none listed
+            # a spec with time exports its tick relation: a single state is its first tick
+            pins += " (assert |initial|) (assert |ok:t|) (assert (= |t| 0.0))"
+            pins += "".join(f" (assert |ok:{k}|)" for k in s)
             q = (text + f"(assert |domain|) {pins} (assert (= |candidate| |behaviour!"
                  f"{env.behaviours.index(cand)}|)) (assert (not (= |decision| |behaviour!{b}|)))\n(check-sat)\n")
             answers = {k: r.result for k, r in run(("z3", "cvc5"), q, 10000).items()}

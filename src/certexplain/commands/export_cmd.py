@@ -1,4 +1,5 @@
-"""`certexplain export SPEC --format smtlib [--float]`: the envelope as SMT-LIB2 text."""
+"""`certexplain export SPEC --format smtlib [--float]`: the envelope as SMT-LIB2 text (a spec
+with time: its tick relation, memory as declared inputs; docs/verify.md)."""
 from __future__ import annotations
 
 from .common import add_spec, envelope
@@ -15,13 +16,22 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..verify.export import smtlib
+    import sys
+    from ..verify.export import TICK_NOTE, is_tick, smtlib
     env = envelope(args)
     text = smtlib(env, float_model=args.float_model)
+    tick = is_tick(env)
     if getattr(args, "json", False):
         import json
-        print(json.dumps({"format": "smtlib", "envelope": env.id, "digest": env.digest,
-                          "text": text}))
+        out = {"format": "smtlib", "envelope": env.id, "digest": env.digest,
+               "semantics": "tick" if tick else "state", "text": text}
+        if tick:
+            cells = list(env.temporal.cell_names)
+            out.update(note=TICK_NOTE, memory=[f"memory.{c}" for c in cells],
+                       next=[f"next.{c}" for c in cells])
+        print(json.dumps(out))
     else:
         print(text, end="")
+        if tick:                       # stdout stays SMT-LIB (pipe it to a solver)
+            print(f"certexplain export: {TICK_NOTE}", file=sys.stderr)
     return 0
