@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, fields
 from ..explain.answers import CounterfactualAnswer, WhatIfAnswer, WhyAnswer, WhyNotAnswer
 from ..ir import show
 from ..state import jsonable
-from .resume import durations, resume_at
+from .resume import durations, resume_at, settled
 
 
 def _num(v):
@@ -120,15 +120,19 @@ class TemporalWhyAnswer(WhyAnswer):
 
 @dataclass
 class TemporalWhyNotAnswer(WhyNotAnswer):
+    """Why not B at a tick; `resume_at` / `wait`: when B is permitted if the readings stay
+    as they are, or - with `changes` - once they are changed so and then stay."""
     t: float | None = None
     temporal: dict = field(default_factory=dict)
     resume_at: float | None = None
     wait: float | None = None
+    changes: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         out = super().to_json()
         out.update({"t": self.t, "temporal": self.temporal, "resume_at": self.resume_at,
-                    "wait": self.wait})
+                    "wait": self.wait, "changes": {k: {"from": jsonable(v["from"]), "to": jsonable(v["to"])}
+                                                   for k, v in self.changes.items()}})
         return out
 
 
@@ -191,9 +195,22 @@ def why_not(env, tick, behaviour: str, **options) -> TemporalWhyNotAnswer:
         text += " " + "; ".join(_sentence(c, f) for c in shown for f in facts[c]) + "."
     if not wn.permitted:
         text += _resume_text(env, behaviour, tick.time, resume)
+    changes = {}
+    if not wn.permitted and resume is None and wn.fixable is False and _timed_core(env, wn.blocking_cores):
+        found = change_and_wait(env, tick, behaviour, timeout=options.get("timeout", 5.0))
+        if found is not None:                     # a change now, then a wait
+            cf, resume = found
+            changes = cf.changes
+            text = text.replace("No change you can make fixes it: blocked by",
+                                "No change fixes it at this tick: blocked by")
+            text += " " + _change_wait_text(behaviour, cf, tick.time, resume)
+            wn.counterfactual = {"target": behaviour,
+                                 "command": f"certexplain counterfactual SPEC --state FILE --target {behaviour}",
+                                 "python": f"env.counterfactual(state, {behaviour!r})"}
     wn.text = text
     wait = None if resume is None or tick.time is None else round(resume - tick.time, 9)
-    return _lift(TemporalWhyNotAnswer, wn, t=tick.time, temporal=facts, resume_at=resume, wait=wait)
+    return _lift(TemporalWhyNotAnswer, wn, t=tick.time, temporal=facts, resume_at=resume, wait=wait,
+                 changes=changes)
 
 
 def what_if(env, tick, changes, target: str | None = None, *, request: str | None = None,
@@ -236,10 +253,69 @@ def counterfactual(env, tick, target: str, metric: str = "l1", **options) -> Tem
     if not options.get("exact"):
         _recheck(env, tick, cf, target)
     resume = resume_at(env, tick, target)
+    if cf.status == "infeasible" and resume is None and _timed_core(env, cf.blocking_cores):
+        found = change_and_wait(env, tick, target, metric, **options)
+        if found is not None:                     # a change now, then a wait
+            now, resume = found
+            now.blocking_cores = cf.blocking_cores
+            now.text = _change_wait_text(target, now, tick.time, resume, cost=True)
+            now.reason = "; ".join(x for x in (now.reason, (
+                "no change permits it at this tick (blocked by " + " and ".join(
+                    "{" + ", ".join(c) + "}" for c in cf.blocking_cores) + "); the change is the "
+                "cheapest after which, the readings then held still, waiting brings it: replayed "
+                "on the controller")) if x)
+            wait = round(resume - tick.time, 9)
+            return _lift(TemporalCounterfactualAnswer, now, t=tick.time, resume_at=resume, wait=wait)
     wait = None if resume is None or tick.time is None else round(resume - tick.time, 9)
     if wait is not None and wait > 0:
         cf.text += f" Or wait {wait:g} s: {target} is permitted at t = {resume:g} s if the readings stay as they are."
     return _lift(TemporalCounterfactualAnswer, cf, t=tick.time, resume_at=resume, wait=wait)
+
+
+def _timed_core(env, cores) -> bool:
+    """Whether a blocking core names a constraint that reads the memory (a wait may free it)."""
+    return bool(cores) and any(c in env._timed for core in cores for c in core)
+
+
+def change_and_wait(env, tick, target: str, metric: str = "l1", **options):
+    """(the cheapest change of the readings after which, the readings then held still,
+    waiting brings `target` back, the time it is permitted) or None.
+
+    The change is the counterfactual on the tick's instantiation at a settled memory
+    (temporal/resume.py `settled`: every timer run out); the answer (and each alternative)
+    then replaces this tick's readings and the controller runs on from this tick's memory
+    (`resume_at`): only a change it replays to `target` is returned."""
+    from ..envelope import Envelope
+    if tick.time is None:
+        return None
+    mem, at = settled(env, tick, target)
+    model = Envelope(env.temporal.instantiate(mem, at, True))
+    cf = model.counterfactual(tick.readings, target, metric=metric, **options)
+    request = tick.decision.request
+
+    def replay(state):
+        if state is None:
+            return None
+        return resume_at(env, env.tick({**state, "t": tick.t}, tick.memory, request), target)
+
+    if cf.status not in ("optimal", "feasible"):
+        return None
+    resume = replay(cf.state)
+    if resume is None:
+        return None
+    cf.alternatives = [a for a in cf.alternatives if replay(a.state) is not None]
+    return cf, resume
+
+
+def _change_wait_text(target: str, cf, t: float, resume: float, cost: bool = False) -> str:
+    moves = ", ".join(f"{v} from {c['from']!r} to {c['to']!r}" if isinstance(c["to"], float)
+                      else f"{v} from {c['from']} to {c['to']}" for v, c in cf.changes.items())
+    wait = round(resume - t, 9)
+    then = (f"then wait {wait:g} s: {target} is permitted at t = {resume:g} s"
+            if wait > 0 else f"{target} is permitted at once")
+    proof = (f" (cost {cf.cost:.6g}, {'proved optimal' if cf.status == 'optimal' else 'not proved optimal'})"
+             if cost and cf.cost is not None else "")
+    return (f"To allow {target}: change {moves}{proof}, keep the readings so, and {then}.")
 
 
 __all__ = ["why", "why_not", "what_if", "counterfactual", "temporal_facts", "TemporalWhyAnswer",

@@ -103,4 +103,33 @@ def resume_at(env, tick, behaviour: str) -> float | None:
     return None
 
 
-__all__ = ["resume_at", "thresholds"]
+def settled(env, tick, behaviour: str) -> tuple[dict, float]:
+    """(a memory, a time) at which readings held still long enough have settled every
+    timer: each held_for's run has gone on past its T, each within's and earlier's window
+    has seen nothing, the clock ticks at dt_min, a rate's last sample is this tick's and
+    previous_decision is `behaviour`. The instantiation there is what a change of the
+    readings must satisfy for waiting to bring `behaviour` back (a model only: every
+    answer from it is replayed on the controller, `change_and_wait`)."""
+    T = durations(env)
+    lo = env.temporal.dt[0]
+    now = tick.time if tick.time is not None else 0.0
+    at = now + max(T.values(), default=0.0) + max(lo, 1e-3) * 4 + 1.0
+    after = dict(zip(env._cell_names, tick.after))
+    mem = dict(after)
+    mem["clock.started"], mem["clock.last"] = True, at - max(lo, 1e-3)
+    for op in env.temporal.controller_operators:
+        c = {f: cell.name for f, cell in op.cells.items()}
+        if op.kind == "held_for":
+            mem.update({c["run"]: True, c["start"]: at - T[op.index] - 1.0, c["tainted"]: False,
+                        c["unknown"]: False})
+        elif op.kind in ("within", "earlier"):
+            mem.update({c["seen"]: False, c["last"]: 0.0, c["unknown"]: False,
+                        c["last_unknown"]: 0.0, c["pending"]: False})
+        elif after[c["valid"]]:
+            mem[c["time"]] = at - max(lo, 1e-3)
+    if "previous_decision" in mem:
+        mem["previous_decision"] = behaviour
+    return mem, at
+
+
+__all__ = ["resume_at", "thresholds", "settled"]
