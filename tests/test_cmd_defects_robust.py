@@ -53,6 +53,7 @@ def test_exact_asks_for_point_readings(crawl):
     assert a.cost == pytest.approx(0.1, abs=1e-4)
     # which the robust controller still halts on: that is what --exact asks for
     assert crawl.decide(a.state).behaviour == "halt"
+    assert crawl.counterfactual(CLOSE, "crawl", robust=False).state == a.state
     with pytest.raises(QueryError):
         crawl.counterfactual(CLOSE, "crawl", exact=True, robust=True)
 
@@ -123,3 +124,22 @@ def test_what_if_on_the_shipped_construction_spec(shipped):
     b = shipped.what_if(s, {"human.x": 1.61}, target="continue")
     assert b.target_permitted is True and b.decision.behaviour == "continue"
     assert cf.status == "optimal"
+
+
+def test_construction_step_back_over_the_box_closed_form(shipped):
+    """human (1.0, 0.3) +- 0.1: the box's nearest corner is (x - 0.1, 0.2), so stepping back
+    needs x - 0.1 >= sqrt(1.5^2 - 0.2^2); stepping aside y - 0.1 >= sqrt(1.5^2 - 0.9^2)."""
+    import math
+    s = dict(CONSTRUCTION_BASE, **{"human.x": 1.0, "human.y": 0.3})
+    a = shipped.counterfactual(s, "continue", k=2)
+    x = 0.1 + math.sqrt(1.5 ** 2 - 0.2 ** 2)
+    assert a.status == "optimal" and list(a.changes) == ["human.x"]
+    assert a.state["human.x"] == pytest.approx(x, abs=1e-4)
+    assert a.state["human.x"] >= x                      # rounded away from the boundary
+    assert shipped.decide(a.state).behaviour == "continue"
+    alt = a.alternatives[0]
+    assert list(alt.changes) == ["human.y"]
+    assert alt.state["human.y"] == pytest.approx(0.1 + math.sqrt(1.5 ** 2 - 0.9 ** 2), abs=1e-4)
+    assert shipped.decide(alt.state).behaviour == "continue"
+    e = shipped.counterfactual(s, "continue", exact=True)
+    assert e.state["human.x"] == pytest.approx(math.sqrt(1.5 ** 2 - 0.3 ** 2), abs=1e-4)

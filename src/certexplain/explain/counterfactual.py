@@ -68,12 +68,13 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
 
     Where the controller decides over boxes (a declared uncertainty, or an interval
     reading) the whole box of the answer's readings must permit the target, as the
-    controller judges it (`robust`, the default there); `exact=True` asks for point
-    readings at their central values instead. The answer is re-checked by the
+    controller judges it (`robust`, the default there); `exact=True` (or `robust=False`)
+    asks for point readings at their central values instead. The answer is re-checked by the
     controller's own decision (`env.decide`) before it is returned."""
     from ..views import _View
     if robust and exact:
         raise QueryError("robust and exact exclude each other: ask for one of them")
+    exact = exact or robust is False               # robust=False: point readings, as before
     if env.spec.collections and env.spec.layout is None:      # on this state's instance
         from ..members import counterfactual as on_members
         return recheck(env, on_members(env, state, target, metric=metric, k=k, timeout=timeout,

@@ -250,7 +250,7 @@ def _recheck(env, tick, cf, target: str) -> None:
 def counterfactual(env, tick, target: str, metric: str = "l1", **options) -> TemporalCounterfactualAnswer:
     cf = env.at(tick).counterfactual(tick.readings, target, metric=metric, **options)
     cf.input_errors = tick.decision.input_errors or cf.input_errors
-    if not options.get("exact"):
+    if not (options.get("exact") or options.get("robust") is False):   # point answers: re-checked at the centres
         _recheck(env, tick, cf, target)
     resume = resume_at(env, tick, target)
     if cf.status == "infeasible" and resume is None and _timed_core(env, cf.blocking_cores):
