@@ -26,6 +26,7 @@ COMMANDS = {
     "plot": "dialogue_cmds",
     "ingest": "fleet_cmds",
     "replay": "fleet_cmds",
+    "view": "view_cmd",
 }
 
 

@@ -158,7 +158,11 @@ DEFS = {
                             "type": "object", "additionalProperties": False,
                             "properties": {k: {} for k in ("radius", "from", "to", "label",
                                                            "around")}}},
-                        "caption": _strings("variables or definitions")}},
+                        "caption": _strings("variables or definitions"),
+                        "occluder": {"type": "object", "additionalProperties": False,
+                                     "required": ["present"],
+                                     "properties": {k: {} for k in ("present", "x", "y", "ahead",
+                                                                    "left", "label")}}}},
             "actions": {"type": "object", "additionalProperties": {
                 "type": "object", "additionalProperties": False, "required": ["words"],
                 "properties": {"words": _strings("phrases", minItems=1),

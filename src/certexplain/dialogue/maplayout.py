@@ -8,6 +8,10 @@
                 { radius = "P.guide_radius", from = -180, to = 0, label = "guidance zone" } ]
                                                 # a sector, degrees relative to the heading
     caption = ["env.visibility", "env.occluder"]
+    occluder = { present = "env.occluder", ahead = 4, left = 1, label = "occluder" }
+                                                # drawn while `present` is set (a bool that is
+                                                # true, an enum not "none"): at x, y, or `ahead`
+                                                # / `left` metres in the robot's frame
 
 A coordinate, heading or radius is a number, a variable, a definition or `P.name`. A point may
 name a collection (`{ collection = "workers", x = "x", y = "y" }`): one marker per member
@@ -39,12 +43,28 @@ class Zone:
 
 
 @dataclass(frozen=True)
+class Occluder:
+    """What blocks the robot's view, drawn while the `present` reading says it is there."""
+    present: str                   # a bool or enum variable
+    label: str
+    x: object = None               # absolute position, or
+    y: object = None
+    ahead: float = 0.0             # metres along the heading (used when x, y are not given)
+    left: float = 0.0              # metres to the robot's left
+
+    def there(self, values: dict) -> bool:
+        v = values.get(self.present)
+        return v is True or (isinstance(v, str) and v != "none")
+
+
+@dataclass(frozen=True)
 class MapLayout:
     robot: Point
     heading: object = 0.0
     points: tuple[Point, ...] = ()
     zones: tuple[Zone, ...] = ()
     caption: tuple[str, ...] = ()
+    occluder: Occluder | None = None
 
     def resolve(self, values: dict, item) -> float | None:
         """A number for a coordinate, heading or radius in this state (None: unusable)."""
@@ -77,7 +97,8 @@ _MEMBER = re.compile(r"^[A-Za-z_]\w*\[([^\]]+)\]\.")
 _ROBOT_KEYS = {"x", "y", "heading", "label"}
 _POINT_KEYS = {"x", "y", "label", "collection"}
 _ZONE_KEYS = {"radius", "from", "to", "label", "around"}
-_MAP_KEYS = {"robot", "points", "zones", "caption"}
+_OCCLUDER_KEYS = {"present", "x", "y", "ahead", "left", "label"}
+_MAP_KEYS = {"robot", "points", "zones", "caption", "occluder"}
 
 
 def parse_map(spec, raw) -> MapLayout:
@@ -128,7 +149,26 @@ def parse_map(spec, raw) -> MapLayout:
     for c in caption:
         if c not in spec.variables and c not in spec.defines:
             raise ValueError(f"caption: {c!r} is not a variable or definition of {spec.id}")
-    return MapLayout(robot, heading, tuple(points), tuple(zones), tuple(caption))
+    occluder = _occluder(spec, raw["occluder"]) if "occluder" in raw else None
+    return MapLayout(robot, heading, tuple(points), tuple(zones), tuple(caption), occluder)
+
+
+def _occluder(spec, o) -> Occluder:
+    _keys(o, _OCCLUDER_KEYS, "occluder")
+    present = o.get("present")
+    var = spec.variables.get(present) if isinstance(present, str) else None
+    if var is None or var.type.kind not in ("bool", "enum"):
+        raise ValueError("occluder.present: name a bool or enum variable (the occluder is drawn "
+                         "while it is true, or not \"none\")")
+    if ("x" in o) != ("y" in o):
+        raise ValueError("occluder: give both x and y, or neither (then ahead / left place it)")
+    if "x" in o and ({"ahead", "left"} & set(o)):
+        raise ValueError("occluder: x, y and ahead / left exclude each other")
+    x = _coord(spec, o, "x", "occluder") if "x" in o else None
+    y = _coord(spec, o, "y", "occluder") if "y" in o else None
+    ahead = _number(o.get("ahead", 0.0), "occluder.ahead")
+    left = _number(o.get("left", 0.0), "occluder.left")
+    return Occluder(present, _label(o, "occluder"), x, y, ahead, left)
 
 
 def default_map(spec, anchor_group: str | None = None) -> MapLayout | None:

@@ -91,88 +91,28 @@ def plot_timeline(trace, out: str, at: float | None = None, env=None) -> dict:
 
 
 def plot_map(env, trace, out: str, at: float | None = None, target: str | None = None) -> dict:
-    """Top-down map of the state at `at` from the lexicon's [lexicon.map] (or every group with
-    .x/.y): the robot with its heading, the other points, the zones around the robot (turned
-    with its heading), and the counterfactual positions for `target`, if asked."""
-    from .lexicon import lexicon_of
-    from .maplayout import default_map
-    lex = lexicon_of(env)
-    anchor = next((a.anchor[0].split(".")[0] for a in lex.actions.values()
-                   if a.move is not None and isinstance(a.anchor[0], str)), None)
-    layout = lex.map or default_map(env.spec, anchor)
-    if layout is None:
-        raise QueryError(f"--map needs positions: {env.id} declares none (add [lexicon.map] with the "
-                         "robot's x, y and heading, see docs/dialogue.md)")
+    """Top-down map of the state at `at`: the drawing model (`certexplain.view.scene`, the same
+    the `view` page draws) rendered with matplotlib: the robot with its heading, the points,
+    the members of every collection, the occluder, the zones (turned with the heading), and
+    the counterfactual positions for `target`, if asked."""
+    from ..view.scene import scene
     rec = trace.at(at) if at is not None else trace.last()
     if rec is None:
         raise QueryError("no decision recorded at that time")
-    values = env.values(rec["state"])
-    pts = layout.positions(values)
-    missing = [label for label, x, y in pts if x is None or y is None]
-    (rlabel, rx, ry) = pts[0]
-    if rx is None or ry is None:
-        raise QueryError(f"--map: the robot's position is unusable at t = {rec['t']:g} "
-                         f"({layout.robot.x}, {layout.robot.y})")
-    heading = layout.resolve(values, layout.heading)
-    heading = 0.0 if heading is None else heading
+    sc = scene(env, rec, target=target)
     fig, ax = plt.subplots(figsize=(7.5, 7))
-    centres = {"robot": (rx, ry)}
-    centres.update({p.name: (layout.resolve(values, p.x), layout.resolve(values, p.y))
-                    for p in layout.points if p.collection is None})
-    drawn = []
-    for i, z in enumerate(layout.zones):
-        r = layout.resolve(values, z.radius)
-        cx, cy = centres.get(z.around, (None, None))
-        if r is None or cx is None or cy is None:
-            continue
-        colour = PALETTE[(i + 3) % len(PALETTE)]
-        drawn.append({"label": z.label, "radius": r, "around": z.around,
-                      "from": None if z.start is None else heading + z.start,
-                      "to": None if z.end is None else heading + z.end})
-        if z.start is None:
-            ax.add_patch(Circle((cx, cy), r, fill=False, ls="--", lw=1.5, color=colour, label=f"{z.label} ({r:g} m)"))
-        else:
-            ax.add_patch(Wedge((cx, cy), r, heading + z.start, heading + z.end, color=colour, alpha=0.25,
-                               label=f"{z.label} ({r:g} m)"))
-    ax.plot([rx], [ry], marker="s", ms=14, color="#37474f", ls="", label=rlabel)
-    a = math.radians(heading)
-    ax.annotate("", (rx + 0.8 * math.cos(a), ry + 0.8 * math.sin(a)), (rx, ry),
-                arrowprops={"arrowstyle": "->", "color": "#37474f", "lw": 2})
     info = {"out": str(out), "kind": "map", "t": rec["t"], "behaviour": rec["behaviour"],
-            "heading": heading, "points": {}, "zones": drawn, "missing": missing}
-    shown = [(rx, ry)]
-    for j, (label, x, y) in enumerate(pts[1:]):
-        if x is None or y is None:
-            continue
-        ax.plot([x], [y], marker="o", ms=12, color=PALETTE[(j + 2) % len(PALETTE)], ls="", label=label)
-        d = math.hypot(x - rx, y - ry)
-        ax.plot([rx, x], [ry, y], color="#777", lw=1)
-        ax.annotate(f"{d:.2f} m", ((rx + x) / 2, (ry + y) / 2), fontsize=9, color="#444",
-                    xytext=(4, 4), textcoords="offset points")
-        info["points"][label] = {"x": x, "y": y, "distance": d}
-        shown.append((x, y))
-    if target is not None:
-        env.check_behaviour(target, "target")
-        cf = env.counterfactual(rec["state"], target)
-        info["counterfactual"] = {"status": cf.status, "changes": cf.changes}
-        if cf.state:
-            after = layout.positions(env.values(cf.state))
-            for (label, x0, y0), (_, x1, y1) in zip(pts, after):
-                if None in (x0, y0, x1, y1) or (x0, y0) == (x1, y1):
-                    continue
-                ax.plot([x1], [y1], marker="o", ms=12, mfc="none", mec="#2e7d32", mew=2.5, ls="",
-                        label=f"{label} for {target} ({cf.status})")
-                ax.annotate("", (x1, y1), (x0, y0), arrowprops={"arrowstyle": "->", "color": "#2e7d32", "lw": 1.5})
-                shown.append((x1, y1))
-    caption = f"t = {rec['t']:g} s  decision: {rec['behaviour']}"
-    shown_vars = [c for c in layout.caption if values.get(c) not in (None, "none")]
-    if shown_vars:
-        caption += "\n" + ", ".join(f"{c.split('.')[-1]}: {_show(values[c])}" for c in shown_vars)
-    ax.set_title(caption, fontsize=10, loc="left")
-    reach = [layout.resolve(values, z.radius) or 0.0 for z in layout.zones]
-    r = max([3.0] + [math.hypot(x - rx, y - ry) + 1.0 for x, y in shown] + [x + 0.5 for x in reach])
-    ax.set_xlim(rx - r, rx + r)
-    ax.set_ylim(ry - r, ry + r)
+            "heading": sc.heading, "points": {}, "zones": [], "missing": sc.missing,
+            "entities": sc.names()}
+    robot = sc.get("robot")
+    for e in sc.entities:
+        _draw(ax, e, robot, sc.heading, info)
+    if sc.counterfactual is not None:
+        info["counterfactual"] = {"status": sc.counterfactual["status"], "changes": sc.counterfactual["changes"]}
+    ax.set_title("\n".join(sc.caption), fontsize=10, loc="left")
+    x0, x1, y0, y1 = sc.bounds
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.set_xlabel("x (m)")
@@ -184,7 +124,32 @@ def plot_map(env, trace, out: str, at: float | None = None, target: str | None =
     return info
 
 
-def _show(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.2f}"
-    return str(v).lower() if isinstance(v, bool) else str(v)
+def _draw(ax, e, robot, heading: float, info: dict) -> None:
+    """One entity of the scene on the axes (and in the JSON summary)."""
+    if e.kind == "zone":
+        info["zones"].append({"label": e.label, "radius": e.radius, "around": e.around,
+                              "from": e.start, "to": e.end})
+        if e.start is None:
+            ax.add_patch(Circle((e.x, e.y), e.radius, fill=False, ls="--", lw=1.5, color=e.colour,
+                                label=f"{e.label} ({e.radius:g} m)"))
+        else:
+            ax.add_patch(Wedge((e.x, e.y), e.radius, e.start, e.end, color=e.colour, alpha=0.25,
+                               label=f"{e.label} ({e.radius:g} m)"))
+    elif e.kind == "robot":
+        ax.plot([e.x], [e.y], marker="s", ms=14, color=e.colour, ls="", label=e.label)
+        a = math.radians(heading)
+        ax.annotate("", (e.x + 0.8 * math.cos(a), e.y + 0.8 * math.sin(a)), (e.x, e.y),
+                    arrowprops={"arrowstyle": "->", "color": e.colour, "lw": 2})
+    elif e.kind == "occluder":
+        ax.plot([e.x], [e.y], marker="X", ms=16, color=e.colour, ls="", label=e.label)
+    elif e.kind in ("point", "member"):
+        ax.plot([e.x], [e.y], marker="o", ms=12 if e.kind == "point" else 10, color=e.colour, ls="",
+                label=e.label)
+        ax.plot([robot.x, e.x], [robot.y, e.y], color="#777", lw=1)
+        ax.annotate(f"{e.distance:.2f} m", ((robot.x + e.x) / 2, (robot.y + e.y) / 2), fontsize=9,
+                    color="#444", xytext=(4, 4), textcoords="offset points")
+        info["points"][e.label] = {"x": e.x, "y": e.y, "distance": e.distance}
+    else:                                   # a moved position: counterfactual or what-if
+        ax.plot([e.x], [e.y], marker="o", ms=12, mfc="none", mec=e.colour, mew=2.5, ls="", label=e.label)
+        ax.annotate("", (e.x, e.y), (e.from_x, e.from_y),
+                    arrowprops={"arrowstyle": "->", "color": e.colour, "lw": 1.5})
