@@ -107,6 +107,18 @@ def test_a_bad_question_gets_a_json_400(server, body, message):
     assert code == 400 and message in out["error"]["message"]
 
 
+def test_a_request_naming_another_host_is_refused(server):
+    """DNS rebinding: a page elsewhere whose name resolves to 127.0.0.1 cannot read the trace."""
+    port = server.rsplit(":", 1)[1]
+    req = urllib.request.Request(server + "/api/trace", headers={"Host": f"attacker.example:{port}"})
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(req, timeout=60)
+    assert e.value.code == 403 and "is not this server" in json.loads(e.value.read())["error"]["message"]
+    req = urllib.request.Request(server + "/api/trace", headers={"Host": f"localhost:{port}"})
+    with urllib.request.urlopen(req, timeout=60) as r:
+        assert r.status == 200
+
+
 def _cli_ask(trace, at, question, role="worker"):
     r = subprocess.run([sys.executable, "-m", "certexplain", "ask", str(SHIPPED_CONSTRUCTION), "--trace", str(trace),
                         "--at", str(at), question, "--role", role, "--json"],
@@ -202,6 +214,23 @@ def test_bad_command_lines(trace, args, message):
     r = subprocess.run([sys.executable, "-m", "certexplain", "view", str(SHIPPED_CONSTRUCTION), str(trace), *args],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_ipv6_loopback(trace):
+    view = View(certexplain.load(SHIPPED_CONSTRUCTION), trace)
+    try:
+        srv = make_server(view, "::1", 0)
+    except OSError as e:                      # a machine without IPv6
+        pytest.skip(f"no IPv6 loopback here: {e}")
+    th = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.1}, daemon=True)
+    th.start()
+    try:
+        with urllib.request.urlopen(f"http://[::1]:{srv.server_address[1]}/api/trace", timeout=60) as r:
+            assert json.loads(r.read())["trace"] == trace.name
+    finally:
+        srv.shutdown()
+        srv.server_close()
+        th.join()
 
 
 def test_a_trace_of_another_envelope_is_refused(trace):

@@ -73,11 +73,11 @@ def _serve(args, view) -> int:
     host, port = srv.server_address[:2]
     shown = f"[{host}]" if ":" in str(host) else host
     url = f"http://{shown}:{port}/"
-    if args.json:
-        print(json.dumps({"url": url, "host": host, "port": port}), flush=True)
-    else:
-        print(f"serving {view.overview()['trace']} at {url}  (Ctrl-C stops)", flush=True)
-    try:
+    try:                                  # Ctrl-C from here on stops the server cleanly (exit 0)
+        if args.json:
+            print(json.dumps({"url": url, "host": host, "port": port}), flush=True)
+        else:
+            print(f"serving {view.overview()['trace']} at {url}  (Ctrl-C stops)", flush=True)
         srv.serve_forever(poll_interval=0.2)
     except KeyboardInterrupt:
         pass

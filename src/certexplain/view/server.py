@@ -7,12 +7,14 @@ so several tabs are served at once; engine calls are serialised by the View's lo
     GET  /api/scene?t=T[&target=B]   the map at T (with B's counterfactual positions)
     POST /api/ask               {"session", "question"[, "role", "t"]}: one dialogue turn
 
-A request the server cannot answer gets a JSON error: 400 (bad input, named), 404, 405, 413."""
+A request the server cannot answer gets a JSON error: 400 (bad input, named), 404, 405; on a
+loopback address, a request naming another host (DNS rebinding) gets 403."""
 from __future__ import annotations
 
 import ipaddress
 import json
 import math
+import socket
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs, urlsplit
 
@@ -88,10 +90,22 @@ def handler_for(view: View, quiet: bool = True):
             except Exception as e:                     # a bug answers 500, never kills the server
                 self._error(500, "internal", f"{type(e).__name__}: {e}")
 
+        def _host_ok(self) -> bool:
+            """Served on loopback, only requests that name this machine (a page elsewhere
+            whose name resolves here, DNS rebinding, cannot read the trace)."""
+            allowed = getattr(self.server, "allowed_hosts", None)
+            host = (self.headers.get("Host") or "").strip().lower()
+            if allowed is None or host in allowed:
+                return True
+            self._error(403, "request", f"Host {host!r} is not this server (use http://127.0.0.1:{self.server.server_address[1]}/)")
+            return False
+
         def do_HEAD(self):
             self.do_GET()
 
         def do_GET(self):
+            if not self._host_ok():
+                return
             url = urlsplit(self.path)
             q = parse_qs(url.query, keep_blank_values=True)
             one = lambda k: q[k][-1] if k in q else None
@@ -109,6 +123,8 @@ def handler_for(view: View, quiet: bool = True):
                 self._error(404, "request", f"no such page: {url.path}")
 
         def do_POST(self):
+            if not self._host_ok():
+                return
             url = urlsplit(self.path)
             if url.path != "/api/ask":
                 self._error(404 if not url.path.startswith("/api/") else 405, "request",
@@ -152,8 +168,16 @@ def handler_for(view: View, quiet: bool = True):
     return Handler
 
 
+class _ServerV6(ThreadingHTTPServer):
+    address_family = socket.AF_INET6
+
+
 def make_server(view: View, host: str = "127.0.0.1", port: int = 0, quiet: bool = True) -> ThreadingHTTPServer:
     """A bound server (port 0: a free port, see `server.server_address`); not yet serving."""
-    srv = ThreadingHTTPServer((host, port), handler_for(view, quiet))
+    cls = _ServerV6 if ":" in host else ThreadingHTTPServer
+    srv = cls((host, port), handler_for(view, quiet))
     srv.daemon_threads = True
+    if is_loopback(host):
+        p = srv.server_address[1]
+        srv.allowed_hosts = {f"{h}:{p}" for h in ("127.0.0.1", "localhost", "[::1]", str(host).lower())}
     return srv

@@ -153,6 +153,7 @@
     var X = function (x) { return (x - b[0]) * s; }, Y = function (y) { return (b[3] - y) * s; };
     var grid = sv("g", { "class": "grid" });
     var step = Math.pow(10, Math.floor(Math.log10((b[1] - b[0]) / 4)));
+    if ((b[1] - b[0]) / step > 20) step *= (b[1] - b[0]) / step > 40 ? 5 : 2;
     for (var gx = Math.ceil(b[0] / step) * step; gx <= b[1]; gx += step)
       grid.appendChild(sv("line", { x1: X(gx), x2: X(gx), y1: 0, y2: MS, stroke: "#eee" }));
     for (var gy = Math.ceil(b[2] / step) * step; gy <= b[3]; gy += step)
