@@ -23,6 +23,12 @@ def _finite(v):
     return v if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
 
 
+def _short(v):
+    """A margin for the plot: 6 significant digits (the page draws it, it does not judge it)."""
+    v = _finite(v)
+    return None if v is None else float(f"{v:.6g}")
+
+
 class View:
     """One envelope and one trace, as the page sees them. Engine calls are serialised (one
     lock): the HTTP server answers several tabs at once, the solvers one question at a time."""
@@ -67,7 +73,7 @@ class View:
         keep = [r for i, r in enumerate(raw) if i % step == 0 or i == len(raw) - 1
                 or r[1] != raw[i - 1][1] or (i + 1 < len(raw) and raw[i + 1][1] != r[1])]
         ts = [r[0] for r in keep]
-        series = {c: [_finite(r[2].get(c)) for r in keep] for c in cids}
+        series = {c: [_short(r[2].get(c)) for r in keep] for c in cids}
         behaviours = list(self.env.spec.behaviours)
         h = self.trace.header
         self._overview = {
