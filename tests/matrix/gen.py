@@ -75,7 +75,7 @@ def run(family: Family, seed: int, ticks: int = 36, bad: float = 0.06, boxes: bo
             s = dict(s, **{"env.visibility": rng.choice([0.9, 0.95, 0.7, 0.5, 0.65])})
         s = dict(s, t=t)
         if delicate(family, s) or delicate(family, s, exact=True):
-            s = dict(s, **{"human.x": 4.0, "human.y": 0.0})
+            s = dict(s, **{"human.x": 4.0, "human.y": 0.0, "env.visibility": 0.9})
             if family.members:
                 s["crew"] = []
         out.append(s)

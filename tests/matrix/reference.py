@@ -1,8 +1,10 @@
 """Hand-written reference controllers of the matrix families, from the docs' semantics only.
 
 Nothing here imports certexplain: each constraint of tests/matrix/*.toml is written out by
-hand, evaluated in exact rationals (the float64 runtime agrees wherever a margin is not
-within rounding of zero; `delicate` says where it might be), with the fail-safe rules of
+hand; point readings are computed in float64 as the runtime computes them (a power is its
+multiplications), boxes exactly in rationals (the runtime's sound bound agrees wherever the
+worst case is not within rounding of the threshold; `delicate` says where it might not be),
+with the fail-safe rules of
 docs/spec.md, the members of docs/collections.md, the boxes of docs/uncertainty.md and the
 memory of docs/time.md (first-tick rule included).
 """
@@ -165,6 +167,12 @@ def _sq_range(lo: Fraction, hi: Fraction) -> tuple[Fraction, Fraction]:
     return (Fraction(0) if lo <= 0 <= hi else min(lo * lo, hi * hi)), top
 
 
+def _sep2_float(x, y, rx, ry) -> float:
+    """A squared distance as the float64 runtime computes it: `(x - rx)**2 + (y - ry)**2`."""
+    dx, dy = float(x) - float(rx), float(y) - float(ry)
+    return dx * dx + dy * dy
+
+
 def _status_ge(lo: Fraction, hi: Fraction, bound: Fraction) -> str:
     return "holds" if lo >= bound else ("violated" if hi < bound else "uncertain")
 
@@ -183,13 +191,20 @@ def instant(family: Family, state: dict, exact: bool = False) -> tuple[dict, dic
     if None in (hx, hy, rx, ry):
         st["proximity"] = "bad"
     else:
-        ax = _sq_range(hx[0] - rx[1], hx[1] - rx[0])
-        ay = _sq_range(hy[0] - ry[1], hy[1] - ry[0])
-        lo, hi = ax[0] + ay[0], ax[1] + ay[1]
-        st["proximity"] = _status_ge(lo, hi, D2)
-        worst["proximity"] = lo - D2
+        if hx[0] == hx[1] and hy[0] == hy[1]:
+            sep2 = _sep2_float(hx[0], hy[0], rx[0], ry[0])
+            st["proximity"] = "holds" if sep2 >= 1.5 ** 2 else "violated"
+        else:
+            ax = _sq_range(hx[0] - rx[1], hx[1] - rx[0])
+            ay = _sq_range(hy[0] - ry[1], hy[1] - ry[0])
+            lo, hi = ax[0] + ay[0], ax[1] + ay[1]
+            st["proximity"] = _status_ge(lo, hi, D2)
+            worst["proximity"] = min(abs(lo - D2), abs(hi - D2))
     vis = r["env.visibility"]
     st["visibility"] = "bad" if vis is None else _status_ge(vis[0], vis[1], V_MIN)
+    if vis is not None and vis[0] != vis[1]:
+        for bound in (V_MIN, V_SLOW):
+            worst[f"visibility-{bound}"] = min(abs(vis[0] - bound), abs(vis[1] - bound))
     st["dim_ok"] = "bad" if vis is None else _status_ge(vis[0], vis[1], V_SLOW)
     zone, door = r["human.zone"], r["env.door_closed"]
     st["zone_ok"] = "bad" if zone is None or door is None else ("holds" if zone != "cell" or door else "violated")
@@ -198,10 +213,8 @@ def instant(family: Family, state: dict, exact: bool = False) -> tuple[dict, dic
         if not ok or rx is None or ry is None or any(m["x"] is None or m["y"] is None for m in members):
             st["crew_clear"] = "bad"
         else:
-            d2s = [(m["x"] - rx[0]) ** 2 + (m["y"] - ry[0]) ** 2 for m in members]
-            st["crew_clear"] = "holds" if all(d >= D2 for d in d2s) else "violated"
-            if d2s:
-                worst["crew_clear"] = min(d2s) - D2
+            d2s = [_sep2_float(m["x"], m["y"], rx[0], ry[0]) for m in members]
+            st["crew_clear"] = "holds" if all(d >= 1.5 ** 2 for d in d2s) else "violated"
         if not ok or any(m["role"] is None for m in members):
             st["few_visitors"] = "bad"
         else:

@@ -1,0 +1,127 @@
+"""The feature x command matrix (issue 21, item 3): every command on each spec family of
+tests/matrix/ (plain, collections, time, uncertainty, all three together), each answer checked
+against the family's hand-written reference controller (tests/matrix/reference.py), which
+imports nothing of certexplain. Combinations that fail today are strict xfails naming the defect."""
+from __future__ import annotations
+
+import pytest
+
+from matrix import gen
+from matrix import reference as R
+from matrix.harness import batchable, cli, columns, envelope, reachable, write_state
+
+FAMILIES = R.FAMILIES
+TIMELESS = ("plain", "collections", "uncertainty")
+
+
+def fam(name: str) -> R.Family:
+    return R.FAMILY[name]
+
+
+def same_decision(d, r: R.RefDecision, where) -> None:
+    assert d.behaviour == r.behaviour, (where, d.behaviour, r.behaviour, r.status)
+    assert d.candidate == r.candidate, where
+    assert list(d.active) == r.active, (where, d.active, r.active)
+    assert list(d.binding) == r.binding, (where, d.binding, r.binding)
+    for c, st in r.status.items():
+        assert (d.status[c] == "holds") == (st == "holds"), (where, c, d.status[c], st)
+        if st in ("holds", "violated", "uncertain"):
+            assert d.status[c] == st, (where, c, d.status[c], st)
+
+
+# ---------------------------------------------------------------- decide
+
+def _decide_states(name: str, boxes: bool) -> None:
+    env = envelope(name)
+    for i, s in enumerate(gen.states(fam(name), 11, 150, boxes=boxes)):
+        for request in (None, "slow"):
+            same_decision(env.decide(s, request=request), R.decide(fam(name), s, request), (i, s, request))
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_decide_python(name):
+    _decide_states(name, boxes=name != "all")
+
+
+@pytest.mark.xfail(strict=True, reason="an interval reading read inside held_for leaves the operator uncertain "
+                   "(status 'uncertain', margin -inf) even where its condition fails over the whole box")
+def test_decide_python_interval_readings_with_time():
+    _decide_states("all", boxes=True)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_decide_cli(name, tmp_path):
+    env = envelope(name)
+    for i, s in enumerate(gen.states(fam(name), 12, 4)):
+        _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", s), "--json")
+        r = R.decide(fam(name), s)
+        assert (out["behaviour"], out["candidate"], out["active"], out["binding"]) == \
+            (r.behaviour, r.candidate, r.active, r.binding), (i, s)
+        for c, st in r.status.items():
+            assert out["constraints"][c]["holds"] == (st == "holds"), (i, c)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_decide_batch(name):
+    f = fam(name)
+    states = [s for s in gen.states(f, 13, 400, boxes=False) if batchable(f, s)]
+    b = envelope(name).decide_batch(columns(f, states))
+    for i, s in enumerate(states):
+        r = R.decide(f, s)
+        assert b.behaviour[i] == r.behaviour, (i, s, b.behaviour[i], r.behaviour, r.status)
+
+
+@pytest.mark.parametrize("name", ["uncertainty", "all"])
+def test_decide_batch_interval_columns(name):
+    f = fam(name)
+    states = [s for s in gen.states(f, 14, 400, boxes=True) if batchable(f, s)]
+    for s in states:
+        for k in ("human.x", "env.visibility"):
+            v = s.get(k)
+            if isinstance(v, dict) and "value" in v:
+                s[k] = {"lo": v["value"] - v["pm"], "hi": v["value"] + v["pm"]}
+    states = [s for s in states if not R.delicate(f, s)]
+    b = envelope(name).decide_batch(columns(f, states))
+    for i, s in enumerate(states):
+        r = R.decide(f, s)
+        assert b.behaviour[i] == r.behaviour, (i, s, b.behaviour[i], r.behaviour, r.status)
+
+
+# ---------------------------------------------------------------- step
+
+def _step_runs(name: str, boxes: bool, seeds=range(8)) -> None:
+    f = fam(name)
+    for seed in seeds:
+        states = gen.run(f, seed, 36, boxes=boxes)
+        ctl = envelope(name).controller()
+        for i, (s, r) in enumerate(zip(states, R.run(f, states))):
+            same_decision(ctl.step(s), r, (seed, i, s))
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_step(name):
+    _step_runs(name, boxes=False)
+
+
+@pytest.mark.parametrize("name", ["uncertainty"])
+def test_step_interval_readings(name):
+    _step_runs(name, boxes=True)
+
+
+@pytest.mark.xfail(strict=True, reason="robust held_for of an interval reading never leaves the fallback: "
+                   "a box {lo, hi} wholly inside the condition leaves the operator uncertain for ever")
+def test_step_interval_readings_with_time():
+    _step_runs("all", boxes=True)
+
+
+@pytest.mark.xfail(strict=True, reason="robust held_for of an interval reading never leaves the fallback: "
+                   "a box {lo, hi} wholly inside the condition leaves the operator uncertain for ever")
+def test_step_held_for_over_a_sure_box():
+    f = fam("all")
+    base = {"human.x": 6.0, "human.y": 0.0, "human.zone": "aisle", "robot.x": 0.0, "robot.y": 0.0,
+            "env.door_closed": True, "crew": []}
+    states = [dict(base, t=k * 0.25, **{"env.visibility": {"lo": 0.78, "hi": 0.82}}) for k in range(12)]
+    ref = R.run(f, states)
+    assert [r.behaviour for r in ref][:2] == ["slow", "slow"] and ref[-1].behaviour == "continue"
+    ctl = envelope("all").controller()
+    assert [ctl.step(s).behaviour for s in states] == [r.behaviour for r in ref]
