@@ -263,6 +263,8 @@ class Memory:
     started: bool = False
     last_t: Fraction | None = None
     run_start: Fraction | None = None       # held_for: first tick of the current sure run of C
+    run_tainted: bool = False               # ... which began just after C was unknown (undefined till T)
+    last_c: str = "F"                       # C's truth at the last tick
     dock_true: Fraction | None = None       # within: the last tick C surely held
     dock_unknown: Fraction | None = None    # within: the last tick C could have held
 
@@ -292,11 +294,13 @@ class Stepper:
             now = Fraction(t)
             c = tri(st["visibility"])
             if c == "T":
-                m.run_start = now if m.run_start is None else m.run_start
-                st["settled"] = "holds" if now - m.run_start >= T_SETTLE else "violated"
+                if m.run_start is None:
+                    m.run_start, m.run_tainted = now, m.last_c == "U"
+                st["settled"] = "holds" if now - m.run_start >= T_SETTLE else ("bad" if m.run_tainted else "violated")
             else:
                 m.run_start = None
                 st["settled"] = "violated" if c == "F" else "bad"
+            m.last_c = c
             zone = read_scalars(self.family, state)["human.zone"]
             d = "U" if zone is None else ("T" if zone == "dock" else "F")
             if d == "T":
