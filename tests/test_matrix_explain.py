@@ -1,0 +1,154 @@
+"""The feature x command matrix, explanations: why, why-not, counterfactual and what-if on
+each family of tests/matrix/, every answer checked against the family's hand-written
+reference controller (a counterfactual's state is re-decided by the reference; `infeasible`
+only where a grid search of the actionable variables finds no state)."""
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from matrix import gen
+from matrix import reference as R
+from matrix.harness import cli, envelope, reachable, write_state
+
+FAMILIES = R.FAMILIES
+
+
+def fam(name: str) -> R.Family:
+    return R.FAMILY[name]
+
+
+def explain_states(name: str, seed: int, n: int, bad: float = 0.1) -> list[dict]:
+    """States for the explanations: exact point readings where uncertainty is declared
+    together with time (a box inside held_for is a known defect of its own: see the commands file)."""
+    return gen.states(fam(name), seed, n, bad=bad, boxes=name != "all")
+
+
+def crew_list_ok(s: dict) -> bool:
+    return len(s.get("crew", [])) <= R.MAX_CREW
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_why(name):
+    env = envelope(name)
+    for i, s in enumerate(explain_states(name, 21, 40)):
+        r = R.decide(fam(name), s)
+        a = env.why(s).to_json()
+        assert (a["behaviour"], a["binding"], a["active"]) == (r.behaviour, r.binding, r.active), (i, s)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_why_not(name):
+    env = envelope(name)
+    for i, s in enumerate(explain_states(name, 22, 30)):
+        for b in ("continue", "slow"):
+            a = env.why_not(s, b).to_json()
+            assert [v["constraint"] for v in a["violated"]] == R.violated(fam(name), s, b), (i, s, b)
+            assert a["permitted"] == R.permits(fam(name), s, b)
+
+
+def _check_counterfactual(name: str, s: dict, target: str, a: dict, exact: bool = False) -> None:
+    f = fam(name)
+    if a["status"] in ("optimal", "feasible"):
+        assert R.permits(f, a["state"], target, exact=exact), (s, target, a["state"])
+        for k in R.SCALARS:
+            if k not in R.ACTIONABLE:
+                assert a["state"].get(k) == s.get(k), (k, s, a["state"])
+    elif a["status"] == "infeasible":
+        assert reachable(f, s, target) is None, (s, target, reachable(f, s, target))
+    else:
+        assert a["status"] == "unknown", a
+        d = R.decide(f, s, exact=exact)
+        assert any(d.status[c] == "bad" for c in f.requires[target]), (s, target, a)
+
+
+def _counterfactuals(name: str, seed: int, n: int, **options) -> dict:
+    env = envelope(name)
+    seen = {}
+    rng = random.Random(seed)
+    for s in explain_states(name, seed, n, bad=0.02):
+        if rng.random() < 0.7:
+            s = dict(s, **{"env.visibility": rng.choice([0.7, 0.9, 0.95])})
+        for target in ("continue", "slow"):
+            if R.permits(fam(name), s, target, exact=options.get("exact", False)):
+                continue
+            a = env.counterfactual(s, target, **{k: v for k, v in options.items() if k != "exact"}).to_json()
+            _check_counterfactual(name, s, target, a, exact=options.get("exact", False))
+            seen[a["status"]] = seen.get(a["status"], 0) + 1
+    return seen
+
+
+@pytest.mark.parametrize("name", ["plain", "collections", "time"])
+def test_counterfactual(name):
+    seen = _counterfactuals(name, 23, 30)
+    assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
+
+
+@pytest.mark.parametrize("name", ["uncertainty", "all"])
+def test_counterfactual_exact_answer_for_point_readings(name):
+    """Without --robust the answer is for exact readings: the reference deciding exactly permits it."""
+    _counterfactuals(name, 23, 14, exact=True)
+
+
+@pytest.mark.xfail(strict=True, reason="counterfactual on a spec that declares uncertainty answers for exact readings "
+                   "by default: its state is one the robust controller does not permit the target in")
+@pytest.mark.parametrize("name", ["uncertainty", "all"])
+def test_counterfactual_under_declared_uncertainty(name):
+    _counterfactuals(name, 23, 14)
+
+
+@pytest.mark.parametrize("name", ["uncertainty", "all"])
+def test_counterfactual_robust(name):
+    seen = _counterfactuals(name, 23, 14, robust=True)
+    assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
+
+
+def _what_ifs(name: str, seed: int, n: int, keep=crew_list_ok):
+    rng = random.Random(seed)
+    env = envelope(name)
+    for i, s in enumerate(s for s in explain_states(name, seed, 4 * n) if keep(s)):
+        if i == n:
+            return
+        changes = {"human.x": rng.choice([-2.0, 0.5, 1.5, 3.0]), "human.zone": rng.choice(R.ZONES),
+                   "env.door_closed": rng.random() < 0.5}
+        changes = dict(rng.sample(sorted(changes.items()), rng.choice([1, 2, 3])))
+        a = env.what_if(s, changes, target="continue").to_json()
+        s2 = dict(s, **changes)
+        r = R.decide(fam(name), s2)
+        yield s, changes, a, r
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_what_if(name):
+    for s, changes, a, r in _what_ifs(name, 24, 25):
+        assert a["behaviour"] == r.behaviour, (s, changes, a["behaviour"], r.behaviour)
+        assert a["decision"]["binding"] == r.binding, (s, changes)
+        assert a["target_permitted"] == R.permits(fam(name), dict(s, **changes), "continue"), (s, changes)
+
+
+@pytest.mark.xfail(strict=True, reason="what-if drops a member list that is a bad reading (more than max members): "
+                   "the hypothetical state is decided as if nobody were on the floor, not fail-safe")
+@pytest.mark.parametrize("name", ["collections", "all"])
+def test_what_if_keeps_a_bad_member_list(name):
+    for s, changes, a, r in _what_ifs(name, 24, 10, keep=lambda s: not crew_list_ok(s)):
+        assert a["behaviour"] == r.behaviour, (s, changes, a["behaviour"], r.behaviour)
+
+
+# ---------------------------------------------------------------- the CLI of the explanations
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_explain_cli(name, tmp_path):
+    f = fam(name)
+    s = next(s for s in explain_states(name, 25, 60) if R.decide(f, s).binding and not R.permits(f, s, "continue"))
+    path = write_state(tmp_path / "s.json", s)
+    r = R.decide(f, s)
+    _, why, _ = cli("why", f.spec, "--state", path, "--json")
+    assert why["binding"] == r.binding
+    _, wn, _ = cli("why-not", f.spec, "--state", path, "--behaviour", "continue", "--json")
+    assert [v["constraint"] for v in wn["violated"]] == R.violated(f, s, "continue")
+    args = ["--robust"] if f.uncertain else []
+    _, cf, _ = cli("counterfactual", f.spec, "--state", path, "--target", "continue", "--json", *args)
+    _check_counterfactual(name, s, "continue", cf)
+    _, wi, _ = cli("what-if", f.spec, "--state", path, "--set", "human.x=3.0", "--target", "continue", "--json")
+    assert wi["behaviour"] == R.decide(f, dict(s, **{"human.x": 3.0})).behaviour
