@@ -71,11 +71,16 @@ def member_moves(s, q, rec: dict, steps):
     view = copy.copy(lex)
     view.actions = dict(lex.actions)
     named = _named_anywhere(env, state, words)        # "what if w2 steps back?": that member,
-    for aid in set(moves) - moving:                   # though the action moves someone else
+    retarget = set(moves) - moving                    # though the action moves someone else
+    if named is not None and not moving and any(st.var == "distance" for st in steps):
+        mover = next((aid for aid, a in lex.actions.items() if a.move is not None), None)
+        if mover is not None:                         # "if ana were 3 m away": ana's distance
+            retarget.add(mover)
+    for aid in retarget:
         if named is not None:
             view.actions[aid] = dataclasses.replace(lex.actions[aid], move=(f"{named}.x", f"{named}.y"))
     if not moving:
-        if named is None or not set(moves):
+        if named is None or not retarget:
             return None
         return view, _retargeted(env, state, view)
     for aid in moving:

@@ -314,7 +314,7 @@ class Speaker:
         c, v = a.content, self.v
         b, r, values = c["behaviour_asked"], c["resume_at"], c["values"]
         if c["permitted"]:
-            return f"I am {v.mode(b)} already." if a.behaviour == b else \
+            return f"I am already in {v.mode(b)}, so there is nothing to wait for." if a.behaviour == b else \
                 f"I can {v.verb(b)} now: everything it needs holds, so just ask me to."
         viol = [f.id for f in a.result.violated]
         reasons = join([v.threshold(x, values) for x in viol])

@@ -34,9 +34,30 @@ def intent(text: str) -> str | None:
     return None
 
 
+def _readings(env, state) -> tuple[dict, dict]:
+    """(the readings alone, the tick's time and memory): a trace record's state carries `t`
+    and the controller's memory, which are exact and no reading."""
+    split = getattr(env, "split", None)
+    if split is None:
+        return env.state(state), {}
+    readings, memory = split(state)
+    flat = env.state({k: v for k, v in readings.items() if k != "t"})
+    extra = {k: v for k, v in (("t", readings.get("t")), ("memory", memory)) if v is not None}
+    return flat, extra
+
+
 def _widths(env, state) -> dict:
-    bx = boxes(env.spec, env.state(state))
-    return {v: half_width(env.spec.variables[v], env.state(state)[v]) for v in bx}
+    flat, _ = _readings(env, state)
+    return {v: half_width(env.spec.variables[v], flat[v]) for v in boxes(env.spec, flat)}
+
+
+def exact_decision(env, state, request=None):
+    """What the controller decides with every reading exactly at its centre (the same time
+    and memory)."""
+    flat, extra = _readings(env, state)
+    if not extra:
+        return PointView(env).decide(state, request=request)
+    return env.decide({**centres(env.spec, flat), **extra}, request=request)
 
 
 def _pm(s, v, w) -> str:
@@ -51,7 +72,7 @@ def _uncertain(env, state, d) -> list[str]:
 def sure(s, q, rec: dict) -> Answer:
     env, state = s.env, rec["state"]
     d = env.decide(state, request=rec.get("request"))
-    point = PointView(env).decide(state, request=rec.get("request"))
+    point = exact_decision(env, state, rec.get("request"))
     widths = _widths(env, state)
     s.memory.discuss(rec)
     if not widths:
@@ -132,11 +153,11 @@ def sharper(s, q, rec: dict) -> Answer:
         return Answer("sharper", rec["t"], d.behaviour, {"words": "my readings are already exact: "
                       "nothing would change", "changed": []})
     named = _named(s, q, widths)
-    readings = env.state(state)
+    readings, extra = _readings(env, state)
     sharp = dict(readings)
     for v in named:
         sharp[v] = {"value": centres(env.spec, readings)[v], "pm": 0}
-    d2 = env.decide(sharp, request=req)
+    d2 = env.decide({**sharp, **extra}, request=req)
     what = join([s.voice.noun(v) for v in named])
     chain = env.spec.chain(d.candidate)
     content = {"changed": named, "exact_behaviour": d2.behaviour, "needed": {}}
