@@ -31,6 +31,8 @@ class Answer:
     request: str | None = None            # a command: the behaviour requested
     decision: object = None               # a command: the controller's Decision
     result: object = None                 # the engine's typed answer the words are built from
+    parts: list = field(default_factory=list)   # the utterance's clauses as read (parse.Part)
+    read_as: str | None = None            # the utterance as read, when spelling was corrected
 
     def to_json(self) -> dict:
         out = {"intent": self.intent, "answer": self.text,
@@ -43,9 +45,13 @@ class Answer:
             out["request"] = self.request
         if self.decision is not None:
             out["decision"] = self.decision.to_json()
+        if self.parts:
+            out["parts"] = [p.to_json() for p in self.parts]
+        if self.read_as is not None:
+            out["read_as"] = self.read_as
         for k in ("changes", "target", "target_permitted", "feasible", "level", "accepted",
                   "conditions", "why_not", "counterfactual", "refused", "options", "asked",
-                  "differs", "unanswered", "resume_at", "wait", "temporal", "behaviour_asked"):
+                  "differs", "unanswered", "resume_at", "wait", "temporal", "behaviour_asked", "missing"):
             if k in self.content:
                 out[k] = _clean(self.content[k])
         return out
@@ -197,7 +203,7 @@ def why_not(s, q: Query, rec: dict) -> Answer:
         b = next((x for x in opts if x != current), opts[0])
         if b == current and re.search(r"\bstill\b", q.text.lower()):
             return why(s, q, rec)                    # "why are you still slow?": why slow
-    b = b or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
+    b = b or _action_target(s, q) or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
         or env.spec.nominal
     state = rec["state"]
     wn = env.why_not(state, b, cores=s.cores)
@@ -213,6 +219,17 @@ def why_not(s, q: Query, rec: dict) -> Answer:
     return Answer("why_not", rec["t"], current,
                   {"why_not": wn, "behaviour_asked": b, "values": env.values(state)},
                   violated, facts, result=wn)
+
+
+def _action_target(s, q: Query) -> str | None:
+    """The behaviour an action named in the question is for ("why aren't you guided?":
+    the guide action's manual-follow)."""
+    acts = s.lex.actions
+    for st in q.steps:
+        a = acts.get(st.action) if st.action else next((x for x in acts.values() if st.var in x.set), None)
+        if a is not None and a.target:
+            return a.target
+    return None
 
 
 def what_if(s, q: Query, rec: dict) -> Answer:
@@ -420,6 +437,39 @@ def unanswered(s, text: str, reason: str) -> Answer:
     rec = s.timeline.last() if s.t is None else (s.timeline.at(s.t) or s.timeline.last())
     t, b = (rec["t"], rec["behaviour"]) if rec else (None, None)
     return Answer("unknown", t, b, {"unanswered": reason}, text=f"I could not answer that: {reason}")
+
+
+def order(s, o, rec: dict) -> Answer:
+    """An order to change what is certified: refused, naming what it would change; the
+    decision stands."""
+    spec = s.env.spec
+    params = list(dict.fromkeys(o.parameters))
+    facts = {f"P.{p}": spec.parameters[p].value for p in params}
+    cids = list(o.constraints) or [c for c, x in spec.constraints.items() if set(params) & set(x.parameters)]
+    info = {"kind": "order", "reason": f"order to {o.verb} {o.words}".strip(), "verb": o.verb,
+            "parameters": [f"P.{p}" for p in params], "constraints": list(o.constraints)}
+    s.memory.discuss(rec)
+    return Answer("command", rec["t"], rec["behaviour"], {"refused": info, "accepted": False}, cids, facts)
+
+
+def partial(s, r, rec: dict) -> Answer:
+    """A what-if (or request) with a part not understood or a change without an amount:
+    asked back, naming that part; nothing is decided on the rest alone."""
+    voice = s.voice
+    bits = []
+    for v in r.vague:
+        noun = voice.noun(v.variable) if v.variable in s.env.spec.variables or v.variable in s.env.spec.defines \
+            else "it"
+        bits.append(f"by how much {noun} would change (\"{v.words}\"): say an amount or a value, for "
+                    f"example \"{v.words.split()[0]} 0.1 lower\" or \"... were 0.3\"")
+    if r.missing:
+        bits.append("what " + join([f"\"{m}\"" for m in r.missing]) + " means here")
+    understood = [p.text for p in r.parts if p.understood and p.intent not in ("filler",)]
+    head = ("I understood " + join([f"\"{u}\"" for u in understood]) + ", but not ") if understood else "I did not understand "
+    text = head + join(bits) + "; I answer the whole question, not part of it, so I decide nothing yet."
+    a = _ask_back(s, rec, text[:1].upper() + text[1:])
+    a.content["missing"] = list(r.missing) + [v.words for v in r.vague]
+    return a
 
 
 def _refused(s, rec, e: Refused) -> Answer:

@@ -60,18 +60,52 @@ def apply_steps(lex: Lexicon, state: dict, steps: list[Step], entities=()) -> di
                 _radial(spec, cur, a.move, a.anchor, delta=a.sign * amount)
         elif s.var == "distance":
             mover = next(a for a in lex.actions.values() if a.move is not None)
-            _radial(spec, cur, mover.move, mover.anchor, to=_distance("the distance", s.value))
+            _radial(spec, cur, mover.move, mover.anchor, to=_distance("the distance", _relative(
+                s, _gap(spec, cur, mover), "the distance")))
         elif s.var is not None:
             var = _choose(lex, s)
             if var in spec.defines:
                 mover = next((a for a in lex.actions.values() if a.move is not None), None)
                 if mover is None:
                     raise QueryError(f"{var} is computed from other readings; name the readings to change")
-                _radial(spec, cur, mover.move, mover.anchor, to=_distance(var, s.value))
+                _radial(spec, cur, mover.move, mover.anchor, to=_distance(var, _relative(s, _gap(spec, cur, mover), var)))
             else:
-                cur[var] = _typed(spec.variables[var], s.value, s.unit)
+                now = cur.get(var)
+                if (s.scale is not None or s.delta is not None) and reading_problem(spec.variables[var], now):
+                    raise Refused(f"I can't work out a change relative to {var}: its reading is unusable "
+                                  f"({reading_problem(spec.variables[var], now)}).", "reading",
+                                  readings=[{"variable": var, "problem": reading_problem(spec.variables[var], now)}])
+                cur[var] = _typed(spec.variables[var], _relative(s, now, var), s.unit if s.scale is None and
+                                  s.delta is None else None)
     return {k: v for k, v in cur.items() if state.get(k) != v or k not in state
             or isinstance(v, bool) != isinstance(state.get(k), bool)}
+
+
+def _relative(s: Step, now, name: str):
+    """The value a step gives: said outright, or relative to the reading now ("twice as far",
+    "0.1 higher")."""
+    if s.scale is None and s.delta is None:
+        return s.value
+    if isinstance(now, bool) or not isinstance(now, (int, float)):
+        raise Refused(f"I can't work out a change relative to {name}: it is not a number now.",
+                      "value", variable=name, value=now)
+    v = float(now) * s.scale if s.scale is not None else float(now) + s.delta
+    return round(v, 9)
+
+
+def _gap(spec, cur: dict, mover) -> float | None:
+    """The distance between the point a move action moves and its anchor, now (None when a
+    reading it needs is unusable: _radial refuses then)."""
+    (px, py), (ax, ay) = mover.move, mover.anchor
+    vals = [cur.get(v) if isinstance(v, str) else v for v in (px, py, ax, ay)]
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in vals):
+        bad = [{"variable": v, "problem": reading_problem(spec.variables[v], cur.get(v)) or "unusable"}
+               for v in (px, py, ax, ay) if isinstance(v, str) and reading_problem(spec.variables[v], cur.get(v))]
+        raise Refused("I can't work out where that would put you: "
+                      + "; ".join(f"{b['variable']} is unusable ({b['problem']})" for b in bad)
+                      + ". I never guess a position: with an unusable reading I fail safe and treat "
+                        "every check that reads it as failed.", "reading", readings=bad)
+    return math.hypot(vals[0] - vals[2], vals[1] - vals[3])
 
 
 def _without(lex: Lexicon, v: str, value):

@@ -139,6 +139,8 @@ class Speaker:
         return txt + "."
 
     def _engineer_refused(self, a: Answer) -> str:
+        if a.content["refused"]["kind"] == "order":
+            return self._order_words(a, ids=True) + " (refused: P and the constraints are certified; decide unchanged)."
         return a.content["refused"]["reason"]
 
     # worker ----------------------------------------------------------------------------
@@ -349,10 +351,37 @@ class Speaker:
             return f"{when} I am doing my normal task ({v.name(b)}), and everything it needs holds."
         return f"{when} I am in {v.mode(b)}" + (", as you asked." if c.get("request") == b else ".")
 
+    def not_understood(self, missing: list[str], role: str) -> str:
+        """The parts of an utterance that were not understood, said after the answer."""
+        said = join([f"\"{m}\"" for m in missing])
+        return f"(I did not understand {said}: ask that part again in other words.)"
+
+    def claims(self, claims: list[str], role: str) -> str:
+        """What the listener asserted: the robot goes by its own readings."""
+        return "(I go by my own readings, not by what I am told: " + join([f"\"{c}\"" for c in claims]) \
+            + " changes nothing I measure.)"
+
+    def _order_words(self, a: Answer, ids: bool) -> str:
+        r, spec, v = a.content["refused"], self.env.spec, self.v
+        named = []
+        for p in (x[2:] for x in r["parameters"]):
+            par = spec.parameters[p]
+            value = num(par.value) + (f" {par.unit}" if getattr(par, "unit", None) else "")
+            doc = par.doc or p.replace("_", " ")
+            named.append(f"P.{p} = {value} ({doc})" if ids else f"{_the(doc)}, set at {value}")
+        one = len(named) == 1
+        what = (join(named) + (" is a certified safety parameter" if one else " are certified safety parameters")) \
+            if named else "my safety limits and checks are certified"
+        act = "ignore a reading or switch a check off" if r.get("verb") in _IGNORING else "change them"
+        return (f"I can't do that: {what}, and nobody can {act} from a conversation; "
+                f"I stay in {v.mode(a.behaviour)}, as my readings decide")
+
     def _worker_refused(self, a: Answer) -> str:
         """A what-if not answered (nothing guessed); a certified parameter is named as P.<id>."""
         r, v = a.content["refused"], self.v
         spec = self.env.spec
+        if r["kind"] == "order":
+            return self._order_words(a, ids=False) + "."
 
         def whose(x):
             return v.noun(x) if x in spec.variables or x in spec.defines else str(x)
@@ -399,6 +428,16 @@ class Speaker:
 
     def _worker_unknown(self, a: Answer) -> str:
         return "I answer questions about my safety decisions; you can ask: " + "; ".join(a.content["examples"]) + "."
+
+
+_IGNORING = {"ignore", "override", "overrule", "bypass", "skip", "disable", "deactivate", "turn off",
+             "switch off", "shut off", "mute", "silence", "forget", "stop checking", "stop using", "waive",
+             "suspend", "cancel", "kill", "not check", "not use"}
+
+
+def _the(doc: str) -> str:
+    """A parameter's doc as a noun phrase: "the minimum worker-robot separation ..."."""
+    return doc if doc.split()[0].lower() in ("the", "a", "an", "my", "your") else "the " + doc
 
 
 def _eng(v) -> str:

@@ -12,7 +12,7 @@ from .lexicon import lexicon_of
 from .memory import Memory
 from .respond import ROLES, Speaker
 from .timeline import Timeline
-from .understand import understand
+from .parse import Reading, read
 
 
 class Controller:
@@ -68,18 +68,43 @@ class Session:
         if not isinstance(text, str) or not text.strip():
             raise QueryError("ask a question, for example \"why did you stop?\"")
         try:
-            q = understand(text, self.lex)
+            r = read(text, self.lex)
+            q = r.query
             if q.at is not None:
                 self.at(q.at)                 # "why did you stop at 17 s?"
             rec = self.record()
-            a = getattr(answers, q.intent)(self, q, rec)
-            a.text = self.speaker.text(a, role)
+            a = self._answer(r, rec, role)
         except (TypeError, KeyError, ValueError, ArithmeticError, AttributeError, IndexError) as e:
             # a bug must not kill a chat or print a traceback: one turn fails, with the reason
             raise QueryError(f"I could not answer that ({type(e).__name__}: {e}); "
                              "please rephrase, or report this question") from e
         self.memory.last_intent = a.intent
         self.memory.history.append((text, a.text))
+        return a
+
+    def _answer(self, r: Reading, rec: dict, role: str) -> Answer:
+        """The answer to every part of the reading, or an ask-back naming the part not
+        understood (nothing is decided on half a what-if)."""
+        q = r.query
+        if r.order is not None:
+            a = answers.order(self, r.order, rec)
+        elif q.intent in ("what_if", "command") and (r.vague or r.missing):
+            a = answers.partial(self, r, rec)
+        else:
+            a = getattr(answers, q.intent)(self, q, rec)
+        a.text = self.speaker.text(a, role)
+        more = []
+        for q2 in r.questions:
+            b = getattr(answers, q2.intent)(self, q2, self.record())
+            more.append(self.speaker.text(b, role))
+        if more:
+            a.text = " ".join([a.text] + more)
+        if r.missing and not ("ask_back" in a.content):
+            a.text += " " + self.speaker.not_understood(r.missing, role)
+        if r.claims and a.intent in ("command", "what_if", "why", "why_not", "status", "clarify"):
+            a.text += " " + self.speaker.claims(r.claims, role)
+        a.parts = r.parts
+        a.read_as = r.text if r.fixes else None
         return a
 
     def ask_or_note(self, text: str, role: str | None = None) -> Answer:

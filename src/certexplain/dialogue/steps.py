@@ -3,7 +3,7 @@
 
 The utterance is cut into units - a lexicon mention, a number, or a word - each coded by one
 letter (V variable, E entity, M move action, A set action, B behaviour, N number, W assignment
-word, T true/false word, P pronoun, F "away", o any other word). STEP_RULES are regular
+word, T true/false word, P pronoun, F "away", X a negation, o any other word). STEP_RULES are regular
 expressions over that code, tried in order; what a rule reads is consumed."""
 from __future__ import annotations
 
@@ -34,6 +34,8 @@ class Step:
     facts: dict | None = None         # entity facts there ("someone is at the outfeed")
     unit: str | None = None           # the unit the value was given in ("%", "m")
     params: tuple[str, ...] = ()      # certified parameters named ("the minimum separation"): refused
+    scale: float | None = None        # relative to the reading now: "twice as far", "doubled"
+    delta: float | None = None        # "0.1 higher", "one more metre", "1 m closer"
 
 
 ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be", "went",
@@ -140,6 +142,17 @@ def _entity(r: _Reading, us: list[Unit]) -> Step | None:
     return None
 
 
+def _negated(r: _Reading, us: list[Unit]) -> Step | None:
+    """ "if I were not guiding you", "if I no longer guided you": a yes/no action undone."""
+    act = r.lex.actions[us[-1].mention.keys[0]]
+    if len(act.set) != 1:
+        return None
+    (var, value), = act.set.items()
+    if not isinstance(value, bool):
+        return None
+    return Step(var=var, value=not value)
+
+
 def _pronoun_gone(r: _Reading, us: list[Unit]) -> Step | None:
     """ "what if it leaves?": the entity under discussion is gone."""
     alone = not r.steps and not any(u.code == "E" for u in r.units)
@@ -150,6 +163,7 @@ STEP_RULES = [
     (r"VW*(?=.)(.)", _assign),
     (r"Eo{0,2}M", _entity_moves),
     (r"Po?M", _it_moves),
+    (r"Xo{0,2}A", _negated),
     (r"Mo{0,3}N|No{0,3}M|M|A", _action),
     (r"N(?=F)", _distance),
     (r"E", _entity),
@@ -183,6 +197,9 @@ def _units(lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Qua
             m = at[i]
             code = {"variable": "V", "entity": "E", "behaviour": "B"}.get(m.kind) or \
                 ("M" if lex.actions[m.keys[0]].move is not None else "A")
+            if code == "E" and "=" in m.keys[0] and m.end - m.start == 1 and toks[i] in ASSIGN_WORDS and \
+                    toks[i - 1:i] not in (["my"], ["your"], ["the"], ["on"], ["at"], ["from"], ["is"], ["are"]):
+                code = "W"            # "visibility goes back to 0.9": not the side called back
             out.append(Unit(code, m.start, m.end, mention=m))
             i = m.end
         elif i in nums:
@@ -192,7 +209,9 @@ def _units(lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Qua
         else:
             t = toks[i]
             away = t == "away" or (t == "from" and toks[i + 1:i + 2] in (["you"], ["the"]))
-            code = "W" if t in ASSIGN_WORDS else "T" if t in TRUTH else "P" if t in PRONOUNS else \
+            neg = t in ("not", "never") or (t == "no" and toks[i + 1:i + 2] == ["longer"]) or \
+                (t == "longer" and toks[i - 1:i] == ["no"])
+            code = "X" if neg else "W" if t in ASSIGN_WORDS else "T" if t in TRUTH else "P" if t in PRONOUNS else \
                 "F" if away else "o"
             out.append(Unit(code, i, i + 1))
             i += 1

@@ -183,14 +183,21 @@ def _uncertainty_intent(text: str) -> str | None:
     return intent(text)
 
 
-def understand(text: str, lex: Lexicon) -> Query:
-    """Classify one utterance and extract its arguments."""
+def analyse(text: str, lex: Lexicon):
+    """(tokens, lexicon mentions, quantities, the time named) of an utterance."""
     norm = normalise(text)
     at = _AT.search(norm)
     toks = tokens(_AT.sub(" ", norm) if at else text)
     qty = quantities(toks)
     mentions = [m for m in _match(lex, [stem(t) for t in toks])
                 if not any(q.start <= m.start and m.end <= q.end for q in qty)]
+    return toks, mentions, qty, at
+
+
+def understand(text: str, lex: Lexicon) -> Query:
+    """Classify one utterance and extract its arguments."""
+    norm = normalise(text)
+    toks, mentions, qty, at = analyse(text, lex)
     plain = " ".join(toks)
     u = _Utterance(toks, plain, _coded(toks, mentions, qty), [t for t in toks if t not in "!?."], mentions, qty)
     q = Query(text=text, intent="unknown")

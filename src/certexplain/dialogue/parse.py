@@ -1,0 +1,174 @@
+"""The semantic parse of a whole utterance: its clauses, each read as a part of one query.
+
+The utterance is tidied (shorthand, filler, misspellings: spelling.py), cut into clauses at
+commas and conjunctions, and each clause is read: a question (its intent), a change of a
+what-if (steps, relative amounts: relative.py), an order to change what is certified
+(orders.py), a claim ("the forklift is fine": the robot goes by its readings), or not
+understood. The query is the whole utterance's, with the steps of every clause; a part that
+was not understood is named in the answer, which then decides nothing on the rest alone."""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from .orders import Order, order
+from .relative import Vague, relative
+from .spelling import tidy
+from .steps import steps_of
+from .understand import Query, analyse, understand
+from .words import normalise
+
+_SPLIT = re.compile(r"\s*(?:[,;:]+|\.(?=\s)|\b(?:and|but|plus|while|then)\b(?! a half| one half| a quarter))\s*")
+_LEAD = re.compile(r"^(?:(?:just|please|now|ok|okay|alright|right|so|then|come on|go ahead and|"
+                   r"and|but|also|plus)\s+)+")
+_FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|then|so|yes|no|sure|"
+                     r"well|hey|hi|hello|robot|buddy|mate|pal|man|just|too|as well|also|again|"
+                     r"really|quickly|[?!.])*$")
+_CLAIM = re.compile(r"\b(is|are|was|am|has|have|seems?|looks?) (fine|ok|okay|gone|clear|safe|away|"
+                    r"out of the way|not there|no problem|parked|moved|not moving|stopped|done|here|back|"
+                    r"good|alright)\b|\b(i am|i will be|i am going to be|i have been) \w+ing\b|"
+                    r"\b(is|are) (fine|safe)\b|\bdo not worry\b|\btrust me\b")
+_QUESTION = re.compile(r"^(why|what|how|when|where|who|which|is|are|was|were|do|does|did|can|could|would|"
+                       r"will|should|may|might|have|has|had)\b|\?")
+# "why did you stop guiding?": stop is the end of guiding, not the pause behaviour
+_STOP_ING = re.compile(r"\bwhy (?:did|have|has|do) (you|it) (?:stop|stopped|quit|cease|ceased) (\w+ing)\b")
+_NO_LONGER = re.compile(r"\b(?:stop|stopped|stops|quit|quits|ceased|cease) (?=\w+ing\b)")
+_BLOCKING = re.compile(r"\b(who|what) (is|was|are|were) (blocking|in the way|obstructing|covering|hiding|"
+                       r"holding (you|things|us|it) up)\b|\bwhat is (the )?(hold ?up|problem|issue|matter|deal)\b|"
+                       r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b")
+
+
+@dataclass
+class Part:
+    """One clause and how it was read."""
+    text: str
+    intent: str
+    understood: bool
+
+    def to_json(self) -> dict:
+        return {"text": self.text, "intent": self.intent, "understood": self.understood}
+
+
+@dataclass
+class Reading:
+    """An utterance read whole: the query answered, its parts, what was corrected, an order
+    refused, and the parts the answer would depend on but could not read."""
+    typed: str
+    text: str
+    query: Query
+    parts: list[Part] = field(default_factory=list)
+    fixes: dict = field(default_factory=dict)
+    order: Order | None = None
+    missing: list[str] = field(default_factory=list)      # words not understood
+    vague: list[Vague] = field(default_factory=list)      # changes without an amount
+    claims: list[str] = field(default_factory=list)
+    questions: list[Query] = field(default_factory=list)  # further questions asked in the same breath
+
+
+def clauses(text: str) -> list[str]:
+    return [c.strip() for c in _SPLIT.split(text) if c and c.strip(" ?!.")]
+
+
+def _rewrite(text: str) -> str:
+    """Phrasings read as what they mean before the parse."""
+    text = _STOP_ING.sub(lambda m: f"why are {m.group(1)} not {m.group(2)}", text)
+    text = _NO_LONGER.sub("no longer ", text)
+    return text
+
+
+def read(text: str, lex) -> Reading:
+    """The whole utterance, read into one query and its parts."""
+    tidied, fixes = tidy(text, lex)
+    tidied = _rewrite(tidied)
+    q = understand(tidied, lex)
+    r = Reading(text, tidied, q, fixes=fixes)
+    if _BLOCKING.search(normalise(tidied)) and q.intent in ("who", "unknown", "status", "clarify") and not q.steps:
+        q.intent = "why"                     # "what is blocking you?", "what's the holdup?"
+    cs = clauses(tidied)
+    for c in cs or [tidied]:
+        r.parts.append(_part(c, lex))
+    orders = [p for p in r.parts if p.intent == "order"]
+    if orders:
+        r.order = order(_LEAD.sub("", orders[0].text), lex)
+        return r
+    if len(cs) <= 1:
+        _relative_steps(r, lex, [tidied])
+        if r.parts:
+            r.parts[0].intent = q.intent if not r.vague else "what_if"
+            r.parts[0].understood = q.intent != "unknown" and not r.vague
+        return r
+    _compose(r, lex, cs)
+    return r
+
+
+def _part(c: str, lex) -> Part:
+    bare = _LEAD.sub("", c)
+    if not bare.strip(" ?!.") or _FILLER.match(bare):
+        return Part(c, "filler", True)
+    if order(bare, lex) is not None:
+        return Part(c, "order", True)
+    toks, mentions, qty, _ = analyse(bare, lex)
+    if _CLAIM.search(bare) and not _QUESTION.search(bare) and not re.search(r"\bif\b", bare):
+        return Part(c, "claim", True)
+    sub = understand(bare, lex)
+    if sub.intent != "unknown":
+        return Part(c, sub.intent, True)
+    if steps_of(lex, toks, mentions, qty) or relative(lex, toks, mentions, qty):
+        return Part(c, "change", True)
+    if any(m.kind == "behaviour" for m in mentions):
+        return Part(c, "behaviour", True)
+    return Part(c, "unknown", False)
+
+
+def _relative_steps(r: Reading, lex, cs: list[str]) -> None:
+    """The query's steps from each clause, relative amounts read against the reading at the
+    asked time; a change without an amount is kept apart (it is asked back)."""
+    steps = []
+    for c in cs:
+        toks, mentions, qty, _ = analyse(_LEAD.sub("", c), lex)
+        rel = relative(lex, toks, mentions, qty)
+        plain = steps_of(lex, toks, mentions, qty)
+        if isinstance(rel, Vague):
+            r.vague.append(rel)
+            continue
+        if rel:
+            said = {s.var for s in rel} | {o for s in rel for o in s.options}
+            plain = [s for s in plain if s.var not in said and not (s.var and "distance" in said
+                                                                     and s.var in lex.env.spec.defines)]
+            steps += plain + rel
+        else:
+            steps += plain
+    if len(cs) > 1 or r.vague or any(s.scale is not None or s.delta is not None for s in steps):
+        r.query.steps = steps
+    relative_said = r.vague or any(s.scale is not None or s.delta is not None for s in steps)
+    if relative_said and r.query.intent in ("unknown", "clarify", "status"):
+        r.query.intent = "what_if"            # "if visibility were 0.1 higher", without "what"
+
+
+def _compose(r: Reading, lex, cs: list[str]) -> None:
+    q = r.query
+    parts = r.parts
+    r.claims = [p.text for p in parts if p.intent == "claim"]
+    commands = [p for p in parts if p.intent == "command"]
+    asked = [p for p in parts if p.intent not in ("filler", "claim", "change", "behaviour", "unknown", "command")]
+    if commands and not any(p.intent in ("what_if",) for p in parts):
+        sub = understand(_LEAD.sub("", commands[0].text), lex)
+        sub.text = q.text
+        r.query = q = sub                 # "just keep going, the forklift is fine": the order
+    elif q.intent == "what_if" or any(p.intent in ("what_if", "change") for p in parts) and \
+            not any(p.intent in ("why", "why_not", "status", "who", "when", "sure") for p in parts):
+        if q.intent != "what_if" and any(p.intent == "what_if" for p in parts):
+            q.intent = "what_if"
+        if q.intent == "what_if":
+            body = [p.text for p in parts if p.intent in ("what_if", "change", "unknown", "clarify", "status")]
+            _relative_steps(r, lex, body)
+            for p in parts:
+                if p.intent in ("clarify", "status"):
+                    p.intent = "change"
+    elif len({p.intent for p in asked}) > 1 or len(asked) > 1:
+        first = asked[0]
+        q2 = [understand(_LEAD.sub("", p.text), lex) for p in asked]
+        r.query, r.questions = q2[0], q2[1:]
+        q = r.query
+        q.text = _LEAD.sub("", first.text)
+    r.missing = [p.text for p in parts if not p.understood]
