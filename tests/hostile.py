@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import resource
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -12,6 +13,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 MEMORY_LIMIT = 2 * 2**30                 # address space of a CLI run under test (bytes)
+
+
+# A run's time bound is CPU seconds (RLIMIT_CPU), which other load on the machine does not
+# consume, so a bomb is judged the same on a quiet or a busy machine; the wall clock only
+# catches a process that waits for ever (WALL x the bound, plus a margin for start-up).
+WALL = 4
+WALL_MARGIN = 30.0
+_CPU_KILLED = (-signal.SIGXCPU, -signal.SIGKILL)
 
 
 @dataclass
@@ -23,11 +32,13 @@ class Run:
 
     @property
     def traceback(self) -> bool:
-        return "Traceback (most recent call last)" in self.err or (self.rc is not None and self.rc < 0)
+        return "Traceback (most recent call last)" in self.err or \
+            (self.rc is not None and self.rc < 0 and not self.hang)
 
     @property
     def hang(self) -> bool:
-        return self.rc is None
+        """Killed at its bound: CPU time spent (SIGXCPU / SIGKILL) or the wall clock."""
+        return self.rc is None or self.rc in _CPU_KILLED
 
     @property
     def clean_error(self) -> bool:
@@ -38,23 +49,31 @@ class Run:
         return json.loads(self.out)
 
 
-def _limits(memory: int):
+def _limits(memory: int, cpu: float | None = None):
     def apply():
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
         resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        if cpu is not None:
+            soft = max(1, int(-(-cpu // 1)))
+            resource.setrlimit(resource.RLIMIT_CPU, (soft, soft + 1))
     return apply
+
+
+def _wall(timeout: float) -> float:
+    return timeout * WALL + WALL_MARGIN
 
 
 def cli(*args, timeout: float = 60, memory: int = MEMORY_LIMIT, stdin: str | None = None,
         cwd: str | Path | None = None, **popen) -> Run:
-    """`certexplain ARGS` in a fresh interpreter, killed after `timeout` s, within `memory`."""
+    """`certexplain ARGS` in a fresh interpreter, killed after `timeout` s of CPU time (or
+    WALL times that on the wall clock), within `memory`."""
     import time
     start = time.perf_counter()
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     try:
         p = subprocess.run([sys.executable, "-m", "certexplain.cli", *map(str, args)],
-                           capture_output=True, text=True, timeout=timeout, input=stdin,
-                           preexec_fn=_limits(memory), cwd=cwd, env=env, **popen)
+                           capture_output=True, text=True, timeout=_wall(timeout), input=stdin,
+                           preexec_fn=_limits(memory, timeout), cwd=cwd, env=env, **popen)
     except subprocess.TimeoutExpired as e:
         return Run(None, _text(e.stdout), _text(e.stderr), time.perf_counter() - start)
     return Run(p.returncode, p.stdout, p.stderr, time.perf_counter() - start)
@@ -66,7 +85,7 @@ def python(code: str, *, timeout: float = 60, memory: int = MEMORY_LIMIT) -> Run
     start = time.perf_counter()
     try:
         p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           timeout=timeout, preexec_fn=_limits(memory))
+                           timeout=_wall(timeout), preexec_fn=_limits(memory, timeout))
     except subprocess.TimeoutExpired as e:
         return Run(None, _text(e.stdout), _text(e.stderr), time.perf_counter() - start)
     return Run(p.returncode, p.stdout, p.stderr, time.perf_counter() - start)

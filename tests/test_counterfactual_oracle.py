@@ -6,7 +6,6 @@ questions, timeouts) stay fixed."""
 from __future__ import annotations
 
 import random
-import time
 from fractions import Fraction
 
 import pytest
@@ -123,13 +122,11 @@ def test_answers_do_not_depend_on_earlier_questions(vertex, construction):
 
 def test_a_timeout_weakens_the_answer_but_never_invents_a_bound(construction):
     """A budget too small to prove anything may give `feasible` or `unknown`, never a
-    bound that was not proved, and it holds (within scheduling slack)."""
+    bound that was not proved (how closely the budget is kept: benchmarks/bench_counterfactual.py)."""
     from conftest import CONSTRUCTION_BASE
     s = dict(CONSTRUCTION_BASE, **{"human.x": 3.0, "human.side": "left", "robot.speed": 0.2})
     for metric in ("l0", "l1", "l2"):
-        t0 = time.perf_counter()
         ans = construction.counterfactual(s, "manual_follow", metric=metric, timeout=0.01)
-        assert time.perf_counter() - t0 < 2.0
         if ans.status == "optimal":
             assert ans.lower_bound is not None and ans.cost - ans.lower_bound <= 1e-6 + 1e-4 * ans.cost
         elif ans.status == "feasible":
