@@ -59,14 +59,55 @@ def blocking_cores(env, state: dict, behaviour: str, *, timeout: float | None = 
     pins, bad = pinned_scope(spec, state, reqs)
     fail_safe = tuple(c for c in reqs if spec.constraints[c].variables & bad.keys())
     rest = [c for c in reqs if c not in fail_safe]
-    s = Session(env.encoding("exact"), deadline or Deadline(timeout))
-    s.add(*s.enc.pin(state, pins))
-    lits = {c: s.holds(c) for c in rest}
-    found, complete = s.marco(list(lits.values()))
-    name = {lit.get_id(): c for c, lit in lits.items()}
-    cores = [tuple(name[x.get_id()] for x in core) for core in found]
+    deadline = deadline or Deadline(timeout)
+    cores, complete = _marco(env, state, pins, rest, deadline, "exact")
+    if cores:          # exact reals are a candidate verdict: the controller computes in float64
+        cores, complete = _on_controller(env, state, pins, rest, behaviour, deadline, cores,
+                                         complete)
     order = {c: i for i, c in enumerate(reqs)}
     out = [(c,) for c in fail_safe] + cores
     out = sorted({tuple(sorted(x, key=order.__getitem__)) for x in out},
                  key=lambda x: (len(x), [order[c] for c in x]))
     return Cores(out, complete, fail_safe)
+
+
+def _marco(env, state: dict, pins, names, deadline: Deadline, mode: str):
+    """The minimal unsatisfiable sets of the named requirements in `mode` (exact reals, or
+    the float model of the runtime, whose unsat cores no float64 state escapes)."""
+    s = Session(env.encoding(mode), deadline)
+    s.add(*s.enc.pin(state, pins))
+    lits = {c: s.holds(c) for c in names}
+    found, complete = s.marco(list(lits.values()))
+    name = {lit.get_id(): c for c, lit in lits.items()}
+    return [tuple(name[x.get_id()] for x in core) for core in found], complete
+
+
+def _on_controller(env, state, pins, names, behaviour, deadline: Deadline, cores, complete):
+    """The exact cores that also block in the float model of the runtime; where one does
+    not, the cores of the float model (no float64 state escapes them), and none only when
+    a state the controller permits was found. A spec the float model cannot express keeps
+    the exact verdict."""
+    from ..ir.walk import UnsupportedOperatorError
+    try:
+        s = Session(env.encoding("float"), deadline)
+        s.add(*s.enc.pin(state, pins))
+        lits = {c: s.holds(c) for c in names}
+        verdicts = [s.check(*[lits[c] for c in core], model=False) for core in cores]
+        if all(v == "unsat" for v in verdicts):
+            return cores, complete
+        found, done = _marco(env, state, pins, names, deadline, "float")
+    except UnsupportedOperatorError:
+        return cores, complete
+    if not found and not _reachable(env, state, behaviour, deadline):
+        return [], False                   # the float model admits it, no witness found
+    return found, done
+
+
+def _reachable(env, state: dict, behaviour: str, deadline: Deadline) -> bool:
+    """A state the controller permits `behaviour` in was found (float model + runtime)."""
+    from .controller import float_solve
+    from .problem import Problem
+    prob = Problem(env, state, behaviour, "l1")
+    if not prob.free:
+        return False
+    return float_solve(prob, (), deadline.part(0.5))[1] is not None

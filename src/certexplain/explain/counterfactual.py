@@ -112,24 +112,17 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
         ans.input_errors = errors
         return ans
     margins = env.margins(state)
-    boundary = ""
-    if all(margins[c] >= 0 for c in reqs):
-        if verified(env, state, reqs):
-            return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0),
-                                                        Fraction(0), 0),
-                           state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
-        boundary = (f"{target} holds here only through float64 rounding at a boundary (exact "
-                    "arithmetic disagrees); the state below permits it in both")
+    if all(margins[c] >= 0 for c in reqs):          # the controller permits it: nothing to do
+        return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0),
+                                                    Fraction(0), 0),
+                       state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
     prob = Problem(env, state, target, metric)
     main = solve(prob, (), deadline, stats, multistart)
     alts = alternatives(prob, main, k, deadline, stats, multistart) if k > 1 and main.state else []
     cores = []
     if main.status == "infeasible":
         cores = blocking_cores(env, state, target, deadline=deadline.part(1.0)).cores
-    ans = _answer(env, target, metric, main, state, alts, cores, stats, None)
-    if boundary:
-        ans.reason = "; ".join(x for x in (boundary, ans.reason) if x)
-    return ans
+    return _answer(env, target, metric, main, state, alts, cores, stats, None)
 
 
 def recheck(env, ans: CounterfactualAnswer, target: str, *, exact: bool = False) -> CounterfactualAnswer:
@@ -166,9 +159,44 @@ def solve(prob: Problem, held, deadline: Deadline, stats: _Stats, multistart: in
         return _Result("infeasible", reason="no actionable variable is read by the requirements")
     search = Search(prob, deadline, held=held, extra=list(extra))
     try:
-        return _solve(prob, search, free, held, deadline, stats, multistart)
+        res = _solve(prob, search, free, held, deadline, stats, multistart)
     finally:
         stats.checks += search.checks
+    if res.status in ("infeasible", "unknown") and not extra:
+        if deadline.expired():
+            return _Result("unknown", reason="the solver timed out before the controller's "
+                                             "float64 arithmetic was searched") \
+                if res.status == "infeasible" else res
+        res = _on_controller(prob, held, deadline, stats, res)
+    return res
+
+
+def _on_controller(prob: Problem, held, deadline: Deadline, stats: _Stats, res: _Result) -> _Result:
+    """Where exact reals find no state (or none that prints), the controller's float64
+    arithmetic decides (explain/controller.py): a state it permits is never unreachable."""
+    from ..ir.walk import UnsupportedOperatorError
+    from .controller import float_solve
+    try:
+        status, full, cost, lb, count, checks = float_solve(prob, held, deadline)
+    except UnsupportedOperatorError:         # a spec the float model cannot express
+        return res
+    stats.checks += checks
+    if status == "infeasible":
+        return _Result("infeasible")
+    if status == "unknown":
+        return _Result("unknown", reason="the solver timed out before the controller's float64 "
+                                         "arithmetic was decided")
+    if full is None:
+        return _Result("unknown", reason="exact arithmetic finds no state, and the float model "
+                                         "admits one but no float64 state near it re-checks")
+    stats.seed = "float-model"
+    changed = prob.changed(full)
+    reason = ("reached through the controller's float64 rounding at a boundary (exact "
+              "arithmetic finds no such state)")
+    if status == "feasible":
+        reason += "; timed out before the lower bound met the cost"
+    return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
+                   changed, reason, _signature(prob, full))
 
 
 def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
