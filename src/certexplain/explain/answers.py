@@ -123,9 +123,12 @@ class Alternative:
     lower_bound: float | None
     changes: dict[str, dict]
     state: dict | None
+    cost_exact: str | None = None            # exact rationals "p/q" beside the floats
+    lower_bound_exact: str | None = None
 
     def to_json(self) -> dict:
         return {"status": self.status, "cost": self.cost, "lower_bound": self.lower_bound,
+                "cost_exact": self.cost_exact, "lower_bound_exact": self.lower_bound_exact,
                 "changes": {k: {"from": jsonable(v["from"]), "to": jsonable(v["to"])}
                             for k, v in self.changes.items()},
                 "state": None if self.state is None else {k: jsonable(v) for k, v in self.state.items()}}
@@ -147,9 +150,12 @@ class CounterfactualAnswer:
     reason: str = ""
     input_errors: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    cost_exact: str | None = None            # exact rationals "p/q" beside the floats
+    lower_bound_exact: str | None = None
 
     def to_json(self) -> dict:
-        out = Alternative(self.status, self.cost, self.lower_bound, self.changes, self.state).to_json()
+        out = Alternative(self.status, self.cost, self.lower_bound, self.changes, self.state,
+                          self.cost_exact, self.lower_bound_exact).to_json()
         out.update({"target": self.target, "metric": self.metric,
                     "blocking_cores": [list(c) for c in self.blocking_cores],
                     "alternatives": [a.to_json() for a in self.alternatives],

@@ -20,7 +20,7 @@ import math
 from fractions import Fraction
 
 from ..solve import SAT, UNSAT, Deadline, Session
-from .problem import Problem, tolerance
+from .problem import Problem
 
 ULPS = (0, 1, -1, 2, -2, 3, -3, 8, -8)
 MAX_COMBO_VARS = 3
@@ -189,9 +189,9 @@ def float_solve(prob: Problem, held, deadline: Deadline, seeds=()):
             full, cost = got[0]
             count = prob.count_of(full)
     lower, proven = Fraction(0), count_proved
-    while proven and cost - lower > tolerance(cost) / 2:
-        mid = max(cost - tolerance(cost) / 2, (lower + cost) / 2) if lower == 0 else \
-            min(cost - tolerance(cost) / 2, (lower + cost) / 2)
+    while proven and cost - lower > prob.tolerance(cost) / 2:
+        mid = max(cost - prob.tolerance(cost) / 2, (lower + cost) / 2) if lower == 0 else \
+            min(cost - prob.tolerance(cost) / 2, (lower + cost) / 2)
         r = fs.check(below=mid, count_at_most=count)
         if r == UNSAT:
             lower = mid

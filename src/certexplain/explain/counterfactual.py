@@ -9,8 +9,8 @@ One question is solved in stages, every solver call drawing on one deadline:
               bisecting only while the candidate is not yet within the tolerance
   print       the state rounded to short decimals that re-check (rounding.py); never a
               variable moved that the answer does not need (no sideways dust)
-`optimal` needs the proved bound within the tolerance (1e-6 absolute + 1e-4 relative) of
-the printed cost; a timeout weakens the status (`feasible`, or `unknown` when no state was
+`optimal` needs the proved bound within the tolerance of the printed cost (linear
+questions: 1e-12 absolute + 1e-9 relative; nonlinear: 1e-6 + 1e-4); a timeout weakens the status (`feasible`, or `unknown` when no state was
 found) and never invents a bound: `lower_bound` is only ever what was proved.
 
 Alternatives (`k`): regions of the state space, each given by the variables held at their
@@ -30,7 +30,7 @@ from ..ir.rewrite import nnf
 from ..solve import SAT, UNKNOWN, UNSAT, Deadline
 from .answers import Alternative, CounterfactualAnswer
 from .cores import bad_readings, blocking_cores, reads, requirements
-from .problem import DEFAULT_TIMEOUT, Problem, Search, tolerance
+from .problem import DEFAULT_TIMEOUT, Problem, Search
 from .rounding import printable, verified
 
 METRICS = ("l1", "l0", "linf", "l2")
@@ -143,6 +143,7 @@ def recheck(env, ans: CounterfactualAnswer, target: str, *, exact: bool = False)
         why = (f"the state found does not permit {target} by the controller's own decision "
                "(over the boxes of its readings); it is withdrawn")
         ans.status, ans.state, ans.changes, ans.cost, ans.lower_bound = "unknown", None, {}, None, None
+        ans.cost_exact = ans.lower_bound_exact = None
         ans.reason = "; ".join(x for x in (ans.reason, why) if x)
         ans.text = f"I could not decide how to reach {target}: {why}."
     ans.alternatives = [a for a in ans.alternatives if a.state is None or permits(a.state)]
@@ -241,7 +242,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
     best_cost = prob.cost_of(best)
     proven = count_proved
     while proven:
-        tol = tolerance(best_cost)
+        tol = prob.tolerance(best_cost)
         if best_cost - lower <= tol / 2:
             break
         if optimistic:
@@ -260,10 +261,10 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                 best, best_cost = cand, c
         else:
             proven = False
-    limit = (lower + tolerance(best_cost)) if proven else math.inf
+    limit = (lower + prob.tolerance(best_cost)) if proven else math.inf
     printed = None
     if not proven:                       # unproved: still print what was found, not coarser
-        printed = printable(prob, _undust(prob, best, 0), best_cost + tolerance(best_cost),
+        printed = printable(prob, _undust(prob, best, 0), best_cost + prob.tolerance(best_cost),
                             count=count)
     if printed is None:
         printed = _print(prob, search, best, best_cost, limit, count, deadline)
@@ -272,7 +273,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                                          "was printed")
     full, cost = printed
     full, cost = _keep_unneeded(prob, full, cost)
-    status = "optimal" if proven and cost - lower <= tolerance(cost) else "feasible"
+    status = "optimal" if proven and cost - lower <= prob.tolerance(cost) else "feasible"
     changed = prob.changed(full)
     lb = lower if proven else None
     if prob.metric == "l0":
@@ -322,22 +323,22 @@ GRID = (1, 2, 3, 4, 5, 6)
 
 
 def _print(prob, search, best, best_cost, limit, count, deadline):
-    """A printed state within `limit` that re-checks: the best assignment rounded to a few
-    decimals; for linear questions else a state on a decimal grid found by the solver
-    (a vertex optimum needs its numbers moved together); else rounded to more decimals;
-    else an exact model under the limit, else a model kept off every boundary."""
+    """A printed state within `limit` that re-checks: the best assignment rounded to the
+    fewest decimals (a few, then up to the float nearest it); for linear questions else a
+    state on a decimal grid found by the solver (a vertex optimum needs its numbers moved
+    together); else an exact model under the limit, else a model kept off every boundary."""
     slack = limit if limit != math.inf else math.inf
     vals = _undust(prob, best, limit - best_cost if limit != math.inf else 0)
     got = printable(prob, vals, slack, count=count, max_digits=SHORT)
+    if got is not None or deadline.expired():
+        return got
+    got = printable(prob, vals, slack, count=count)
     if got is not None or deadline.expired():
         return got
     if prob.linear and limit != math.inf:
         got = _grid(prob, search, prob.changed(vals), limit, count, deadline)
         if got is not None or deadline.expired():
             return got
-    got = printable(prob, vals, slack, count=count)
-    if got is not None or deadline.expired():
-        return got
     target = limit if limit != math.inf else best_cost
     if search.check(objective_at_most=target, count_at_most=count) == SAT:
         got = printable(prob, search.model_vals, slack, count=count)
@@ -492,10 +493,16 @@ def _changes(base: dict, full: dict | None) -> dict:
 
 def _alt(res: _Result, base: dict, metric: str) -> Alternative:
     a = Alternative(res.status, _float(res.cost), _float(res.lower_bound, down=True),
-                    _changes(base, res.state), res.state)
+                    _changes(base, res.state), res.state, _exact(res.cost), _exact(res.lower_bound))
     if metric == "l0" and res.state is not None:
         a.cost = float(len(res.changed))
+        a.cost_exact = str(len(res.changed))
     return a
+
+
+def _exact(f: Fraction | None) -> str | None:
+    """An exact rational as "p/q" (or "p"), for JSON beside its float."""
+    return None if f is None else str(Fraction(f))
 
 
 def _answer(env, target, metric, main: _Result, base: dict, alts: list[_Result], cores, stats,
@@ -505,7 +512,8 @@ def _answer(env, target, metric, main: _Result, base: dict, alts: list[_Result],
         text = _text(target, main, a, cores)
     alternatives = [_alt(r, base, metric) for r in alts]
     return CounterfactualAnswer(target, metric, main.status, a.cost, a.lower_bound, a.changes, a.state,
-                                list(cores), alternatives, text, main.reason, [], stats.to_json())
+                                list(cores), alternatives, text, main.reason, [], stats.to_json(),
+                                a.cost_exact, a.lower_bound_exact)
 
 
 def _text(target, main: _Result, a: Alternative, cores) -> str:

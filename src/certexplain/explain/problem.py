@@ -13,12 +13,19 @@ from ..solve import SAT, UNKNOWN, UNSAT, Deadline, Session
 from .cores import reads, requirements
 
 TOL_ABS, TOL_REL = Fraction(1, 10 ** 6), Fraction(1, 10 ** 4)
+LINEAR_ABS, LINEAR_REL = Fraction(1, 10 ** 12), Fraction(1, 10 ** 9)
 DEFAULT_TIMEOUT = 5.0
 
 
 def tolerance(cost) -> Fraction:
-    """How far above the proved lower bound an `optimal` cost may be."""
+    """How far above the proved lower bound a nonlinear `optimal` cost may be."""
     return TOL_ABS + TOL_REL * abs(Fraction(cost))
+
+
+def linear_tolerance(cost) -> Fraction:
+    """How far above the proved lower bound a linear `optimal` cost may be (exact
+    arithmetic decides linear questions quickly: 1e-9 relative)."""
+    return LINEAR_ABS + LINEAR_REL * abs(Fraction(cost))
 
 
 def is_linear(root: Node, free: set[str]) -> bool:
@@ -57,6 +64,7 @@ class Problem:
         body = conj([low.holds(c) for c in self.requirements])
         self.formula = self.fix(body, {v: state[v] for v in self.pinned})
         self.linear = metric != "l2" and is_linear(self.formula, set(self.free))
+        self.tolerance = linear_tolerance if self.linear else tolerance
 
     def fix(self, node: Node, values: dict) -> Node:
         """node with the given variables replaced by values, folded."""
