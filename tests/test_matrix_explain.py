@@ -4,6 +4,7 @@ reference controller (a counterfactual's state is re-decided by the reference; `
 only where a grid search of the actionable variables finds no state)."""
 from __future__ import annotations
 
+import math
 import random
 
 import pytest
@@ -48,9 +49,23 @@ def test_why_not(name):
             assert a["permitted"] == R.permits(fam(name), s, b)
 
 
+def _after_wait(f: R.Family, a: dict, target: str, exact: bool) -> bool:
+    """A change plus a wait (docs/explain.md, "Over time"): the reference controller, run
+    from a first tick with the changed readings held still, at ticks dt apart, permits the
+    target at `resume_at`."""
+    wait, resume = a["wait"], a["resume_at"]
+    n = max(1, math.ceil(wait / R.DT[1] - 1e-9))
+    times = [wait * i / n for i in range(n)] + [resume]
+    ds = R.run(f, [dict(a["state"], t=t) for t in times], exact=exact)
+    return all(ds[-1].status[c] == "holds" for c in f.requires[target])
+
+
 def _check_counterfactual(name: str, s: dict, target: str, a: dict, exact: bool = False) -> None:
     f = fam(name)
-    if a["status"] in ("optimal", "feasible"):
+    if a["status"] in ("optimal", "feasible") and f.time and a.get("wait") and a["changes"]:
+        assert not R.permits(f, a["state"], target, exact=exact), (s, target, a)   # not at once
+        assert _after_wait(f, a, target, exact), (s, target, a)
+    elif a["status"] in ("optimal", "feasible"):
         assert R.permits(f, a["state"], target, exact=exact), (s, target, a["state"])
         for k in R.SCALARS:
             if k not in R.ACTIONABLE:
@@ -73,7 +88,7 @@ def _counterfactuals(name: str, seed: int, n: int, **options) -> dict:
         for target in ("continue", "slow"):
             if R.permits(fam(name), s, target, exact=options.get("exact", False)):
                 continue
-            a = env.counterfactual(s, target, **{k: v for k, v in options.items() if k != "exact"}).to_json()
+            a = env.counterfactual(s, target, **options).to_json()
             _check_counterfactual(name, s, target, a, exact=options.get("exact", False))
             seen[a["status"]] = seen.get(a["status"], 0) + 1
     return seen
@@ -87,15 +102,15 @@ def test_counterfactual(name):
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
 def test_counterfactual_exact_answer_for_point_readings(name):
-    """Without --robust the answer is for exact readings: the reference deciding exactly permits it."""
+    """With --exact the answer is for exact readings: the reference deciding exactly permits it."""
     _counterfactuals(name, 23, 14, exact=True)
 
 
-@pytest.mark.xfail(strict=True, reason="counterfactual on a spec that declares uncertainty answers for exact readings "
-                   "by default: its state is one the robust controller does not permit the target in")
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
 def test_counterfactual_under_declared_uncertainty(name):
-    _counterfactuals(name, 23, 14)
+    """By default, on a spec that declares uncertainty, the answer is for the robust controller."""
+    seen = _counterfactuals(name, 23, 14)
+    assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
 
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
