@@ -46,3 +46,14 @@ def test_binding_member_is_the_one_with_the_smallest_margin(crew):
     assert nearest == "near"
     assert f.says == f"keep 1.5 m from everyone (near is {seps['near']:.1f} m away)"
     assert sorted(w.members["clearance"]) == ["far", "mid", "near"]
+
+
+def test_what_if_keeps_an_unusable_member_list(shipped):
+    """A member list that is a bad reading (more than max = 1 members) stays one in S': the
+    hypothetical state is not decided as if nobody were there."""
+    s = dict(CONSTRUCTION_BASE, crew=[{"id": "a", "x": 5.0, "y": 5.0}, {"id": "b", "x": 6.0, "y": 6.0}])
+    assert shipped.decide(s).behaviour == "stop"
+    a = shipped.what_if(s, {"human.x": 5.0}, target="continue")
+    assert a.decision.behaviour == "stop" and a.target_permitted is False
+    assert a.state["crew"] == s["crew"]
+    assert any(e.get("variable") == "crew" for e in a.decision.input_errors)

@@ -142,10 +142,9 @@ def test_what_if(name):
         assert a["target_permitted"] == R.permits(fam(name), dict(s, **changes), "continue"), (s, changes)
 
 
-@pytest.mark.xfail(strict=True, reason="what-if drops a member list that is a bad reading (more than max members): "
-                   "the hypothetical state is decided as if nobody were on the floor, not fail-safe")
 @pytest.mark.parametrize("name", ["collections", "all"])
 def test_what_if_keeps_a_bad_member_list(name):
+    """A member list that is a bad reading (more than max members) stays one in S': fail-safe."""
     for s, changes, a, r in _what_ifs(name, 24, 10, keep=lambda s: not crew_list_ok(s)):
         assert a["behaviour"] == r.behaviour, (s, changes, a["behaviour"], r.behaviour)
 

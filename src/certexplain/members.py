@@ -572,6 +572,12 @@ def what_if(env, state: dict, changes, target=None, *, request=None, **options):
     before = env.decide(state, request=request).behaviour
     new, diff = apply_changes(inst, slot_state(env, state), changes)
     new = listed(inst.spec, new)
+    for c in env.spec.collections:                # an unusable list stays so: fail-safe
+        if list_problem(env.spec, c, members(env.spec, state, c)):
+            if c in state:
+                new[c] = state[c]
+            else:
+                new.pop(c, None)
     d = env.decide(new, request=request)
     permitted, cf = judge(env, d, target, lambda: counterfactual(env, new, target, **options))
     return WhatIfAnswer(diff, before, d, target, permitted, cf, _text(diff, before, d, target, permitted, cf))
