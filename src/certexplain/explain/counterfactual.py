@@ -147,8 +147,9 @@ def recheck(env, ans: CounterfactualAnswer, target: str, *, exact: bool = False)
         return all(margins[c] >= 0 for c in reqs)
 
     if ans.state is not None and ans.status in ("optimal", "feasible") and not permits(ans.state):
+        how = "at its readings' central values" if exact else "over the boxes of its readings"
         why = (f"the state found does not permit {target} by the controller's own decision "
-               "(over the boxes of its readings); it is withdrawn")
+               f"({how}); it is withdrawn")
         ans.status, ans.state, ans.changes, ans.cost, ans.lower_bound = "unknown", None, {}, None, None
         ans.reason = "; ".join(x for x in (ans.reason, why) if x)
         ans.text = f"I could not decide how to reach {target}: {why}."
