@@ -143,3 +143,14 @@ def test_construction_step_back_over_the_box_closed_form(shipped):
     assert shipped.decide(alt.state).behaviour == "continue"
     e = shipped.counterfactual(s, "continue", exact=True)
     assert e.state["human.x"] == pytest.approx(math.sqrt(1.5 ** 2 - 0.3 ** 2), abs=1e-4)
+
+
+def test_recheck_withdraws_a_state_the_controller_does_not_permit(crawl):
+    """The guard every robust answer passes: the point answer (0.5 m) is not permitted by
+    the robust controller, so judged by it, it is withdrawn, never printed."""
+    from certexplain.explain.counterfactual import recheck
+    a = crawl.counterfactual(CLOSE, "crawl", exact=True)
+    assert recheck(crawl, a, "crawl", exact=True).status == "optimal"     # fine at the point
+    r = recheck(crawl, a, "crawl")
+    assert r.status == "unknown" and r.state is None and r.changes == {}
+    assert "withdrawn" in r.reason and "over the boxes" in r.reason
