@@ -170,3 +170,20 @@ class Replacement:
             os.unlink(self.tmp)
         except FileNotFoundError:
             pass
+
+
+def write_atomic(path: str | Path, text: str, *, what: str) -> Path:
+    """Write a whole text file atomically: a temporary file beside it, fsynced and renamed
+    over it. On any failure (a full disk, a signal) the old file stays as it was, or stays
+    absent, and no empty or partial file is left; OutputError names the file."""
+    target = target_of(path)
+    new = Replacement(target, what=what)
+    try:
+        new.file.write(text)
+    except OSError as e:
+        new.discard()
+        raise OutputError(f"{path}: cannot write the {what}: {_strerror(e)}") from None
+    except BaseException:
+        new.discard()
+        raise
+    return new.commit()

@@ -95,8 +95,11 @@ class TraceWriter:
                 except (TraceError, OSError, ValueError):
                     return False
                 return True
-            check_target(Path(path), what="trace", force=force, ours=ours)
-            return ParquetTraceWriter(path, envelope)
+            try:
+                check_target(Path(path), what="trace", force=force, ours=ours)
+            except OutputError as e:
+                raise TraceError(str(e)) from None
+            return ParquetTraceWriter(path, envelope, replace=bool(kwargs.get("replace")))
         return super().__new__(cls)
 
     def __init__(self, path: str | Path, envelope, *, replace: bool = False, force: bool = False):
@@ -177,8 +180,11 @@ class TraceWriter:
             line = self._encode(record(decision, t, sanitize=False))
         except (ValueError, TypeError):        # -inf margins (fail-safe), NaN, unusable readings
             line = self._encode(record(decision, t))
-        self._f.write(line + "\n")
-        self._f.flush()
+        try:
+            self._f.write(line + "\n")
+            self._f.flush()
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
 
     def fsync(self) -> None:
         os.fsync(self._f.fileno())

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..decision import Decision, margin_json
 from ..state import jsonable
+from ..outfile import OutputError, Replacement, WriterLock, check_target
 from ..trace import FORMAT, FORMATS, Trace, TraceError, header
 
 LAYOUT = "certexplain-parquet/2"
@@ -161,10 +162,14 @@ def _member_rows(ws, fields) -> list | object:
 class ParquetTraceWriter:
     """Writes decisions to a Parquet trace; same use as trace.TraceWriter (append, close).
 
-    An existing trace recorded under the same envelope is kept and appended to."""
+    It holds `<path>.lock` (one writer at a time, as for JSON Lines) and writes to a
+    temporary file beside the target, renamed over it by `close`; an error, an exception
+    or a signal in the `with` block discards it (the target stays as it was, or absent).
+    An existing trace recorded under the same envelope is kept and appended to, unless
+    `replace`."""
 
-    def __init__(self, path: str | Path, envelope, row_group: int = ROW_GROUP):
-        pa = _pa()
+    def __init__(self, path: str | Path, envelope, row_group: int = ROW_GROUP, *, replace: bool = False):
+        _pa()
         import pyarrow.parquet as pq
         self.path = Path(path)
         self.envelope = envelope
@@ -176,27 +181,37 @@ class ParquetTraceWriter:
                                                 if g.name != "id"])
                        for f in self.schema if f.name.startswith(MEMBERS)]
         self._cells = [(n, _CONVERT[k]) for n, k in memory_cells(envelope)]
-        self._cids = list(envelope.constraint_ids)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        existing = None
-        if self.path.exists() and self.path.stat().st_size > 0:
-            existing = open_parquet_trace(self.path)
-            if existing.header.get("format") != FORMAT:
-                raise TraceError(f"{self.path}: a {existing.header.get('format')} trace; this writer "
-                                 f"writes {FORMAT} records: write a new trace")
-            if existing.header.get("digest") != envelope.digest:
-                raise TraceError(f"{self.path}: recorded under envelope digest "
-                                 f"{str(existing.header.get('digest', '?'))[:12]}, not "
-                                 f"{envelope.digest[:12]}; write a new trace")
+        self._w = self._new = self._lock = None
         try:
-            self._w = pq.ParquetWriter(self._tmp, self.schema, **write_options(self.schema))
+            target = check_target(self.path, what="trace", force=True)
+            self._lock = WriterLock(target, "trace")
+            Replacement.sweep(target)
+            existing = None
+            if not replace and target.exists() and target.stat().st_size > 0:
+                existing = open_parquet_trace(target)
+                if existing.header.get("format") != FORMAT:
+                    raise TraceError(f"{self.path}: a {existing.header.get('format')} trace; this writer "
+                                     f"writes {FORMAT} records: write a new trace")
+                if existing.header.get("digest") != envelope.digest:
+                    raise TraceError(f"{self.path}: recorded under envelope digest "
+                                     f"{str(existing.header.get('digest', '?'))[:12]}, not "
+                                     f"{envelope.digest[:12]}; write a new trace")
+            self._new = Replacement(target, what="trace", binary=True, suffix=".parquet")
+            self._w = pq.ParquetWriter(str(self._new.tmp), self.schema, **write_options(self.schema))
+            if existing is not None:
+                f = existing.file()
+                for i in range(f.num_row_groups):
+                    self._w.write_table(f.read_row_group(i).cast(self.schema))
+        except OutputError as e:
+            self.discard()
+            raise TraceError(str(e)) from None
         except OSError as e:
-            raise TraceError(f"{self.path}: cannot write the trace: {e}") from None
-        if existing is not None:
-            f = existing.file()
-            for i in range(f.num_row_groups):
-                self._w.write_table(f.read_row_group(i).cast(self.schema))
-        self._pa = pa
+            self.discard()
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
+        except BaseException:
+            self.discard()
+            raise
+        self._pa = _pa()
         self._reset()
 
     def _reset(self) -> None:
@@ -265,31 +280,55 @@ class ParquetTraceWriter:
                 arrays.append(pa.array(vals, type=pa.string()).dictionary_encode())
             else:
                 arrays.append(pa.array(vals, type=f.type))
-        self._w.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+        try:
+            self._w.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
         self._reset()
 
     def fsync(self) -> None:
         """Parquet has no durable partial state; the file is complete once closed."""
 
     def close(self) -> None:
+        """Finish the trace: the row groups' footer, then the rename over the target."""
         if self._w is None:
             return
         try:
             self.flush()
             self._w.close()
-            os.replace(self._tmp, self.path)
-        except OSError as e:
-            raise TraceError(f"{self.path}: cannot write the trace: {e}") from None
-        finally:
             self._w = None
-            if self._tmp.exists():
-                self._tmp.unlink()
+            self._new.commit()
+            self._new = None
+        except OutputError as e:
+            raise TraceError(str(e)) from None
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        """Abandon the new trace (the target stays as it was)."""
+        if self._w is not None:
+            try:
+                self._w.close()
+            except Exception:
+                pass
+            self._w = None
+        if self._new is not None:
+            self._new.discard()
+            self._new = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, kind, *exc):
+        if kind is None:
+            self.close()
+        else:
+            self.discard()
 
 
 def write_options(schema) -> dict:

@@ -39,9 +39,27 @@ class IngestResult:
                 "unreadable": self.unreadable}
 
 
+MAX_TICKS = 10_000_000          # ticks one ingest writes (about 11.5 days at 10 Hz)
+MAX_GAP = 3600.0                # seconds without any mapped message that ingest fills
+
+
 def tick_count(start: int, end: int, rate: float) -> int:
     """How many ticks from the first message (tick 0) to the last."""
     return int((end - start) / 1e9 * rate + 1e-9) + 1
+
+
+def check_span(bag, start: int, end: int, rate: float) -> int:
+    """The tick count, or IngestError beyond MAX_TICKS (before anything is written)."""
+    span = (end - start) / 1e9
+    if span * rate >= MAX_TICKS:
+        raise IngestError(f"{bag}: {span:.6g} s of messages at {rate:g} Hz would be "
+                          f"{span * rate:.3g} ticks, more than ingest writes ({MAX_TICKS:,}); "
+                          "ingest a shorter part of the bag, or a lower rate")
+    return tick_count(start, end, rate)
+
+
+class IngestError(TraceError):
+    """A bag ingest refuses (beyond its limits); nothing is written."""
 
 
 def tick_time(start: int, k: int, rate: float) -> tuple[float, int]:
@@ -65,12 +83,16 @@ def why_missing(topic: str, held, tick_ns: int, max_age: float) -> str | None:
 def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestResult:
     """Read `bag`, decide every tick under `env`, write the trace to `trace` (a new file)."""
     trace = Path(trace)
-    if trace.exists():
-        raise TraceError(f"{trace}: exists already; ingest writes a new trace (remove it or "
-                         "choose another name)")
+
+    def exists() -> None:
+        if trace.exists() or trace.is_symlink():
+            raise TraceError(f"{trace}: exists already; ingest writes a new trace (remove it or "
+                             "choose another name)")
+    exists()
     rate = mapping.rate
+    gap = round(MAX_GAP * 1e9)
     with open_bag(bag, mapping, env.spec) as b:
-        n = tick_count(b.start, b.end, rate)
+        n = check_span(bag, b.start, b.end, rate)
         slots = [(i, j, s.var, t.name, s.max_age, round(s.max_age * 1e9))
                  for i, t in enumerate(b.topics) for j, s in enumerate(t.sources)]
         stale = {slot[2]: 0 for slot in slots}
@@ -81,7 +103,9 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
         decide = env.controller().step if timed else env.decide
         k = 0
         t, tick_ns = tick_time(b.start, 0, rate)
-        with TraceWriter(trace, env) as w:
+        previous = b.start
+        with TraceWriter(trace, env, replace=True) as w:
+            exists()                                # another ingest finished meanwhile
 
             def emit() -> None:
                 state = dict(consts)
@@ -112,6 +136,12 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
                 counts[d.behaviour] += 1
 
             for slot, stamp, values in b.stream():
+                if stamp - previous > gap:
+                    raise IngestError(f"{bag}: no message for {(stamp - previous) / 1e9:.6g} s before "
+                                      f"t = {(stamp - b.start) / 1e9:.6g} s, more than the longest gap "
+                                      f"ingest fills ({MAX_GAP:g} s): a stray message, or two "
+                                      "recordings in one bag; ingest them apart")
+                previous = stamp
                 while stamp > tick_ns and k < n:   # every message up to the tick is in
                     emit()
                     k += 1

@@ -25,6 +25,8 @@ from .errors import MappingError
 
 FIELD_PATH = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])?)*$")
 INGEST_KEYS = {"rate", "max_age", "map", "constant"}
+MIN_RATE, MAX_RATE = 0.001, 10_000.0     # ticks per second
+MAX_AGE = 86_400.0                       # seconds (a day)
 SOURCE_KEYS = {"topic", "field", "max_age"}
 
 
@@ -115,8 +117,8 @@ def load_mapping(path: str | Path, spec) -> Mapping:
         if k not in INGEST_KEYS:
             raise MappingError(f"{at('ingest', k)}: [ingest] has no key {k!r} "
                                f"(keys: {', '.join(sorted(INGEST_KEYS))})")
-    rate = _positive(ingest, "rate", "ticks per second", at)
-    max_age = _positive(ingest, "max_age", "seconds", at)
+    rate = _positive(ingest, "rate", "ticks per second", at, MIN_RATE, MAX_RATE)
+    max_age = _positive(ingest, "max_age", "seconds", at, 0, MAX_AGE)
     mapping = Mapping(path, rate, max_age)
 
     table = ingest.get("map", {})
@@ -141,6 +143,8 @@ def load_mapping(path: str | Path, spec) -> Mapping:
         age = entry.get("max_age", max_age)
         if isinstance(age, bool) or not isinstance(age, (int, float)) or not math.isfinite(age) or age <= 0:
             raise MappingError(f"{where}: {var!r}: max_age must be a positive number of seconds, got {age!r}")
+        if age > MAX_AGE:
+            raise MappingError(f"{where}: {var!r}: max_age must be at most {MAX_AGE:g} seconds, got {age!r}")
         mapping.sources[var] = Source(var, topic, fpath, where, float(age))
 
     consts = ingest.get("constant", {})
@@ -159,12 +163,16 @@ def load_mapping(path: str | Path, spec) -> Mapping:
     return mapping
 
 
-def _positive(table: dict, key: str, unit: str, at) -> float:
+def _positive(table: dict, key: str, unit: str, at, low: float, high: float) -> float:
+    """A positive number in [low, high] (low exclusive when 0)."""
     v = table.get(key)
     if v is None:
         raise MappingError(f"{at('ingest')}: [ingest] needs {key} = <{unit}>")
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
         raise MappingError(f"{at('ingest', key)}: {key} must be a positive number of {unit}, got {v!r}")
+    if not low <= v <= high:
+        raise MappingError(f"{at('ingest', key)}: {key} must be between {low:g} and {high:g} "
+                           f"{unit}, got {v!r}")
     return float(v)
 
 

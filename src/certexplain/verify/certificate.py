@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import CertexplainError
+from ..outfile import write_atomic
 from .prove import PROVED, REFUTED, ProveReport, combine, obligations
 from .solvers import cvc5_version, run as run_solvers, z3_version
 
@@ -47,7 +48,10 @@ def project_root(start: Path) -> Path:
 def write(report: ProveReport, spec_file: str, out: str | Path = "proofs") -> Path:
     """Write the certificates of a prove report to out/<envelope-id>/; returns that directory."""
     d = Path(out) / report.envelope
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise CertexplainError(f"{d}: cannot write the certificates: {e.strerror or e}") from None
     old = d / INDEX
     if old.exists():                       # remove obligation files a previous run wrote
         try:
@@ -63,7 +67,7 @@ def write(report: ProveReport, spec_file: str, out: str | Path = "proofs") -> Pa
         if o.obligation.kind == "robust":        # over boxes: re-run by every prove (robust_prove)
             continue
         name = file_name(o.obligation.id)
-        (d / name).write_text(o.obligation.smt2, encoding="utf-8")
+        write_atomic(d / name, o.obligation.smt2, what="certificate")
         o.certificate = str(d / name)
         entries.append({"id": o.obligation.id, "kind": o.obligation.kind,
                         "claim": o.obligation.claim, "status": o.status, "file": name,
@@ -78,7 +82,7 @@ def write(report: ProveReport, spec_file: str, out: str | Path = "proofs") -> Pa
              "spec_from_here": os.path.relpath(Path(spec_file).resolve(), d.resolve())
              .replace(os.sep, "/"),
              "solvers": report.solvers, "obligations": entries}
-    (d / INDEX).write_text(json.dumps(index, indent=2, default=str) + "\n", encoding="utf-8")
+    write_atomic(d / INDEX, json.dumps(index, indent=2, default=str) + "\n", what="certificate index")
     report.directory = str(d)
     return d
 
