@@ -22,7 +22,7 @@ class Topic:
     read: object                     # raw bytes -> tuple of values
     connections: list
     messages: int = 0
-    unreadable: int = 0
+    unreadable: int = 0              # could not be read, or declared by the bag and lost
 
 
 @dataclass
@@ -64,6 +64,11 @@ class Bag:
             raise
         except Exception as e:                   # rosbags' own errors mid-file: unreadable bag
             raise BagError(f"{self.path}: cannot read the bag: {_say(e)}") from None
+        else:                                    # messages the bag declares but did not give
+            for i, t in enumerate(self.topics):
+                declared = sum(getattr(c, "msgcount", 0) or 0 for c in t.connections)
+                if declared > seen[i]:
+                    bad[i] += declared - seen[i]
         finally:
             for t, n, u in zip(self.topics, seen, bad):
                 t.messages += n

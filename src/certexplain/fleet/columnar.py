@@ -24,6 +24,7 @@ import json
 import math
 import os
 from bisect import bisect_right
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,8 @@ import numpy as np
 from ..decision import Decision, margin_json
 from ..state import jsonable
 from ..outfile import OutputError, Replacement, WriterLock, check_target
-from ..trace import FORMAT, FORMATS, Trace, TraceError, header
+from ..errors import CertexplainError
+from ..trace import FORMAT, FORMATS, Trace, TraceError, header, record_problem
 
 LAYOUT = "certexplain-parquet/2"
 META = b"certexplain"
@@ -340,6 +342,37 @@ def write_options(schema) -> dict:
             "write_statistics": ["t"]}
 
 
+@contextmanager
+def reading(path):
+    """Turn pyarrow's errors on a damaged file (bit flips, truncation) into a TraceError
+    naming the file."""
+    try:
+        yield
+    except CertexplainError:
+        raise
+    except (OSError, ValueError, TypeError, KeyError, IndexError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise TraceError(f"{path}: a corrupt Parquet trace (cannot read it: {first[:200]})") from None
+
+
+REQUIRED = ("t", "request", "candidate", "behaviour", "active", "binding")
+
+
+def check_times(path, t) -> None:
+    """The JSON Lines reader's rule for `t`: finite numbers, in time order (TraceError
+    naming the file and the row)."""
+    bad = ~np.isfinite(t)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise TraceError(f"{path}: row {i}: not a decision record: 't' must be a finite number "
+                         f"of seconds, got {float(t[i])!r}")
+    back = np.flatnonzero(t[1:] < t[:-1])
+    if len(back):
+        i = int(back[0]) + 1
+        raise TraceError(f"{path}: row {i}: record at t = {t[i]:g} follows one at t = {t[i - 1]:g}: "
+                         "records must be in time order")
+
+
 class ParquetTrace:
     """A Parquet trace opened for reading: the interface of trace.Trace (iteration in time
     order, at(t), last()), records exactly as JSON Lines records, plus columnar access."""
@@ -358,8 +391,41 @@ class ParquetTrace:
     def file(self):
         if self._file is None:
             import pyarrow.parquet as pq
-            self._file = pq.ParquetFile(self.path)
+            with reading(self.path):
+                self._file = pq.ParquetFile(self.path)
         return self._file
+
+    def validate(self) -> None:
+        """The columns every record needs, and `t` as the JSON Lines reader checks it."""
+        pa = _pa()
+        f = self.file()
+        names = f.schema_arrow.names
+        missing = [c for c in REQUIRED if c not in names]
+        if missing:
+            raise TraceError(f"{self.path}: not a decision trace: no {missing[0]!r} column")
+        typ = f.schema_arrow.field("t").type
+        if not (pa.types.is_floating(typ) or pa.types.is_integer(typ)):
+            raise TraceError(f"{self.path}: not a decision record: 't' must be a finite number of "
+                             f"seconds, but the column holds {typ}")
+        with reading(self.path):
+            col = f.read(columns=["t"]).column("t")
+        if col.null_count:
+            i = int(np.flatnonzero(~col.is_valid().to_numpy(zero_copy_only=False))[0])
+            raise TraceError(f"{self.path}: row {i}: not a decision record: 't' must be a finite "
+                             "number of seconds, got null")
+        t = col.to_numpy().astype(float)
+        check_times(self.path, t)
+        self._t = t
+
+    def _records(self, table, first: int) -> list[dict]:
+        """Rows as records, each shape-checked as the JSON Lines reader checks a line."""
+        with reading(self.path):
+            recs = records_of(table)
+        for k, rec in enumerate(recs):
+            problem = record_problem(rec)
+            if problem:
+                raise TraceError(f"{self.path}: row {first + k}: not a decision record: {problem}")
+        return recs
 
     @property
     def variables(self) -> dict[str, str]:
@@ -370,15 +436,19 @@ class ParquetTrace:
 
     def __iter__(self):
         f = self.file()
+        first = 0
         for i in range(f.num_row_groups):
-            yield from records_of(f.read_row_group(i))
+            with reading(self.path):
+                table = f.read_row_group(i)
+            yield from self._records(table, first)
+            first += table.num_rows
 
     def records(self) -> list[dict]:
         return list(self)
 
     def times(self) -> np.ndarray:
         if self._t is None:
-            self._t = self.file().read(columns=["t"]).column("t").to_numpy()
+            self.validate()
         return self._t
 
     def _row(self, i: int) -> dict:
@@ -387,7 +457,9 @@ class ParquetTrace:
         for g in range(f.num_row_groups):
             n = f.metadata.row_group(g).num_rows
             if i < start + n:
-                rec = records_of(f.read_row_group(g).slice(i - start, 1))[0]
+                with reading(self.path):
+                    table = f.read_row_group(g).slice(i - start, 1)
+                rec = self._records(table, i)[0]
                 if "memory" not in rec and self._memoryless_layout():
                     rec["memory"] = self._memories()[i]
                     rec["state"].setdefault("t", rec["t"])
@@ -435,7 +507,8 @@ class ParquetTrace:
     def latest_with(self, behaviour: str, t: float, limit: int | None = None) -> dict | None:
         """The latest record at or before t whose decision was `behaviour` (the whole
         column is searched at once, so `limit` needs no use here)."""
-        table = self.file().read(columns=["t", "behaviour"])
+        with reading(self.path):
+            table = self.file().read(columns=["t", "behaviour"])
         ts = table.column("t").to_numpy()
         b = table.column("behaviour").combine_chunks()
         words = b.dictionary.to_pylist() if hasattr(b, "dictionary") else None
@@ -508,4 +581,6 @@ def open_parquet_trace(path: str | Path, envelope=None) -> ParquetTrace:
                          f"{h.get('version')} (digest {str(h.get('digest'))[:12]}), but the loaded "
                          f"envelope {envelope.id!r} {envelope.version} has digest "
                          f"{envelope.digest[:12]}: explanations would not be grounded in the P it ran under")
-    return ParquetTrace(path, h, meta, envelope)
+    tr = ParquetTrace(path, h, meta, envelope)
+    tr.validate()
+    return tr

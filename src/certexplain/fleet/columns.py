@@ -167,6 +167,12 @@ def read_slice(s: Slice, spec) -> Columns:
 
 
 def _parquet(s: Slice, spec) -> Columns:
+    from .columnar import reading
+    with reading(s.path):
+        return _parquet_columns(s, spec)
+
+
+def _parquet_columns(s: Slice, spec) -> Columns:
     import pyarrow.parquet as pq
     from .columnar import MEMBERS, STATE, read_meta
     meta = read_meta(Path(s.path))
