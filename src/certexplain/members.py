@@ -104,7 +104,7 @@ def _from_flat(spec, cname: str, items, flat: dict, source: str) -> list:
         raise StateError(f"{source}: {cname} is given twice: as a member list and as flat keys "
                          f"({items[0][2]})")
     refs = [ref for ref, _, _ in items]
-    digits = [r.isdigit() for r in refs]
+    digits = [r.isascii() and r.isdigit() for r in refs]        # '²' is a digit to isdigit()
     if any(digits) and not all(digits):
         raise StateError(f"{source}: {cname} members are named both by position and by id "
                          f"({items[0][2]}); use one or the other")
@@ -113,11 +113,11 @@ def _from_flat(spec, cname: str, items, flat: dict, source: str) -> list:
             raise StateError(f"{source}: {shorten_key(k)} names no field of {cname}'s members "
                              f"(fields: {', '.join(coll.fields)})")
     if all(digits):
-        n = max(int(r) for r in refs) + 1
-        n = min(n, coll.max + 1)              # beyond max: too many members (fail-safe)
+        cap = coll.max + 1                    # beyond max: too many members (fail-safe)
+        index = [_position(r, cap) for r in refs]
+        n = min(max(index) + 1, cap)
         out: list[dict] = [{} for _ in range(n)]
-        for ref, f, k in items:
-            i = int(ref)
+        for i, (_, f, k) in zip(index, items):
             if i < n:
                 out[i][f] = flat[k]
         return out
@@ -125,6 +125,13 @@ def _from_flat(spec, cname: str, items, flat: dict, source: str) -> list:
     for ref, f, k in items:
         by_id.setdefault(ref, {"id": ref})[f] = flat[k]
     return list(by_id.values())
+
+
+def _position(ref: str, cap: int) -> int:
+    """A flat key's member position (ASCII digits), at most `cap` (a longer index, even
+    one of 5,000 digits, is just beyond the list: too many members)."""
+    ref = ref.lstrip("0") or "0"
+    return int(ref) if len(ref) <= len(str(cap)) else cap
 
 
 def shorten_key(k: str) -> str:

@@ -153,7 +153,8 @@ def _bmc_ticks(model) -> int:
     import math
     params = {p.name: p.value for p in model.spec.parameters.values()}
     longest = max([v or 0.0 for op in model.operators for _, v in durations(op.node, params)], default=0.0)
-    return max(2, min(BMC_TICKS, math.ceil(longest / model.dt[0]) + 2))
+    ratio = longest / model.dt[0]            # inf for a dt as small as 5e-324
+    return max(2, math.ceil(ratio) + 2 if ratio < BMC_TICKS else BMC_TICKS)
 
 
 def _never_resumed(model, env, timeout_ms: int, blocked=frozenset()) -> list[Finding]:
