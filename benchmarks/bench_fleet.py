@@ -12,9 +12,11 @@
    with rosbags; target: >= 100,000 messages/s.
 4. replay on a Dask LocalCluster of 1, 2 and 4 worker processes: the same answer as the local
    run, and the time it takes beside it.
+5. replay under a spec with memory (one controller stepped through each recording) beside
+   the batch path of a memoryless spec, from Parquet and JSON Lines.
 
 The traces are generated once per --data directory (a random walk of the construction site,
-decided tick by tick and written by the ordinary trace writers) and reused on later runs.
+stepped through one controller and written by the ordinary trace writers) and reused on later runs.
 The machine is shared: the load average at the start is printed with the figures."""
 from __future__ import annotations
 
@@ -67,7 +69,7 @@ def site(n: int, seed: int) -> list[dict]:
 
 def fleet(env, d: Path, ticks: int, traces: int) -> tuple[list[str], list[str]]:
     """The fleet's traces in both formats (generated once per data directory)."""
-    stamp = d / f"fleet-{ticks}-{traces}-{env.digest[:12]}.done"
+    stamp = d / f"fleet-{ticks}-{traces}-{env.digest[:12]}-stepped.done"
     jl = [str(d / f"robot{k}.jsonl") for k in range(traces)]
     pq = [str(d / f"robot{k}.parquet") for k in range(traces)]
     if stamp.exists():
@@ -78,7 +80,8 @@ def fleet(env, d: Path, ticks: int, traces: int) -> tuple[list[str], list[str]]:
         for p in (jl[k], pq[k]):
             if os.path.exists(p):
                 os.remove(p)
-        decisions = [env.decide(s, request="manual_follow" if i % 1000 < 30 else None)
+        ctl = env.controller()                   # as the robot records: one controller stepped
+        decisions = [ctl.step({**s, "t": round(i * 0.1, 9)}, request="manual_follow" if i % 1000 < 30 else None)
                      for i, s in enumerate(site(per, k))]
         for p in (jl[k], pq[k]):
             with TraceWriter(p, env) as w:
@@ -160,6 +163,22 @@ def bench_replay(env2, jl, pq, ticks):
     print(f"  {r_pq.ticks:,} ticks, {len(r_pq.changes):,} decisions change; "
           f"the three answers identical: {same}")
     return r_pq
+
+
+def bench_memory(env, env2, jl, pq, ticks):
+    """Replay under a spec with memory (one controller stepped a recording) beside the batch
+    path (a memoryless spec), both formats; the recording spec replayed changes nothing."""
+    print("\n5. replay with memory (specs/construction.toml: one controller stepped through each "
+          "trace, traces side by side) beside the batch path (construction-v2, no memory)")
+    t_pm, r_pm = timed(lambda: replay(env, pq), 1)
+    t_jm, r_jm = timed(lambda: replay(env, jl), 1)
+    t_pb, r_pb = timed(lambda: replay(env2, pq), 1)
+    print(row("Parquet, with memory: controller steps", r_pm.ticks, t_pm))
+    print(row("JSON Lines, with memory: controller steps", r_jm.ticks, t_jm))
+    print(row("Parquet, no memory: decide_batch", r_pb.ticks, t_pb, r_pm.ticks / t_pm[0]))
+    print(f"  replayed under the spec that recorded them: {len(r_pm.changes)} "
+          f"and {len(r_jm.changes)} decisions change (0 expected); answers identical: "
+          f"{stems(r_pm.to_json()) == stems(r_jm.to_json())}")
 
 
 def bench_size(jl, pq, ticks):
@@ -245,13 +264,17 @@ def baseline_ingest(env, bag: Path, mapping, out: Path) -> int:
                 obj = getattr(obj, part)
             vals.append(obj)
         held[var] = vals
+    ctl = env.controller()                           # one controller stepped, as ingest does
+    timed_ = getattr(env, "temporal", None) is not None
     with TraceWriter(out, env) as w:
         for k, tk in enumerate(t.tolist()):
             state = dict(mapping.constants)
             for var, vals in held.items():
                 if vals[k] is not None:
                     state[var] = vals[k]
-            w.append(env.decide(state), tk)
+            if timed_:
+                state["t"] = tk
+            w.append(ctl.step(state), tk)
     return n
 
 
@@ -325,6 +348,7 @@ def main() -> None:
         jl, pq = fleet(env, d, args.ticks, args.traces)
         local = bench_replay(env2, jl, pq, args.ticks)
         bench_size(jl, pq, args.ticks)
+        bench_memory(env, env2, jl, pq, args.ticks)
         bench_ingest(env, d, args.bag_seconds)
         if not args.no_dask:
             bench_dask(env2, spec2, pq, local)
