@@ -111,7 +111,9 @@ def naive_replay(env, paths: list[str], limit: int) -> tuple[int, int]:
             f.readline()
             for line in f:
                 rec = json.loads(line)
-                if env.decide(rec["state"], request=rec["request"]).behaviour != rec["behaviour"]:
+                state = rec["state"]
+                state.pop("t", None)                 # the memoryless spec reads no time
+                if env.decide(state, request=rec["request"]).behaviour != rec["behaviour"]:
                     changed += 1
                 n += 1
                 if n >= limit:

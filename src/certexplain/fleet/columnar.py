@@ -545,7 +545,8 @@ def records_of(table) -> list[dict]:
         if errs is not None and errs[i]:
             rec["input_errors"] = json.loads(errs[i])
         if mem is not None and mem[i] is not None:
-            rec["memory"] = {k: jsonable(x) for k, x in mem[i].items()}
+            rec["memory"] = {k: x if x.__class__ is not float or math.isfinite(x) else jsonable(x)
+                             for k, x in mem[i].items()}
         out.append(rec)
     return out
 

@@ -176,7 +176,7 @@ def _parquet_columns(s: Slice, spec) -> Columns:
     import pyarrow.parquet as pq
     from .columnar import MEMBERS, STATE, read_meta
     meta = read_meta(Path(s.path))
-    recorded_vars = set(meta.get("variables", {})) | set(meta.get("collections", {}))
+    recorded_vars = set(meta.get("variables", {}))
     f = pq.ParquetFile(s.path)
     names = set(f.schema_arrow.names)
     colls = [c for c in live_collections(spec) if MEMBERS + c in names]
@@ -206,6 +206,12 @@ def _parquet_columns(s: Slice, spec) -> Columns:
     out = cols.finish(table.column("t").to_numpy(), reqs, code, *_codes(table.column("behaviour")))
     if lists:
         out.members, out.exact = member_columns(spec, lists)
+    foreign = [c for c in meta.get("collections", {}) if c not in live_collections(spec) and MEMBERS + c in names]
+    if foreign:                      # a collection SPEC lacks is ignored where a tick lists members
+        listed = f.read_row_groups(list(range(s.start, s.stop)), columns=[MEMBERS + c for c in foreign],
+                                   use_threads=False) if s.stop > s.start else None
+        recorded_vars |= {c for c in foreign if listed is not None
+                          and listed.column(MEMBERS + c).null_count < listed.num_rows}
     out.ignored = {v for v in recorded_vars if not kept_key(spec, v)}
 
     def state_of(i: int) -> dict:

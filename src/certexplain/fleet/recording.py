@@ -9,13 +9,14 @@ whose clock had started begins a new recording, and the controller is reset ther
 record's state without its own `t` is read at the record's time."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 
 from ..errors import StateError
 from ..state import flatten
-from ..trace import open_trace
+from ..trace import TraceError, open_trace
 from .columns import Slice, kept_key
 from .errors import ReplayError
 
@@ -26,6 +27,50 @@ def restarts(prev: dict | None, rec: dict) -> bool:
     b = rec.get("memory")
     return (a.__class__ is dict and b.__class__ is dict
             and a.get("clock.started") is True and b.get("clock.started") is False)
+
+
+def ticks(trace):
+    """The records a replay reads (t, state, request, behaviour, and the memory's clock for
+    restarts): every record of a JSON Lines trace, shape-checked; of a Parquet trace only
+    those columns, read a row group at a time."""
+    from .columnar import ParquetTrace
+    if not isinstance(trace, ParquetTrace):
+        yield from trace
+        return
+    from .columnar import MEMBERS, MEMORY, STATE, reading
+    f = trace.file()
+    names = f.schema_arrow.names
+    svars = [n for n in names if n.startswith(STATE)]
+    lists = [n for n in names if n.startswith(MEMBERS)]
+    clock = MEMORY in names and "clock.started" in [x.name for x in f.schema_arrow.field(MEMORY).type]
+    want = ["t", "request", "behaviour"] + svars + lists + \
+        [n for n in ("state_other",) if n in names] + ([MEMORY] if clock else [])
+    row = 0
+    for g in range(f.num_row_groups):
+        with reading(trace.path):
+            table = f.read_row_group(g, columns=want)
+            cols = {n: table.column(n).to_pylist() for n in want if n != MEMORY}
+            started = (table.column(MEMORY).combine_chunks().field("clock.started").to_pylist()
+                       if clock else None)
+        keys = [(n[len(STATE):], cols[n]) for n in svars]
+        members = [(n[len(MEMBERS):], cols[n]) for n in lists]
+        other = cols.get("state_other")
+        for i, t in enumerate(cols["t"]):
+            state = {k: c[i] for k, c in keys if c[i] is not None}
+            for cname, c in members:
+                if c[i] is not None:
+                    state[cname] = [{k: x for k, x in m.items() if x is not None} for m in c[i]]
+            if other is not None and other[i]:
+                state.update(json.loads(other[i]))
+            b = cols["behaviour"][i]
+            if b.__class__ is not str:
+                raise TraceError(f"{trace.path}: row {row + i}: not a decision record: 'behaviour' "
+                                 "must be a behaviour name")
+            rec = {"t": t, "state": state, "request": cols["request"][i], "behaviour": b}
+            if started is not None and started[i] is not None:
+                rec["memory"] = {"clock.started": started[i]}
+            yield rec
+        row += table.num_rows
 
 
 def replay_recording(env, s: Slice, explain: int = 0):
@@ -42,7 +87,7 @@ def replay_recording(env, s: Slice, explain: int = 0):
     trace = open_trace(s.path)
     prev = None
     row = -1
-    for row, rec in enumerate(trace):
+    for row, rec in enumerate(ticks(trace)):
         if restarts(prev, rec):
             ctl.reset()
         prev = rec
