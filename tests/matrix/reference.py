@@ -277,6 +277,8 @@ class Stepper:
     memory: Memory = field(default_factory=Memory)
 
     def time_ok(self, t) -> bool:
+        """A usable time: a finite number, after the last tick by an interval inside [time] dt
+        (a relative jitter of 1e-6 allowed); any finite t at the first tick."""
         if not _number(t):
             return False
         if not self.memory.started:
@@ -284,13 +286,29 @@ class Stepper:
         gap = Fraction(t) - self.memory.last_t
         return gap > 0 and Fraction(DT[0]) * (1 - Fraction(1, 10**6)) <= gap <= Fraction(DT[1]) * (1 + Fraction(1, 10**6))
 
+    def _bad_time(self, st: dict, t) -> None:
+        """An unusable time: what reads memory is violated, a held_for run is broken, and the
+        tick counts as one where a within's condition could have held; a t that does not
+        increase does not move the clock."""
+        m = self.memory
+        moves = _number(t) and (not m.started or Fraction(t) > m.last_t)
+        st["settled"] = st["dock_quiet"] = "bad"
+        m.run_start, m.last_c = None, "U"
+        if moves:
+            m.started, m.last_t = True, Fraction(t)
+        if m.started:
+            m.dock_unknown = m.last_t
+
     def step(self, state: dict, request: str | None = None) -> RefDecision:
         st, _ = instant(self.family, state, self.exact)
         t = state.get("t")
         if self.family.time:
             m = self.memory
             if not self.time_ok(t):
-                raise ValueError("the reference steps valid times only")
+                self._bad_time(st, t)
+                d = choose(self.family, st, request)
+                d.t = t
+                return d
             now = Fraction(t)
             c = tri(st["visibility"])
             if c == "T":
