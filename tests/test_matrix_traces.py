@@ -1,0 +1,125 @@
+"""The feature x command matrix, traces: simulate, replay, ask and plot on each family of
+tests/matrix/, with a scenario per family (tests/matrix/scenario.py). The trace's recorded
+decisions are the hand-written reference controller's, stepped over the recorded states."""
+from __future__ import annotations
+
+import json
+import re
+from fractions import Fraction
+
+import pytest
+
+from matrix import gen
+from matrix import reference as R
+from matrix.harness import cli, write_state
+from matrix.scenario import scenario_toml
+
+FAMILIES = R.FAMILIES
+
+
+def fam(name: str) -> R.Family:
+    return R.FAMILY[name]
+
+
+@pytest.fixture(scope="module")
+def traces(tmp_path_factory):
+    """simulate of every family's scenario, once: {family: (simulate's JSON, trace path, records)}."""
+    out = {}
+    for name in FAMILIES:
+        d = tmp_path_factory.mktemp(f"trace-{name}")
+        scn = d / "scenario.toml"
+        scn.write_text(scenario_toml(fam(name)))
+        trace = d / "run.jsonl"
+        _, sim, _ = cli("simulate", fam(name).spec, scn, "--trace", trace, "--json")
+        lines = [json.loads(x) for x in trace.read_text().splitlines()]
+        out[name] = (sim, trace, [r for r in lines if "state" in r])
+    return out
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_simulate_records_the_reference_run(name, traces):
+    sim, _, records = traces[name]
+    assert sim["ticks"] == len(records) == 57
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records], [r["request"] for r in records])
+    for r, d in zip(records, ref):
+        assert (r["behaviour"], r["binding"], r["active"]) == (d.behaviour, d.binding, d.active), (r["t"], r["state"], d.status)
+    assert len(set(d.behaviour for d in ref)) >= 3
+    counts = {}
+    for d in ref:
+        counts[d.behaviour] = counts.get(d.behaviour, 0) + 1
+    assert sim["decisions"] == counts
+
+
+REPLAY_TIME = pytest.mark.xfail(strict=True, reason="replay ignores a trace's t and memory (ignored_variables "
+                                "['t']): every tick of a spec with time is re-decided as a first tick")
+REPLAY_MEMBERS = pytest.mark.xfail(strict=True, reason="replay ignores the recorded member lists (ignored_variables "
+                                   "['crew']): a tick stopped for a crew member replays as if nobody were there")
+REPLAY_BOTH = pytest.mark.xfail(strict=True, reason="replay ignores a trace's t, memory and member lists "
+                                "(ignored_variables ['crew', 't']): ticks re-decided as first ticks with nobody there")
+REPLAY = {"plain": [], "uncertainty": [], "collections": [REPLAY_MEMBERS], "time": [REPLAY_TIME], "all": [REPLAY_BOTH]}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
+def test_replay_under_the_same_spec_changes_nothing(name, traces):
+    _, trace, records = traces[name]
+    _, out, _ = cli("replay", fam(name).spec, trace, "--json")
+    assert out["ticks"] == len(records)
+    assert out["ignored_variables"] == []
+    assert out["changed"] == 0, out["changes"][:3]
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
+def test_replay_under_a_changed_spec_lists_the_reference_changes(name, traces, tmp_path, monkeypatch):
+    """Replayed under the spec with v_min = 0.92 (a changed envelope), the ticks that change
+    are the ones the reference, re-decided with that threshold, decides differently."""
+    _, trace, records = traces[name]
+    spec = tmp_path / "changed.toml"
+    text = re.sub(r"(v_min +)= \{ value = 0\.6,", r"\1= { value = 0.92,", fam(name).spec.read_text())
+    assert "value = 0.92," in text
+    spec.write_text(text)
+    _, out, _ = cli("replay", spec, trace, "--json")
+    monkeypatch.setattr(R, "V_MIN", Fraction(0.92))
+    now = [d.behaviour for d in R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records],
+                                      [r["request"] for r in records])]
+    expected = [(r["t"], r["behaviour"], b) for r, b in zip(records, now) if b != r["behaviour"]]
+    assert expected
+    assert [(c["t"], c["recorded"], c["now"]) for c in out["changes"]] == expected
+
+
+# ---------------------------------------------------------------- ask
+
+WHY = {"slow": "why did you slow down?", "stop": "why did you stop?", "pause": "why did you pause?"}
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_ask_why_on_a_state(name, tmp_path):
+    f = fam(name)
+    asked = 0
+    for s in gen.states(f, 41, 60, bad=0.0, boxes=name != "all"):
+        r = R.decide(f, s)
+        if r.behaviour == "continue" or asked >= 3:
+            continue
+        _, out, _ = cli("ask", f.spec, "--state", write_state(tmp_path / "s.json", s), WHY[r.behaviour], "--json")
+        assert out["intent"] == "why" and out["behaviour"] == r.behaviour, out
+        assert out["grounding"]["constraints"] == r.binding, (s, out)
+        asked += 1
+    assert asked == 3
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_ask_why_on_a_trace(name, traces):
+    _, trace, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    tick = next(i for i, d in enumerate(ref) if d.behaviour == "stop" and i > 0)
+    _, out, _ = cli("ask", fam(name).spec, "--trace", trace, "--at", records[tick]["t"], "why did you stop?", "--json")
+    assert out["behaviour"] == "stop" and out["t"] == records[tick]["t"], out
+    assert out["grounding"]["constraints"] == ref[tick].binding, out
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_plot(name, traces, tmp_path):
+    _, trace, _ = traces[name]
+    png = tmp_path / "run.png"
+    _, out, _ = cli("plot", trace, "--out", png, "--spec", fam(name).spec, "--json")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert out["out"] == str(png)
