@@ -70,15 +70,15 @@ def test_replay_under_the_same_spec_changes_nothing(name, traces):
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
 def test_replay_under_a_changed_spec_lists_the_reference_changes(name, traces, tmp_path, monkeypatch):
-    """Replayed under the spec with v_min = 0.92 (a changed envelope), the ticks that change
+    """Replayed under the spec with v_min = 0.85 (a changed envelope), the ticks that change
     are the ones the reference, re-decided with that threshold, decides differently."""
     _, trace, records = traces[name]
     spec = tmp_path / "changed.toml"
-    text = re.sub(r"(v_min +)= \{ value = 0\.6,", r"\1= { value = 0.92,", fam(name).spec.read_text())
-    assert "value = 0.92," in text
+    text = re.sub(r"(v_min +)= \{ value = 0\.6,", r"\1= { value = 0.85,", fam(name).spec.read_text())
+    assert "value = 0.85," in text
     spec.write_text(text)
     _, out, _ = cli("replay", spec, trace, "--json")
-    monkeypatch.setattr(R, "V_MIN", Fraction(0.92))
+    monkeypatch.setattr(R, "V_MIN", Fraction(0.85))
     now = [d.behaviour for d in R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records],
                                       [r["request"] for r in records])]
     expected = [(r["t"], r["behaviour"], b) for r, b in zip(records, now) if b != r["behaviour"]]
