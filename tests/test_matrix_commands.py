@@ -53,7 +53,8 @@ def test_decide_python_interval_readings_with_time():
 def test_decide_cli(name, tmp_path):
     env = envelope(name)
     for i, s in enumerate(gen.states(fam(name), 12, 4)):
-        _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", s), "--json")
+        _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", s), "--json",
+                        process=i == 0)
         r = R.decide(fam(name), s)
         assert (out["behaviour"], out["candidate"], out["active"], out["binding"]) == \
             (r.behaviour, r.candidate, r.active, r.binding), (i, s)

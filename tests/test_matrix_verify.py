@@ -76,21 +76,32 @@ def test_check_refutes_a_false_property_under_uncertainty():
 
 # ---------------------------------------------------------------- prove, prove --verify
 
+_PROOFS: dict = {}
+
+
 @pytest.fixture(scope="module")
 def proofs(tmp_path_factory):
-    """prove of every family, once: {family: (exit code, report, certificate directory)}."""
-    out = {}
-    for name in FAMILIES:
-        d = tmp_path_factory.mktemp(f"proofs-{name}")
-        code, report, _ = cli("prove", fam(name).spec, "--out", d, "--json", ok=(0, 1))
-        out[name] = (code, report, d / f"matrix-{name}")
-    return out
+    """prove of a family, once per module: proofs(name) -> (exit code, report, certificate directory)."""
+    def get(name: str):
+        if name not in _PROOFS:
+            d = tmp_path_factory.mktemp(f"proofs-{name}")
+            code, report, _ = cli("prove", fam(name).spec, "--out", d, "--json", ok=(0, 1))
+            _PROOFS[name] = (code, report, d / f"matrix-{name}")
+        return _PROOFS[name]
+    yield get
+    _PROOFS.clear()
 
 
-@pytest.mark.parametrize("name", FAMILIES)
+# the collections family's false property is refuted only after both solvers' 10 s in the
+# float model (three member slots of rounded squared distances): the slow tier
+HEAVY = {"collections": [pytest.mark.slow]}
+PROVED = [pytest.param(n, marks=HEAVY.get(n, [])) for n in FAMILIES]
+
+
+@pytest.mark.parametrize("name", PROVED)
 def test_prove(name, proofs):
     f = fam(name)
-    code, report, _ = proofs[name]
+    code, report, _ = proofs(name)
     assert code == 1 and not report["proved"]
     status = {o["id"]: o for o in report["obligations"]}
     assert status[R.TRUE_PROPERTY[name]]["status"] == "proved"
@@ -107,7 +118,7 @@ def test_prove_robust_refutation(name, proofs):
     """robust.<false property>: the reference's robust decision at the readings, the claim
     failing at the true state, which lies in the readings' box."""
     f = fam(name)
-    o = {o["id"]: o for o in proofs[name][1]["obligations"]}["robust." + R.FALSE_PROPERTY[name]]
+    o = {o["id"]: o for o in proofs(name)[1]["obligations"]}["robust." + R.FALSE_PROPERTY[name]]
     assert o["status"] == "refuted", o
     cx = o["counterexample"]
     d = R.decide(f, cx["state"], request=cx["candidate"])
@@ -122,11 +133,11 @@ def _verify(directory) -> tuple[int, dict]:
     return code, out
 
 
-@pytest.mark.parametrize("name", [n for n in FAMILIES if n != "all"])
+@pytest.mark.parametrize("name", [p for p in PROVED if p.values[0] != "all"])
 def test_prove_verify(name, proofs):
     """The written certificate re-checks: every proved obligation still proved, the refuted
     one still refuted (by its evidence), nothing stale; exit 1 for the refutation."""
-    code, out = _verify(proofs[name][2])
+    code, out = _verify(proofs(name)[2])
     assert code == 1 and not out["stale"]
     for o in out["obligations"]:
         if o["id"] == R.FALSE_PROPERTY[name]:
@@ -138,7 +149,7 @@ def test_prove_verify(name, proofs):
 @pytest.mark.xfail(strict=True, reason="prove --verify fails on the certificate prove has just written when the "
                    "refuting run lists members: 'tick 0 reads 'crew', which is no variable of matrix-all'")
 def test_prove_verify_with_members_in_a_refuting_run(proofs):
-    code, out = _verify(proofs["all"][2])
+    code, out = _verify(proofs("all")[2])
     assert code == 1 and not out["stale"]
     for o in out["obligations"]:
         if o["id"] == R.FALSE_PROPERTY["all"]:

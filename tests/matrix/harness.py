@@ -1,7 +1,9 @@
 """What the matrix tests share: the envelopes, the CLI, numpy columns of states, and a grid search."""
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import itertools
 import json
 import math
@@ -23,15 +25,31 @@ def envelope(name: str):
     return certexplain.load(R.FAMILY[name].spec)
 
 
-def cli(*args, stdin: str | None = None, ok=(0,)) -> tuple[int, object, str]:
-    """Run `python -m certexplain ARGS`; its exit code, its --json output parsed, and stderr."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    p = subprocess.run([sys.executable, "-m", "certexplain", *map(str, args)], input=stdin,
-                       capture_output=True, text=True, env=env, timeout=600, cwd=ROOT)
-    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout, p.stderr
-    assert p.returncode in ok, (p.returncode, p.stdout[-2000:], p.stderr[-2000:])
-    out = json.loads(p.stdout) if "--json" in args and p.stdout.strip() else p.stdout
-    return p.returncode, out, p.stderr
+def cli(*args, ok=(0,), process: bool = False) -> tuple[int, object, str]:
+    """`certexplain ARGS`: its exit code, its --json output parsed, and stderr. In this process
+    by default (the command line's own `main`: an uncaught exception fails the test), or as
+    `python -m certexplain` in a process of its own, where no traceback may be printed."""
+    argv = [str(a) for a in args]
+    if process:
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+        p = subprocess.run([sys.executable, "-m", "certexplain", *argv], capture_output=True, text=True,
+                           env=env, timeout=600, cwd=ROOT)
+        code, stdout, stderr = p.returncode, p.stdout, p.stderr
+    else:
+        from certexplain.cli import main
+        out, err = io.StringIO(), io.StringIO()
+        cwd = os.getcwd()
+        try:
+            os.chdir(ROOT)
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                code = main(argv)
+        finally:
+            os.chdir(cwd)
+        stdout, stderr = out.getvalue(), err.getvalue()
+    assert "Traceback" not in stderr and "Traceback" not in stdout, stderr
+    assert code in ok, (code, stdout[-2000:], stderr[-2000:])
+    parsed = json.loads(stdout) if "--json" in argv and stdout.strip() else stdout
+    return code, parsed, stderr
 
 
 def write_state(path: Path, state: dict) -> Path:
