@@ -48,6 +48,28 @@ def test_why_not(name):
             assert a["permitted"] == R.permits(fam(name), s, b)
 
 
+MEMBER_WORDS = pytest.mark.xfail(strict=True, reason="why-not on a spec with members, time and uncertainty "
+                                  "names no member: members {} and '(? is ? m^2 away)' for a per-member says")
+
+
+@pytest.mark.parametrize("name", ["collections", pytest.param("all", marks=MEMBER_WORDS)])
+def test_why_and_why_not_name_the_members(name):
+    """The members that violate crew_clear (the reference's), by id, in why-not's `members`
+    and in the words of its `says` (docs/collections.md: `{w}` is the binding member)."""
+    env = envelope(name)
+    asked = 0
+    for s in explain_states(name, 26, 200, bad=0.0):
+        close = R.too_close(s)
+        if not close or not crew_list_ok(s):
+            continue
+        a = env.why_not(s, "continue").to_json()
+        assert a["members"].get("crew_clear") == close, (s, a["members"])
+        words = next(v["says"] for v in a["violated"] if v["constraint"] == "crew_clear")
+        assert "?" not in words and any(f"({c} is " in words for c in close), (s, words)
+        asked += 1
+    assert asked >= 5
+
+
 def _check_counterfactual(name: str, s: dict, target: str, a: dict, exact: bool = False) -> None:
     f = fam(name)
     if a["status"] in ("optimal", "feasible"):

@@ -388,3 +388,14 @@ def claim_fails(family: Family, prop: str, state: dict, d: RefDecision) -> bool:
         return (d.behaviour == "continue" and ok and all(m["role"] for m in members)
                 and sum(m["role"] == "visitor" for m in members) >= 1)
     raise KeyError(prop)
+
+
+def too_close(state: dict) -> list[str]:
+    """The crew members that violate crew_clear (by id, else by position `crew[i]`), in order."""
+    members, ok = read_crew(state)
+    if not ok:
+        return []
+    rx, ry = state["robot.x"], state["robot.y"]
+    crew = state.get("crew", [])
+    return [crew[i].get("id", f"crew[{i}]") for i, m in enumerate(members)
+            if m["x"] is not None and m["y"] is not None and _sep2_float(m["x"], m["y"], rx, ry) < 1.5 ** 2]
