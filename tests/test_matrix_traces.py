@@ -11,7 +11,7 @@ import pytest
 
 from matrix import gen
 from matrix import reference as R
-from matrix.harness import cli, write_state
+from matrix.harness import cli, envelope, write_state
 from matrix.scenario import scenario_toml
 
 FAMILIES = R.FAMILIES
@@ -84,6 +84,38 @@ def test_replay_under_a_changed_spec_lists_the_reference_changes(name, traces, t
     expected = [(r["t"], r["behaviour"], b) for r, b in zip(records, now) if b != r["behaviour"]]
     assert expected
     assert [(c["t"], c["recorded"], c["now"]) for c in out["changes"]] == expected
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                       dashboard_address=None)
+    client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
+def test_parquet_trace_and_dask_replay(name, traces, tmp_path, dask_client):
+    """The scenario simulated to a Parquet trace records the reference's run too, and its
+    replay under the same spec, locally and on a Dask cluster, changes nothing."""
+    from certexplain.fleet.replay import replay
+    from certexplain.trace import open_trace
+
+    f = fam(name)
+    scn = tmp_path / "scenario.toml"
+    scn.write_text(scenario_toml(f))
+    trace = tmp_path / "run.parquet"
+    cli("simulate", f.spec, scn, "--trace", trace, "--json")
+    records = [r for r in open_trace(trace) if "state" in r]
+    assert [r["behaviour"] for r in records] == [r["behaviour"] for r in traces[name][2]]
+    env = envelope(name)
+    local = replay(env, [str(trace)]).to_json()
+    remote = replay(env, [str(trace)], client=dask_client, spec_text=f.spec.read_text()).to_json()
+    assert remote["changed"] == local["changed"] and remote["changes"] == local["changes"]
+    assert local["changed"] == 0, local["changes"][:3]
 
 
 # ---------------------------------------------------------------- ask
