@@ -90,10 +90,10 @@ def test_decide_batch_interval_columns(name):
 
 # ---------------------------------------------------------------- step
 
-def _step_runs(name: str, boxes: bool, seeds=range(8)) -> None:
+def _step_runs(name: str, boxes: bool, seeds=range(8), bad_time: float = 0.0, ticks: int = 36) -> None:
     f = fam(name)
     for seed in seeds:
-        states = gen.run(f, seed, 36, boxes=boxes)
+        states = gen.run(f, seed, ticks, boxes=boxes, bad_time=bad_time)
         ctl = envelope(name).controller()
         for i, (s, r) in enumerate(zip(states, R.run(f, states))):
             same_decision(ctl.step(s), r, (seed, i, s))
@@ -102,6 +102,13 @@ def _step_runs(name: str, boxes: bool, seeds=range(8)) -> None:
 @pytest.mark.parametrize("name", FAMILIES)
 def test_step(name):
     _step_runs(name, boxes=False)
+
+
+@pytest.mark.parametrize("name", ["time", "all"])
+def test_step_bad_times(name):
+    """NaN, missing and repeated t, intervals outside [time] dt: what reads memory is violated
+    at that tick, a held_for run starts again, a within counts the tick as a possible C."""
+    _step_runs(name, boxes=False, seeds=range(100, 108), bad_time=0.15)
 
 
 @pytest.mark.parametrize("name", ["uncertainty"])

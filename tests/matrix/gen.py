@@ -63,8 +63,10 @@ def states(family: Family, seed: int, n: int, bad: float = 0.1, boxes: bool = Tr
     return out
 
 
-def run(family: Family, seed: int, ticks: int = 36, bad: float = 0.06, boxes: bool = True) -> list[dict]:
-    """A run: readings that drift and jump, times on a binary grid with intervals inside [time] dt."""
+def run(family: Family, seed: int, ticks: int = 36, bad: float = 0.06, boxes: bool = True,
+        bad_time: float = 0.0) -> list[dict]:
+    """A run: readings that drift and jump, times on a binary grid with intervals inside [time] dt
+    (with bad_time, now and then a NaN or missing t, a repeated t, or an interval outside dt)."""
     rng = random.Random(seed)
     out, t = [], rng.choice([0.0, 1.0, 2.5])
     s = state(family, rng, 0.0, boxes)
@@ -78,6 +80,20 @@ def run(family: Family, seed: int, ticks: int = 36, bad: float = 0.06, boxes: bo
             s = dict(s, **{"human.x": 4.0, "human.y": 0.0, "env.visibility": 0.9})
             if family.members:
                 s["crew"] = []
+        if rng.random() < bad_time:
+            kind = rng.choice(["nan", "missing", "repeat", "long", "short"])
+            if kind == "nan":
+                s = dict(s, t=math.nan)
+            elif kind == "missing":
+                s = {k: v for k, v in s.items() if k != "t"}
+            elif kind == "repeat" and out and "t" in out[-1]:
+                s = dict(s, t=out[-1]["t"])
+            elif kind == "long":
+                t += 0.625
+                s = dict(s, t=t)
+            else:
+                t -= 0.0625 if out else 0
+                s = dict(s, t=t)
         out.append(s)
         t += rng.choice([0.125, 0.25, 0.375, 0.5])
     return out

@@ -267,6 +267,7 @@ class Memory:
     last_c: str = "F"                       # C's truth at the last tick
     dock_true: Fraction | None = None       # within: the last tick C surely held
     dock_unknown: Fraction | None = None    # within: the last tick C could have held
+    dock_pending: bool = False              # ... at an unusable time: as late as the next usable tick
 
 
 @dataclass
@@ -288,16 +289,15 @@ class Stepper:
 
     def _bad_time(self, st: dict, t) -> None:
         """An unusable time: what reads memory is violated, a held_for run is broken, and the
-        tick counts as one where a within's condition could have held; a t that does not
-        increase does not move the clock."""
+        tick counts as one where a within's condition could have held, as late as the next
+        usable tick (when it was is not known); a t that does not increase does not move the clock."""
         m = self.memory
         moves = _number(t) and (not m.started or Fraction(t) > m.last_t)
         st["settled"] = st["dock_quiet"] = "bad"
         m.run_start, m.last_c = None, "U"
         if moves:
             m.started, m.last_t = True, Fraction(t)
-        if m.started:
-            m.dock_unknown = m.last_t
+        m.dock_pending = True
 
     def step(self, state: dict, request: str | None = None) -> RefDecision:
         st, _ = instant(self.family, state, self.exact)
@@ -319,6 +319,8 @@ class Stepper:
                 m.run_start = None
                 st["settled"] = "violated" if c == "F" else "bad"
             m.last_c = c
+            if m.dock_pending:
+                m.dock_unknown, m.dock_pending = now, False
             zone = read_scalars(self.family, state)["human.zone"]
             d = "U" if zone is None else ("T" if zone == "dock" else "F")
             if d == "T":
