@@ -117,7 +117,7 @@ class View:
                            "active": list(wj.get("active", [])),
                            "margins": {c: _finite(v.get("margin")) for c, v in wj.get("constraints", {}).items()},
                            "sufficient_reason": wj.get("sufficient_reason")},
-                   "why_not": why_not, "notes": [n for n in self.trace.notes if f"t = {rec['t']:g}" in n]}
+                   "why_not": why_not, "notes": [n for n in self.trace.notes if f"record at t = {rec['t']:g} " in n]}
             if "resume_at" in wj:
                 out["why"]["resume_at"] = wj["resume_at"]
             out["scene"] = self.scene_of(rec)
@@ -169,9 +169,10 @@ class View:
             if t is not None:
                 self.record(t)
                 s.at(t)
+            before = len(s.timeline.trace.notes)
             a = s.ask(question)
             out = {"said": question, **a.to_json()}
-            notes = list(getattr(s.timeline.trace, "notes", []))
+            notes = s.timeline.trace.notes[before:]       # as `ask` and `chat` add them to a turn
             if notes:
                 out["trace_notes"] = notes
                 out["answer"] = a.text + "".join(f"\nNote: {n}" for n in notes)

@@ -156,7 +156,7 @@ class _At:
     y: float
     colour: str
     collection: str | None
-    name: str
+    name: str                  # the map's name for it (a zone's `around`)
 
 
 def _entity_name(p: Point) -> str:
