@@ -134,6 +134,15 @@ def test_a_what_if_answer_draws_the_moved_worker(crowd):
     assert (e["from_x"], e["from_y"]) == (a["changes"]["workers[ana].x"]["from"], a["changes"]["workers[ana].y"]["from"])
 
 
+def test_a_what_if_without_the_occluder_marks_it_gone(forklift):
+    env, path = forklift
+    a = View(env, path).ask("tab", "what if the forklift leaves?", t=19)
+    assert a["changes"]["env.occluder"]["to"] == "none"
+    gone = next(e for e in a["scene"]["entities"] if e["entity"] == "what-if:occluder")
+    occ = next(e for e in a["scene"]["entities"] if e["entity"] == "occluder")
+    assert (gone["x"], gone["y"]) == (occ["x"], occ["y"]) and "gone" in gone["label"]
+
+
 def _plot_map(trace, spec, at, out, *extra) -> dict:
     r = subprocess.run([sys.executable, "-m", "certexplain", "plot", str(trace), "--out", str(out),
                         "--spec", str(spec), "--at", str(at), "--map", "--json", *extra],

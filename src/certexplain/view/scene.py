@@ -132,6 +132,10 @@ def scene(env, rec: dict, *, target: str | None = None, what_if: dict | None = N
                            f"for {target} ({cf.status})", rx, ry)
     if what_if:
         ents += _moved(env, layout, points, {**values, **what_if}, "what-if", WHAT_IF, "what if", rx, ry)
+        drawn = next((e for e in ents if e.kind == "occluder"), None)
+        if drawn is not None and not occ.there({**values, **what_if}):
+            ents.append(Entity("what-if:occluder", "what-if", f"{drawn.label} gone (what if)", drawn.x, drawn.y,
+                               WHAT_IF, from_x=drawn.x, from_y=drawn.y))
     if reached:
         ents += _moved(env, layout, points, {**values, **(what_if or {}), **reached}, "counterfactual",
                        COUNTERFACTUAL, "counterfactual", rx, ry)
