@@ -66,6 +66,31 @@ def test_one_stretch_per_decision_change(which, request):
     assert o["ticks"] == len(_lines(path)) and o["constraints"] == list(by_hand[0]["margins"])
 
 
+def test_the_margins_are_the_traces(forklift):
+    env, path = forklift
+    o = View(env, path).overview()
+    recs = _lines(path)
+    assert o["margins"]["t"] == [r["t"] for r in recs]                 # a short trace: every tick
+    for c in o["constraints"]:
+        assert o["margins"]["series"][c] == [m if m is None or isinstance(m, str) else pytest.approx(m, rel=1e-5)
+                                             for m in (r["margins"][c] for r in recs)]
+    kinds = {type(m).__name__ for c in o["constraints"] for m in o["margins"]["series"][c]}
+    assert "str" in kinds and "float" in kinds          # this run has infinite margins ("Infinity", "-Infinity")
+
+
+def test_thinning_keeps_both_sides_of_every_change():
+    from certexplain.view.model import _thin
+    samples = [(i / 10, "a" if (i // 997) % 2 else "b", {}) for i in range(20_000)]
+    thinned = samples
+    for _ in range(4):
+        thinned = _thin(thinned)
+    kept = {x[0] for x in thinned}
+    changes = [i for i in range(1, len(samples)) if samples[i][1] != samples[i - 1][1]]
+    assert all(samples[i][0] in kept and samples[i - 1][0] in kept for i in changes)
+    assert samples[0][0] in kept and samples[-1][0] in kept and len(thinned) < 20_000 / 8 + 2 * len(changes) + 2
+    assert [x[0] for x in thinned] == sorted(kept)
+
+
 def test_the_stop_stretch_is_bound_by_proximity(forklift, crowd):
     for env, path in (forklift, crowd):
         stop = next(s for s in View(env, path).overview()["stretches"] if s["behaviour"] == "stop")

@@ -42,6 +42,13 @@ def server(trace):
     thread.join()
 
 
+def strict(raw: bytes):
+    """JSON as a browser parses it: NaN / Infinity tokens are errors."""
+    def refuse(token):
+        raise ValueError(f"not JSON: {token}")
+    return json.loads(raw, parse_constant=refuse)
+
+
 def call(url: str, body=None, raw: bytes | None = None, method: str | None = None):
     """(status, JSON) of a request."""
     data = raw if raw is not None else (json.dumps(body).encode() if body is not None else None)
@@ -49,9 +56,9 @@ def call(url: str, body=None, raw: bytes | None = None, method: str | None = Non
                                  headers={"Content-Type": "application/json"} if data is not None else {})
     try:
         with urllib.request.urlopen(req, timeout=300) as r:
-            return r.status, json.loads(r.read())
+            return r.status, strict(r.read())
     except urllib.error.HTTPError as e:
-        return e.code, json.loads(e.read())
+        return e.code, strict(e.read())
 
 
 def test_the_page_and_the_overview(server, trace):
@@ -76,6 +83,7 @@ def test_a_tick_is_explained_by_the_engines(server, trace):
     assert wn["continue"]["text"] == env.why_not(rec["state"], "continue").text
     assert "proximity" in wn["continue"]["violated"]
     assert {"robot", "human", "occluder"} <= {e["entity"] for e in d["scene"]["entities"]}
+    assert d["why"]["margins"]["crew_proximity"] == "Infinity"          # nobody else on site: +inf
 
 
 @pytest.mark.parametrize("path, status, message", [

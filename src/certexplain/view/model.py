@@ -9,24 +9,26 @@ import threading
 from collections import OrderedDict
 from pathlib import Path
 
+from ..decision import margin_json
 from ..errors import CertexplainError, QueryError
 from ..trace import open_trace
 from .scene import layout_of, scene
 
-MAX_POINTS = 4000           # margin samples sent to the page (behaviour changes always kept)
+MAX_POINTS = 4000           # about this many margin samples go to the page (behaviour changes kept)
 MAX_STATIC = 500            # stretches a static page explains (each one's first tick)
 MAX_SESSIONS = 64           # browser tabs remembered (the least recently used is forgotten)
 PALETTE = ["#4caf50", "#ffc107", "#ff7043", "#e53935", "#42a5f5", "#ab47bc", "#8d6e63", "#26c6da"]
 
 
-def _finite(v):
-    return v if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
-
-
 def _short(v):
-    """A margin for the plot: 6 significant digits (the page draws it, it does not judge it)."""
-    v = _finite(v)
-    return None if v is None else float(f"{v:.6g}")
+    """A margin for the page as a trace writes it (a number, "Infinity", "-Infinity" or null),
+    a number to 6 significant digits (the page draws it, it does not judge it)."""
+    if isinstance(v, str):
+        return v if v in ("Infinity", "-Infinity") else None
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        m = margin_json(float(v))
+        return float(f"{m:.6g}") if isinstance(m, float) else m
+    return None
 
 
 class View:
@@ -51,16 +53,20 @@ class View:
         constraints, re-decided from its state), constraints and margins over time."""
         if self._overview is not None:
             return self._overview
-        starts, ts, series, n, last = [], [], {}, 0, None
-        raw = []
+        starts, samples, n, last, limit = [], [], 0, None, 2 * MAX_POINTS
         for rec in self.trace:
             n += 1
             if last is None or rec["behaviour"] != last["behaviour"]:
                 starts.append(rec)
             last = rec
-            raw.append((rec["t"], rec["behaviour"], rec["margins"]))
+            samples.append((rec["t"], rec["behaviour"], rec["margins"]))
+            if len(samples) > limit:
+                samples = _thin(samples)
+                limit = max(limit, 2 * len(samples))     # a trace that flaps keeps every change
         if last is None:
             raise QueryError(f"{self.path}: the trace has no decisions to show")
+        if samples[-1][0] != last["t"]:
+            samples.append((last["t"], last["behaviour"], last["margins"]))
         stretches = []
         with self.lock:
             for i, rec in enumerate(starts):
@@ -68,17 +74,14 @@ class View:
                 end = starts[i + 1]["t"] if i + 1 < len(starts) else last["t"]
                 stretches.append({"behaviour": rec["behaviour"], "t_start": rec["t"], "t_end": end,
                                   "binding": list(served["binding"]), "decided": served["behaviour"]})
-        cids = list(raw[0][2])
-        step = max(1, len(raw) // MAX_POINTS)
-        keep = [r for i, r in enumerate(raw) if i % step == 0 or i == len(raw) - 1
-                or r[1] != raw[i - 1][1] or (i + 1 < len(raw) and raw[i + 1][1] != r[1])]
-        ts = [r[0] for r in keep]
-        series = {c: [_short(r[2].get(c)) for r in keep] for c in cids}
+        cids = list(samples[0][2])
+        ts = [r[0] for r in samples]
+        series = {c: [_short(r[2].get(c)) for r in samples] for c in cids}
         behaviours = list(self.env.spec.behaviours)
         h = self.trace.header
         self._overview = {
             "envelope": h.get("envelope"), "version": h.get("version"), "digest": h.get("digest"),
-            "trace": Path(self.path).name, "ticks": n, "span": [raw[0][0], last["t"]],
+            "trace": Path(self.path).name, "ticks": n, "span": [samples[0][0], last["t"]],
             "behaviours": [{"id": b, "colour": PALETTE[i % len(PALETTE)]} for i, b in enumerate(behaviours)],
             "stretches": stretches, "constraints": cids, "margins": {"t": ts, "series": series},
             "map": self.layout is not None, "notes": list(self.trace.notes),
@@ -115,7 +118,7 @@ class View:
             out = {"t": rec["t"], "asked": t, "behaviour": rec["behaviour"], "request": request,
                    "why": {"text": why.text, "binding": list(wj.get("binding", [])),
                            "active": list(wj.get("active", [])),
-                           "margins": {c: _finite(v.get("margin")) for c, v in wj.get("constraints", {}).items()},
+                           "margins": {c: _short(v.get("margin")) for c, v in wj.get("constraints", {}).items()},
                            "sufficient_reason": wj.get("sufficient_reason")},
                    "why_not": why_not, "notes": [n for n in self.trace.notes if f"record at t = {rec['t']:g} " in n]}
             if "resume_at" in wj:
@@ -183,6 +186,13 @@ class View:
                 rec = s.record()
                 out["scene"] = self.scene_of(rec, what_if=moved or None, reached=reached or None)
         return out
+
+
+def _thin(samples: list) -> list:
+    """Every other sample, the first and last and each behaviour change's two sides kept."""
+    last = len(samples) - 1
+    return [x for i, x in enumerate(samples)
+            if i % 2 == 0 or i == last or x[1] != samples[i - 1][1] or samples[i + 1][1] != x[1]]
 
 
 def _positions(changes) -> dict:

@@ -14,7 +14,8 @@ def _asset(name: str) -> str:
 
 def _embed(obj) -> str:
     """JSON safe inside a <script> element (no `<`, so no `</script>` or `<!--`)."""
-    return json.dumps(obj, default=str, allow_nan=False).replace("<", "\\u003c")
+    from .server import finite
+    return json.dumps(finite(obj), default=str, allow_nan=False).replace("<", "\\u003c")
 
 
 def page(overview: dict, ticks: dict | None = None) -> str:

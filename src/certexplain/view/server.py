@@ -30,6 +30,17 @@ class BadRequest(Exception):
     """A request the server refuses (400 with the message)."""
 
 
+def finite(obj):
+    """`obj` with every non-finite float as JSON can hold it ("Infinity", "-Infinity", null)."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "Infinity" if obj > 0 else "-Infinity" if obj < 0 else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    return obj
+
+
 def is_loopback(host: str) -> bool:
     if host == "localhost":
         return True
@@ -73,7 +84,7 @@ def handler_for(view: View, quiet: bool = True):
                 self.wfile.write(body)
 
         def _json(self, status: int, obj) -> None:
-            self._send(status, json.dumps(obj, default=str, allow_nan=False).encode(), "application/json")
+            self._send(status, json.dumps(finite(obj), default=str, allow_nan=False).encode(), "application/json")
 
         def _error(self, status: int, kind: str, message: str) -> None:
             self._json(status, {"error": {"kind": kind, "message": message}})

@@ -99,9 +99,13 @@
   margins.appendChild(sv("text", { x: LEFT - 8, y: 15, "text-anchor": "end", "font-size": 12 }, "behaviour"));
   cids.forEach(function (c, r) {
     var ys = O.margins.series[c], y0 = TOP + r * ROW, lo = 0, hi = 0;
-    ys.forEach(function (v) { if (v !== null) { lo = Math.min(lo, v); hi = Math.max(hi, v); } });
+    ys.forEach(function (v) { if (typeof v === "number") { lo = Math.min(lo, v); hi = Math.max(hi, v); } });
     if (hi - lo < 1e-12) { hi = lo + 1; }
-    var yOf = function (v) { return y0 + ROW - 4 - (v - lo) / (hi - lo) * (ROW - 8); };
+    var yOf = function (v) {            /* an infinite margin (trace JSON "Infinity") at the row's edge */
+      if (v === "Infinity") return y0 + 4;
+      if (v === "-Infinity") return y0 + ROW - 4;
+      return y0 + ROW - 4 - (v - lo) / (hi - lo) * (ROW - 8);
+    };
     var g = sv("g", { "data-constraint": c });
     g.appendChild(sv("text", { x: LEFT - 8, y: y0 + ROW / 2 + 4, "text-anchor": "end", "font-size": 12 }, c));
     g.appendChild(sv("line", { x1: LEFT, x2: RIGHT, y1: yOf(0), y2: yOf(0), stroke: "#000", "stroke-width": 0.8 }));
@@ -110,7 +114,7 @@
       if (v === null) { pa = pn = false; return; }
       var p = xOf(ts[i]).toFixed(1) + " " + yOf(v).toFixed(1);
       all += (pa ? " L" : " M") + p; pa = true;
-      if (v < 0) { neg += (pn ? " L" : " M") + p; pn = true; } else pn = false;
+      if (v === "-Infinity" || v < 0) { neg += (pn ? " L" : " M") + p; pn = true; } else pn = false;
     });
     if (all) g.appendChild(sv("path", { d: all, fill: "none", stroke: "#1a237e", "stroke-width": 1.4 }));
     if (neg) g.appendChild(sv("path", { d: neg, fill: "none", stroke: "#c62828", "stroke-width": 2.4 }));
