@@ -66,6 +66,25 @@ def test_one_stretch_per_decision_change(which, request):
     assert o["ticks"] == len(_lines(path)) and o["constraints"] == list(by_hand[0]["margins"])
 
 
+def test_a_forged_stretch_is_flagged_and_explained_as_its_state_decides(forklift, tmp_path):
+    env, path = forklift
+    lines = path.read_text().splitlines()
+    i = next(k for k, line in enumerate(lines[1:], 1) if json.loads(line)["t"] == 5.0)
+    forged = json.loads(lines[i])
+    assert forged["behaviour"] == "continue"
+    forged.update(behaviour="stop", binding=["proximity"])
+    lines[i] = json.dumps(forged)
+    bad = tmp_path / "forged.jsonl"
+    bad.write_text("\n".join(lines) + "\n")
+    v = View(env, bad)
+    o = v.overview()
+    s = next(x for x in o["stretches"] if x["t_start"] == 5.0)
+    assert (s["behaviour"], s["decided"], s["binding"]) == ("stop", "continue", [])
+    assert any("t = 5 says decision 'stop'" in n for n in o["notes"])
+    tick = v.tick(5.0)
+    assert tick["behaviour"] == "continue" and tick["why"]["binding"] == [] and tick["notes"]
+
+
 def test_the_margins_are_the_traces(forklift):
     env, path = forklift
     o = View(env, path).overview()

@@ -55,7 +55,11 @@
         (s.binding.length ? ", binding " + s.binding.join(", ") : "")
     });
     b.style.background = colour[s.behaviour] || "#bbb";
-    b.appendChild(el("span", { "class": "b" }, s.behaviour));
+    if (s.decided !== s.behaviour) {        /* the trace says one thing, its state decides another */
+      b.setAttribute("data-decided", s.decided);
+      b.setAttribute("aria-label", b.getAttribute("aria-label") + "; recorded, but its state decides " + s.decided);
+    }
+    b.appendChild(el("span", { "class": "b" }, s.behaviour + (s.decided !== s.behaviour ? " \u26a0" : "")));
     b.appendChild(el("span", { "class": "t" }, "t = " + fmt(s.t_start) + " s"));
     b.addEventListener("click", function () { select(s.t_start, i); });
     b.addEventListener("keydown", function (ev) {
