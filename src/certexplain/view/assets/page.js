@@ -285,6 +285,11 @@
       why.removeAttribute("aria-busy");
       if (d.error) { clear(why); why.appendChild(el("p", { "class": "hint" }, d.error.message)); return; }
       showTick(d);
+    }).catch(function (e) {
+      if (seq !== state.tickSeq) return;
+      why.removeAttribute("aria-busy");
+      clear(why);
+      why.appendChild(el("p", { "class": "hint" }, "The server did not answer (" + e + "): is certexplain view still running?"));
     });
   }
 
