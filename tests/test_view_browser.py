@@ -160,6 +160,21 @@ def test_tab_order_and_keys(served, page):
     page.wait_for_function("document.querySelector('#why').getAttribute('data-behaviour') === 'stop'")
 
 
+def test_a_click_on_the_margins_shows_that_tick(served, forklift, page):
+    """The plot spans the trace from x = 190 to 990 of its 1000-wide view box."""
+    _open(page, served["forklift"])
+    box = page.locator("#margins").bounding_box()
+    span = page.evaluate("JSON.parse(document.getElementById('certexplain-data').textContent).overview.span")
+    t = 19.0
+    x = box["x"] + (190 + (t - span[0]) / (span[1] - span[0]) * 800) / 1000 * box["width"]
+    page.mouse.click(x, box["y"] + box["height"] / 2)
+    page.wait_for_function("document.querySelector('#why').getAttribute('data-behaviour') === 'pause'")
+    shown = float(page.get_attribute("#why", "data-t"))
+    env, path = forklift
+    assert shown == open_trace(path, env).at(float(page.input_value("#at")))["t"]
+    assert abs(shown - t) < 0.2                       # within a pixel or two of the click
+
+
 def _cli_ask(spec, trace, at, question):
     r = subprocess.run([sys.executable, "-m", "certexplain", "ask", str(spec), "--trace", str(trace), "--at", str(at),
                         question], capture_output=True, text=True, timeout=300)
