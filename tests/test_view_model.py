@@ -66,6 +66,50 @@ def test_one_stretch_per_decision_change(which, request):
     assert o["ticks"] == len(_lines(path)) and o["constraints"] == list(by_hand[0]["margins"])
 
 
+def test_a_forged_stretch_is_flagged_and_explained_as_its_state_decides(forklift, tmp_path):
+    env, path = forklift
+    lines = path.read_text().splitlines()
+    i = next(k for k, line in enumerate(lines[1:], 1) if json.loads(line)["t"] == 5.0)
+    forged = json.loads(lines[i])
+    assert forged["behaviour"] == "continue"
+    forged.update(behaviour="stop", binding=["proximity"])
+    lines[i] = json.dumps(forged)
+    bad = tmp_path / "forged.jsonl"
+    bad.write_text("\n".join(lines) + "\n")
+    v = View(env, bad)
+    o = v.overview()
+    s = next(x for x in o["stretches"] if x["t_start"] == 5.0)
+    assert (s["behaviour"], s["decided"], s["binding"]) == ("stop", "continue", [])
+    assert any("t = 5 says decision 'stop'" in n for n in o["notes"])
+    tick = v.tick(5.0)
+    assert tick["behaviour"] == "continue" and tick["why"]["binding"] == [] and tick["notes"]
+
+
+def test_the_margins_are_the_traces(forklift):
+    env, path = forklift
+    o = View(env, path).overview()
+    recs = _lines(path)
+    assert o["margins"]["t"] == [r["t"] for r in recs]                 # a short trace: every tick
+    for c in o["constraints"]:
+        assert o["margins"]["series"][c] == [m if m is None or isinstance(m, str) else pytest.approx(m, rel=1e-5)
+                                             for m in (r["margins"][c] for r in recs)]
+    kinds = {type(m).__name__ for c in o["constraints"] for m in o["margins"]["series"][c]}
+    assert "str" in kinds and "float" in kinds          # this run has infinite margins ("Infinity", "-Infinity")
+
+
+def test_thinning_keeps_both_sides_of_every_change():
+    from certexplain.view.model import _thin
+    samples = [(i / 10, "a" if (i // 997) % 2 else "b", {}) for i in range(20_000)]
+    thinned = samples
+    for _ in range(4):
+        thinned = _thin(thinned)
+    kept = {x[0] for x in thinned}
+    changes = [i for i in range(1, len(samples)) if samples[i][1] != samples[i - 1][1]]
+    assert all(samples[i][0] in kept and samples[i - 1][0] in kept for i in changes)
+    assert samples[0][0] in kept and samples[-1][0] in kept and len(thinned) < 20_000 / 8 + 2 * len(changes) + 2
+    assert [x[0] for x in thinned] == sorted(kept)
+
+
 def test_the_stop_stretch_is_bound_by_proximity(forklift, crowd):
     for env, path in (forklift, crowd):
         stop = next(s for s in View(env, path).overview()["stretches"] if s["behaviour"] == "stop")
@@ -132,6 +176,15 @@ def test_a_what_if_answer_draws_the_moved_worker(crowd):
     e = next(x for x in a["scene"]["entities"] if x["entity"] == "what-if:workers[ana]")
     assert (e["x"], e["y"]) == (a["changes"]["workers[ana].x"]["to"], a["changes"]["workers[ana].y"]["to"])
     assert (e["from_x"], e["from_y"]) == (a["changes"]["workers[ana].x"]["from"], a["changes"]["workers[ana].y"]["from"])
+
+
+def test_a_what_if_without_the_occluder_marks_it_gone(forklift):
+    env, path = forklift
+    a = View(env, path).ask("tab", "what if the forklift leaves?", t=19)
+    assert a["changes"]["env.occluder"]["to"] == "none"
+    gone = next(e for e in a["scene"]["entities"] if e["entity"] == "what-if:occluder")
+    occ = next(e for e in a["scene"]["entities"] if e["entity"] == "occluder")
+    assert (gone["x"], gone["y"]) == (occ["x"], occ["y"]) and "gone" in gone["label"]
 
 
 def _plot_map(trace, spec, at, out, *extra) -> dict:
