@@ -270,6 +270,11 @@ class Envelope:
         from .verify.check import check
         return check(self, **options)
 
+    def native(self):
+        """The controller compiled to C, with decide / decide_batch / controller() (docs/native.md)."""
+        from .native import native
+        return native(self)
+
     def controller(self):
         """The stateful controller (`ctl.step(state)` per tick); for an envelope without
         memory every step is `decide` (a `t` in the state is checked and otherwise unused)."""

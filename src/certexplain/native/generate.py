@@ -484,7 +484,7 @@ def _tick(env, lay: Layout) -> str:
     main = b.readings(model.spec)
     main += ["    vt = r->t;", f"    okT = r->t_ok != 0 && {literal_real(-T_MAX)} <= vt && vt <= {literal_real(T_MAX)};",
              "    if (!okT) { vt = 0.0; }"]
-    main += b.bad(["okT"])
+    main += b.bad([])
     for j, (c, kind, cf) in enumerate(lay.cells):
         decl[f"c{j}"] = _CT[kind]
         main.append(f"    c{j} = mem->{cf};")
