@@ -166,6 +166,7 @@ class NativeEnvelope:
         self._bindex = {b: i for i, b in enumerate(lay.behaviours)}
         self._ids = env.constraint_ids
         self._checked = lay.checked
+        self._rdtype = self._ddtype = None
         self._r = self.Readings()
         self._d = self.NDecision()
         self._m = self.Memory()
