@@ -45,6 +45,8 @@ def decide_batch(nat, columns: dict, request: str | None = None, *, points: bool
                          f"(variables: {', '.join(env.spec.variables)})")
     candidate = env.spec.nominal if request is None else env.check_behaviour(request, "request")
     n = _lengths(columns)
+    if not lay.collections:
+        return _by_columns(nat, env, spec, columns, request, candidate, n)
     if nat._rdtype is None:
         nat._rdtype = np.dtype(nat.Readings)
         nat._ddtype = np.dtype(nat.NDecision)
@@ -95,12 +97,78 @@ def decide_batch(nat, columns: dict, request: str | None = None, *, points: bool
     requires = {b: beh.requires for b, beh in env.spec.behaviours.items()}
     res = BatchDecision(None, candidate, holds, margins, requires, n,
                         {v: ~ok for v, ok in oks.items() if not ok.all()})
+    res.behaviour = _names(env, lay, candidate)[out["behaviour"]]
+    return res
+
+
+def _column(nat, var, kind: str, col, n: int):
+    """(values, present flags) of one reading's column, as the C reads them; the C tests
+    the range (the batch converter's test), so a plain numeric column goes as it is."""
+    ones = np.ones(n, dtype=np.uint8)
+    c = None if col is None else np.asarray(col).reshape(-1)
+    if kind == "real" and c is not None and c.dtype.kind in "iuf":
+        return np.ascontiguousarray(c, dtype=np.float64), ones
+    if kind == "bool" and c is not None and c.dtype == bool:
+        return np.ascontiguousarray(c).view(np.uint8), ones
+    if kind == "enum" and c is not None and c.dtype.kind == "U":
+        c = np.ascontiguousarray(c)
+        width = c.dtype.itemsize // 4
+        values = np.array(var.type.values)
+        vw = values.dtype.itemsize // 4
+        codes = np.empty(n, dtype=np.int32)
+        if n:
+            nat._c_codes(n, c.ctypes.data, width, values.ctypes.data, len(values), vw, codes.ctypes.data)
+        return codes, ones
+    x, ok = _converter(var)(c, n)
+    if kind == "enum":
+        return np.where(ok, _codes(x), -1).astype(np.int32), ok.view(np.uint8)
+    if kind == "int":
+        return np.where(ok, x, 0).astype(np.int64), ok.view(np.uint8)
+    if kind == "bool":
+        return np.ascontiguousarray(x).view(np.uint8), ok.view(np.uint8)
+    return np.ascontiguousarray(x, dtype=np.float64), ok.view(np.uint8)
+
+
+def _by_columns(nat, env, spec, columns: dict, request, candidate: str, n: int) -> BatchDecision:
+    """A batch of an envelope without collections: columns straight into the C."""
+    import ctypes
+    lay = nat.layout
+    keep, ptrs = [], []
+    for v, kind, _ in lay.readings:
+        x, p = _column(nat, spec.variables[v], kind, columns.get(v), n)
+        keep += [x, p]
+        ptrs += [x.ctypes.data, p.ctypes.data]
+    arr = (ctypes.c_void_p * max(1, len(ptrs)))(*ptrs)
+    nc, nr = len(lay.constraints), len(lay.checked)
+    beh = np.empty(n, dtype=np.int32)
+    mar = np.empty((max(1, nc), n), dtype=np.float64)
+    bad = np.zeros((max(1, nr), n), dtype=np.uint8)
+    e = nat._c_columns(n, ctypes.addressof(arr), nat._request(request), beh.ctypes.data,
+                       mar.ctypes.data, bad.ctypes.data)
+    if e:
+        raise StateError(f"the native batch refused its arguments (error {e})")
+    ids = env.constraint_ids
+    margins = {cid: mar[k] for k, cid in enumerate(ids)}
+    holds = {c: m >= 0 for c, m in margins.items()}
+    needed = {v for c in env.spec.constraints.values() for v in c.variables}
+    oks = {}
+    for k, v in enumerate(lay.checked):
+        if v in needed:
+            row = bad[k].view(bool)
+            if row.any():
+                oks[v] = row
+    requires = {b: beh_.requires for b, beh_ in env.spec.behaviours.items()}
+    res = BatchDecision(None, candidate, holds, margins, requires, n, oks)
+    res.behaviour = _names(env, lay, candidate)[beh]
+    return res
+
+
+def _names(env, lay, candidate: str) -> np.ndarray:
+    """behaviour index -> its name, as the Python batch's array of the chain's names has it."""
     chain = env.spec.chain(candidate)
     names = np.array(chain + [env.spec.terminal])
     where = {b: i for i, b in reversed(list(enumerate(chain + [env.spec.terminal])))}
-    lookup = np.array([where.get(b, len(chain)) for b in lay.behaviours], dtype=np.intp)
-    res.behaviour = names[lookup[out["behaviour"]]]
-    return res
+    return names[np.array([where.get(b, len(chain)) for b in lay.behaviours], dtype=np.intp)]
 
 
 def _member_good(col, var, width: int, n: int) -> np.ndarray:

@@ -143,7 +143,9 @@ class NativeEnvelope:
         self.env = env
         header, src, lay = source(env)
         self.layout, self.header, self.c_source = lay, header, src
-        self.library = build(lay.name, header, src, env.digest, VERSION)
+        from .columns import columns_source
+        self.library = build(lay.name, header, src, env.digest, VERSION,
+                             {f"{lay.name}_columns.c": columns_source(lay)})
         self._lib = ctypes.CDLL(str(self.library))
         self.Readings, self.Memory, self.NDecision = structs(lay)
         step = getattr(self._lib, f"{lay.name}_step")
@@ -159,6 +161,16 @@ class NativeEnvelope:
         batch.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
         batch.restype = ctypes.c_int
         self._c_batch = batch
+        cols = getattr(self._lib, f"{lay.name}_step_columns")
+        cols.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
+                         ctypes.c_void_p]
+        cols.restype = ctypes.c_int
+        self._c_columns = cols
+        codes = getattr(self._lib, f"{lay.name}_enum_codes")
+        codes.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int,
+                          ctypes.c_int, ctypes.c_void_p]
+        codes.restype = None
+        self._c_codes = codes
         self.temporal = getattr(env, "temporal", None)
         original = self.temporal.spec if self.temporal is not None else env.spec
         self._fill = filler(lay, original)

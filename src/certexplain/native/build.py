@@ -58,10 +58,14 @@ def cache_dir() -> Path:
     return Path(base) / "certexplain" / "native"
 
 
-def build(name: str, header: str, source: str, digest: str, version: str) -> Path:
-    """The path of the shared library of this code, compiled once per key."""
+def build(name: str, header: str, source: str, digest: str, version: str,
+          extra: dict[str, str] | None = None) -> Path:
+    """The path of the shared library of this code (and the `extra` sources, file name ->
+    text, compiled beside it), compiled once per key."""
     cmd, ident = compiler()
-    key = hashlib.sha256("\0".join([digest, version, ident, header, source]).encode()).hexdigest()[:32]
+    extra = extra or {}
+    key = hashlib.sha256("\0".join([digest, version, ident, header, source, *extra, *extra.values()])
+                         .encode()).hexdigest()[:32]
     folder = cache_dir() / key
     lib = folder / f"lib{name}.so"
     if lib.exists():
@@ -71,8 +75,11 @@ def build(name: str, header: str, source: str, digest: str, version: str) -> Pat
         t = Path(tmp)
         (t / f"{name}.h").write_text(header)
         (t / f"{name}.c").write_text(source)
+        for fname, text in extra.items():
+            (t / fname).write_text(text)
         out = t / f"lib{name}.so"
-        r = subprocess.run(cmd + STRICT + ["-fPIC", "-shared", "-o", str(out), str(t / f"{name}.c"), "-lm"],
+        files = [str(t / f"{name}.c")] + [str(t / f) for f in extra]
+        r = subprocess.run(cmd + STRICT + ["-fPIC", "-shared", "-o", str(out), *files, "-lm"],
                            capture_output=True, text=True, cwd=tmp)
         if r.returncode != 0:
             raise CertexplainError(f"compiling the native controller of {name} failed "

@@ -1,0 +1,55 @@
+"""The batch entry of the shared library (not part of the exported controller): numpy
+columns in, one `<name>_step` per row, behaviours, margins and bad-reading flags out as
+columns, so that Python writes no struct per row. Also the matching of a numpy string
+column (UCS4, fixed width) against an enum's values, in C."""
+from __future__ import annotations
+
+from .generate import Layout
+
+_IN = {"real": "const double", "int": "const long long", "bool": "const unsigned char",
+       "enum": "const int"}
+
+
+def columns_source(lay: Layout) -> str:
+    """C source of `<name>_step_columns` and `<name>_enum_codes` (the binding's helpers)."""
+    n, N = lay.name, lay.upper
+    nc = len(lay.constraints)
+    nr = len(lay.checked)
+    lines = [f'#include "{n}.h"', "",
+             "/* in[2k]: reading k's values, in[2k+1]: its present flags (unsigned char); bad: zeroed by the caller */",
+             f"int {n}_step_columns(int rows, const void *const *in, int request, int *behaviour, "
+             "double *margins, unsigned char *bad)", "{", "    int i, k, e;",
+             f"    {n}_readings r;", f"    {n}_memory m;", f"    {n}_decision d;"]
+    for k, (v, kind, cf) in enumerate(lay.readings):
+        lines.append(f"    {_IN[kind]} *x{k} = ({_IN[kind]} *)in[{2 * k}];")
+        lines.append(f"    const unsigned char *p{k} = (const unsigned char *)in[{2 * k + 1}];")
+    lines += ["    if (in == 0 || behaviour == 0 || margins == 0 || bad == 0) { return 1; }",
+              "    for (i = 0; i < rows; i++) {"]
+    for k, (v, kind, cf) in enumerate(lay.readings):
+        val = f"(int)x{k}[i]" if kind == "bool" else f"x{k}[i]"
+        lines.append(f"        r.{cf} = {val}; r.{cf}_ok = (int)p{k}[i];")
+    for _, cf, _, _, empty in lay.collections:
+        lines.append(f"        r.{cf}.n = 0; r.{cf}.ok = {1 if empty else 0};")
+    if lay.timed:
+        lines.append("        r.t = 0.0; r.t_ok = 1;")
+    lines += [f"        {n}_init(&m);", f"        e = {n}_step(&r, request, &m, &d);",
+              "        if (e != 0) { return e; }", "        behaviour[i] = d.behaviour;"]
+    if nc:
+        lines.append(f"        for (k = 0; k < {nc}; k++) {{ margins[k * rows + i] = d.margin_lo[k]; }}")
+    lines += ["        for (k = 0; k < d.n_bad; k++) { bad[d.bad[k] * rows + i] = 1; }",
+              "    }", "    return 0;", "}", "",
+              "/* codes[i]: the index of string i (UCS4, `width` code points) among `values`\n"
+              "   (count strings of `vwidth` code points, zero padded), or -1 */",
+              f"void {n}_enum_codes(int rows, const unsigned int *s, int width, const unsigned int *values, "
+              "int count, int vwidth, int *codes)", "{", "    int i, j, c, same;",
+              "    for (i = 0; i < rows; i++) {", "        codes[i] = -1;",
+              "        for (j = 0; j < count && codes[i] < 0; j++) {", "            same = 1;",
+              "            for (c = 0; c < width || c < vwidth; c++) {",
+              "                unsigned int a = c < width ? s[i * width + c] : 0u;",
+              "                unsigned int b = c < vwidth ? values[j * vwidth + c] : 0u;",
+              "                if (a != b) { same = 0; break; }",
+              "            }", "            if (same) { codes[i] = j; }", "        }", "    }", "}", ""]
+    return "\n".join(lines)
+
+
+__all__ = ["columns_source"]
