@@ -44,9 +44,8 @@ def c_loop(env, ticks: int = 2_000_000, distinct: int = 1024) -> float:
     h = Hostile(env, seed=9, bad=0.0)
     rows = []
     for _ in range(distinct):
-        r = nat.Readings()
-        nat._fill(h.state(), r)
-        rows.append(bytes(r))
+        nat.fill(h.state())
+        rows.append(bytes(nat._rbuf))
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
         export(env, folder)

@@ -90,4 +90,40 @@ def build(name: str, header: str, source: str, digest: str, version: str,
     return lib
 
 
-__all__ = ["build", "compiler", "cache_dir", "STRICT", "NoCompiler"]
+
+
+def build_extension(name: str, module: str, header: str, source: str, ext_source: str, digest: str,
+                    version: str) -> Path | None:
+    """The path of the CPython extension `module` (the controller, compiled with the strict
+    flags, and the binding's state reader), or None where Python's headers are missing."""
+    import sysconfig
+    include = sysconfig.get_paths().get("include")
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    if not include or not (Path(include) / "Python.h").exists():
+        return None
+    cmd, ident = compiler()
+    key = hashlib.sha256("\0".join([digest, version, ident, header, source, ext_source, include, suffix])
+                         .encode()).hexdigest()[:32]
+    folder = cache_dir() / key
+    lib = folder / f"{module}{suffix}"
+    if lib.exists():
+        return lib
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        t = Path(tmp)
+        (t / f"{name}.h").write_text(header)
+        (t / f"{name}.c").write_text(source)
+        (t / f"{module}.c").write_text(ext_source)
+        steps = [cmd + STRICT + ["-fPIC", "-c", str(t / f"{name}.c"), "-o", str(t / "a.o")],
+                 cmd + ["-O2", "-ffp-contract=off", "-fPIC", "-I", include, "-c", str(t / f"{module}.c"),
+                        "-o", str(t / "b.o")],
+                 cmd + ["-shared", "-o", str(t / lib.name), str(t / "a.o"), str(t / "b.o"), "-lm"]]
+        for step in steps:
+            r = subprocess.run(step, capture_output=True, text=True, cwd=tmp)
+            if r.returncode != 0:
+                return None                       # the ctypes binding still works
+        os.replace(t / lib.name, lib)
+    return lib
+
+
+__all__ = ["build", "build_extension", "compiler", "cache_dir", "STRICT", "NoCompiler"]
