@@ -39,11 +39,13 @@ def _cache(tmp_path_factory):
 _BUILT: dict = {}
 
 
-def pair(path: str):
-    if path not in _BUILT:
-        env = certexplain.load(ROOT / path)
-        _BUILT[path] = (env, env.native())
-    return _BUILT[path]
+def pair(path: str, extension: bool = True):
+    """(envelope, native envelope); `extension=False`: the ctypes binding reads every state."""
+    if (path, extension) not in _BUILT:
+        from certexplain.native.binding import NativeEnvelope
+        env = _BUILT[(path, True)][0] if (path, True) in _BUILT else certexplain.load(ROOT / path)
+        _BUILT[(path, extension)] = (env, env.native() if extension else NativeEnvelope(env, extension=False))
+    return _BUILT[(path, extension)]
 
 
 def bits(values) -> tuple[bytes, ...]:
@@ -55,8 +57,8 @@ def key(d) -> tuple:
             d.input_errors, d.memory_values, d.memory_names, d.highs)
 
 
-def agree_states(path: str, n: int, seed: int) -> dict:
-    env, nat = pair(path)
+def agree_states(path: str, n: int, seed: int, extension: bool = True) -> dict:
+    env, nat = pair(path, extension)
     h = Hostile(env, seed=seed)
     seen: dict = {}
     for _ in range(n):
@@ -75,8 +77,8 @@ def agree_states(path: str, n: int, seed: int) -> dict:
     return seen
 
 
-def agree_runs(path: str, ticks: int, seed: int, length: int = 300) -> int:
-    env, nat = pair(path)
+def agree_runs(path: str, ticks: int, seed: int, length: int = 300, extension: bool = True) -> int:
+    env, nat = pair(path, extension)
     h = Hostile(env, seed=seed)
     gaps = 0
     for _ in range(max(1, ticks // length)):
@@ -106,6 +108,43 @@ def test_decide_bit_identical(path):
 @pytest.mark.parametrize("path", TIMED)
 def test_controller_runs_bit_identical(path):
     assert agree_runs(path, 10_000, seed=12) > 0      # some ticks had bad readings or times
+
+
+@pytest.mark.parametrize("path", SPECS)
+def test_ctypes_binding_bit_identical(path):
+    """Without the CPython fast path (no Python headers): the ctypes binding alone."""
+    env, nat = pair(path, extension=False)
+    assert nat._tick is None
+    agree_states(path, 2_000, seed=15, extension=False)
+    if path in TIMED:
+        agree_runs(path, 2_000, seed=16, extension=False)
+
+
+@pytest.mark.parametrize("path", ["tests/envelopes/construction.toml", "specs/palletizing.toml",
+                                  "tests/envelopes/crew_dwell.toml"])
+def test_states_the_fast_path_leaves_to_python(path):
+    """numpy scalars, nested objects and unknown keys: the fast path declines them and the
+    decision is still the runtime's (or the same error)."""
+    env, nat = pair(path)
+    assert nat._tick is not None
+    h = Hostile(env, seed=17, bad=0.0)
+    for i in range(300):
+        s = h.state()
+        if i % 3 == 0:
+            s = {k: np.float64(v) if isinstance(v, float) else v for k, v in s.items()}
+        elif i % 3 == 1:
+            s = {**s, "nope": 1.0}
+        else:
+            s = {k: np.int64(v) if isinstance(v, int) and not isinstance(v, bool) else
+                 np.bool_(v) if isinstance(v, bool) else v for k, v in s.items()}
+        try:
+            want = env.decide(s)
+        except CertexplainError as e:
+            with pytest.raises(type(e)) as got:
+                nat.decide(s)
+            assert str(got.value) == str(e)
+            continue
+        assert key(nat.decide(s)) == key(want)
 
 
 @pytest.mark.parametrize("path", TIMED)
