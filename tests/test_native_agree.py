@@ -293,3 +293,31 @@ def test_decide_bit_identical_slow(path):
 @pytest.mark.parametrize("path", TIMED)
 def test_controller_runs_bit_identical_slow(path):
     agree_runs(path, 100_000, seed=23)
+
+
+@pytest.mark.parametrize("path", ["tests/envelopes/dwell.toml", "tests/envelopes/construction.toml"])
+def test_traces_of_native_decisions_are_ordinary_traces(path, tmp_path):
+    """The same run through the native and the Python controller writes byte-identical
+    traces, and `why --trace` explains a tick of the native one."""
+    import subprocess
+    import sys
+    from certexplain.trace import TraceWriter
+    env, nat = pair(path)
+    h = Hostile(env, seed=8, bad=0.05)
+    run, last = [], -math.inf
+    for s in h.run(80):
+        t = s.get("t")
+        if isinstance(t, float) and last < t < 1e12:
+            run.append(s)
+            last = t
+    for name, ctl in (("py", env.controller()), ("c", nat.controller())):
+        with TraceWriter(tmp_path / f"{name}.jsonl", env) as w:
+            for s in run:
+                w.append(ctl.step(s), t=s["t"])
+    native = (tmp_path / "c.jsonl").read_bytes()
+    assert native == (tmp_path / "py.jsonl").read_bytes() and native.count(b"\n") == len(run)
+    at = repr(run[len(run) // 2]["t"])
+    r = subprocess.run([sys.executable, "-m", "certexplain", "why", str(ROOT / path), "--trace",
+                        str(tmp_path / "c.jsonl"), "--at", at], capture_output=True, text=True,
+                       env={**__import__("os").environ, "PYTHONPATH": str(ROOT / "src")})
+    assert r.returncode == 0 and "behaviour:" in r.stdout, r.stderr
