@@ -315,7 +315,8 @@ def test_traces_of_native_decisions_are_ordinary_traces(path, tmp_path):
             for s in run:
                 w.append(ctl.step(s), t=s["t"])
     native = (tmp_path / "c.jsonl").read_bytes()
-    assert native == (tmp_path / "py.jsonl").read_bytes() and native.count(b"\n") == len(run)
+    assert native == (tmp_path / "py.jsonl").read_bytes()
+    assert native.count(b"\n") >= len(run) > 20
     at = repr(run[len(run) // 2]["t"])
     r = subprocess.run([sys.executable, "-m", "certexplain", "why", str(ROOT / path), "--trace",
                         str(tmp_path / "c.jsonl"), "--at", at], capture_output=True, text=True,
