@@ -304,11 +304,12 @@ def test_traces_of_native_decisions_are_ordinary_traces(path, tmp_path):
     from certexplain.trace import TraceWriter
     env, nat = pair(path)
     h = Hostile(env, seed=8, bad=0.05)
+    reals = {v for v, x in env.temporal.spec.variables.items() if x.type.kind == "real"}
     run, last = [], -math.inf
     for s in h.run(80):
         t = s.get("t")
-        if isinstance(t, float) and last < t < 1e12:
-            run.append(s)
+        if isinstance(t, float) and last < t < 1e12:     # (an int reading: see the test below)
+            run.append({k: float(v) if k in reals and type(v) is int else v for k, v in s.items()})
             last = t
     for name, ctl in (("py", env.controller()), ("c", nat.controller())):
         with TraceWriter(tmp_path / f"{name}.jsonl", env) as w:
@@ -322,3 +323,22 @@ def test_traces_of_native_decisions_are_ordinary_traces(path, tmp_path):
                         str(tmp_path / "c.jsonl"), "--at", at], capture_output=True, text=True,
                        env={**__import__("os").environ, "PYTHONPATH": str(ROOT / "src")})
     assert r.returncode == 0 and "behaviour:" in r.stdout, r.stderr
+
+
+def test_where_the_c_and_the_runtime_differ_in_type_not_value():
+    """The one difference: the runtime computes with the Python types of the readings, so an
+    int reading can give an int margin (an int constraint) or an int memory cell (rate(x) of
+    a real x read as an int), printed `3` in JSON where the C gives the float64 `3.0`. The
+    values are equal and so are their float64 bit patterns; nothing else differs."""
+    env, nat = pair("tests/envelopes/sum_of_cubes.toml")
+    s = {"s.a": 1, "s.b": 2, "s.c": 3}
+    want, got = env.decide(s), nat.decide(s)
+    assert type(want.values[0]) is int and type(got.values[0]) is float
+    assert bits(want.values) == bits(got.values) and key(got) == key(want)
+    env, nat = pair("tests/envelopes/dwell.toml")
+    py, c = env.controller(), nat.controller()
+    for t in (0.0, 0.1):
+        py.step({"env.camera_conf": 0.9, "env.obstacle": False, "robot.load": 0, "t": t})
+        c.step({"env.camera_conf": 0.9, "env.obstacle": False, "robot.load": 0, "t": t})
+    assert type(py.memory["rate3.value"]) is int and type(c.memory["rate3.value"]) is float
+    assert py.memory == c.memory
