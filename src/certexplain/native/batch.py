@@ -159,7 +159,7 @@ def _by_columns(nat, env, spec, columns: dict, request, candidate: str, n: int) 
                 oks[v] = row
     requires = {b: beh_.requires for b, beh_ in env.spec.behaviours.items()}
     res = BatchDecision(None, candidate, holds, margins, requires, n, oks)
-    res.behaviour = _names(env, lay, candidate)[beh]
+    res.behaviour = np.take(_names(env, lay, candidate), beh)
     return res
 
 

@@ -13,13 +13,13 @@ _IN = {"real": "const double", "int": "const long long", "bool": "const unsigned
 def columns_source(lay: Layout) -> str:
     """C source of `<name>_step_columns` and `<name>_enum_codes` (the binding's helpers)."""
     n, N = lay.name, lay.upper
-    nc = len(lay.constraints)
-    nr = len(lay.checked)
-    lines = [f'#include "{n}.h"', "",
+    lines = ["#include <math.h>", f'#include "{n}.h"', "",
+             "#define CX_INF ((double)INFINITY)", "#define CX_NAN ((double)NAN)", "",
+             lay.lean, "",
              "/* in[2k]: reading k's values, in[2k+1]: its present flags (unsigned char); bad: zeroed by the caller */",
              f"int {n}_step_columns(int rows, const void *const *in, int request, int *behaviour, "
-             "double *margins, unsigned char *bad)", "{", "    int i, k, e;",
-             f"    {n}_readings r;", f"    {n}_memory m;", f"    {n}_decision d;"]
+             "double *margins, unsigned char *bad)", "{", "    int i, e;",
+             f"    {n}_readings r;", f"    {n}_memory m;"]
     for k, (v, kind, cf) in enumerate(lay.readings):
         lines.append(f"    {_IN[kind]} *x{k} = ({_IN[kind]} *)in[{2 * k}];")
         lines.append(f"    const unsigned char *p{k} = (const unsigned char *)in[{2 * k + 1}];")
@@ -32,11 +32,9 @@ def columns_source(lay: Layout) -> str:
         lines.append(f"        r.{cf}.n = 0; r.{cf}.ok = {1 if empty else 0};")
     if lay.timed:
         lines.append("        r.t = 0.0; r.t_ok = 1;")
-    lines += [f"        {n}_init(&m);", f"        e = {n}_step(&r, request, &m, &d);",
-              "        if (e != 0) { return e; }", "        behaviour[i] = d.behaviour;"]
-    if nc:
-        lines.append(f"        for (k = 0; k < {nc}; k++) {{ margins[k * rows + i] = d.margin_lo[k]; }}")
-    lines += ["        for (k = 0; k < d.n_bad; k++) { bad[d.bad[k] * rows + i] = 1; }",
+    lines += [f"        {n}_init(&m);",
+              f"        e = {n}_lean(&r, request, &m, &behaviour[i], &margins[i], &bad[i], rows);",
+              "        if (e != 0) { return e; }",
               "    }", "    return 0;", "}", "",
               "/* codes[i]: the index of string i (UCS4, `width` code points) among `values`\n"
               "   (count strings of `vwidth` code points, zero padded), or -1 */",

@@ -40,6 +40,7 @@ class Layout:
     timed: bool
     enums: dict[str, tuple[str, ...]] = field(default_factory=dict)   # variable -> values
     envelope: str = ""                                                  # the spec id
+    lean: str = ""                          # the batch kernel's source (columns.py), once generated
 
     @property
     def upper(self) -> str:
@@ -226,11 +227,10 @@ class _Body:
         return out
 
     def bad(self, extra: list[str]) -> list[str]:
+        """The bad-readings list (a marker line: the batch kernel writes flags instead)."""
         oks = [self.ok[n] for n in self.lay.checked if n in self.ok] + extra
-        out = ["    d->n_bad = 0;"]
-        for k, o in enumerate(oks):
-            out.append(f"    if (!{o}) {{ d->bad[d->n_bad] = {k}; d->n_bad++; }}")
-        return out
+        self.bad_flags = oks
+        return ["@BAD@"]
 
     def block(self, target: str, node: Node, deps: list[str], avail: dict, fail: str,
               finite: bool) -> list[str]:
@@ -303,9 +303,9 @@ def _all_nodes(roots):
             yield n
 
 
-def _chain(lay: Layout, spec) -> list[str]:
+def _chain(lay: Layout, spec, lean: bool = False) -> list[str]:
     """The fallback chains of every candidate (Envelope.chain_code): behaviour, active and
-    binding as index lists of the violated constraints."""
+    binding as index lists of the violated constraints (`lean`: the behaviour alone)."""
     index = {c: i for i, c in enumerate(lay.constraints)}
     out = ["    switch (cand) {"]
     statics = []
@@ -317,8 +317,8 @@ def _chain(lay: Layout, spec) -> list[str]:
         for k, b in enumerate(steps):
             act = tuple(sorted(skipped))
             name = lay.behaviours.index(b if b is not None else spec.terminal)
-            ret = [f"d->behaviour = {name};"]
-            if k:
+            ret = [f"{'*beh' if lean else 'd->behaviour'} = {name};"]
+            if k and not lean:
                 ret += _pick(act, "active", statics) + _pick(before, "binding", statics)
             ret.append("break;")
             if b is None:
@@ -331,7 +331,7 @@ def _chain(lay: Layout, spec) -> list[str]:
             out.append("        }")
             skipped |= set(req)
             before = req
-    out += ["    default:", f"        d->behaviour = {lay.behaviours.index(spec.terminal)};",
+    out += ["    default:", f"        {'*beh' if lean else 'd->behaviour'} = {lay.behaviours.index(spec.terminal)};",
             "        break;", "    }"]
     return statics, out
 
@@ -415,7 +415,11 @@ def _finish(env, lay: Layout, spec, b: _Body, pre: list[str], main: list[str], p
     if not lay.cells:
         text.append("    mem->unused = 0;")
     text += ["}", ""]
-    text += head + main + tail + chain + post + [f"    return {N}_OK;", "}", ""]
+    bad = ["    d->n_bad = 0;"] + [f"    if (!{o}) {{ d->bad[d->n_bad] = {k}; d->n_bad++; }}"
+                                 for k, o in enumerate(b.bad_flags)]
+    body = [x for line in main for x in (bad if line == "@BAD@" else [line])]
+    text += head + body + tail + chain + post + [f"    return {N}_OK;", "}", ""]
+    lay.lean = _lean(lay, spec, b, pre, main, post, margins, statics)
     text += [f"int {n}_step_batch(int rows, const {n}_readings *r, int request, {n}_decision *d)", "{",
              "    int k;", "    int e;", f"    {n}_memory mem;",
              f"    if (r == 0 || d == 0) {{ return {N}_E_NULL; }}",
@@ -423,6 +427,27 @@ def _finish(env, lay: Layout, spec, b: _Body, pre: list[str], main: list[str], p
              f"        e = {n}_step(&r[k], request, &mem, &d[k]);",
              "        if (e != 0) { return e; }", "    }", f"    return {N}_OK;", "}", ""]
     return "\n".join(text)
+
+
+def _lean(lay: Layout, spec, b: _Body, pre, main, post, margins, statics) -> str:
+    """The batch kernel: the step's code, writing only the behaviour, the margins and the
+    bad-reading flags of one row into the columns (stride `rows`)."""
+    n, N = lay.name, lay.upper
+    nc = len(lay.constraints)
+    _, chain = _chain(lay, spec, lean=True)
+    head = [f"static int {n}_lean(const {n}_readings *r, int request, {n}_memory *mem, int *beh, "
+            "double *mout, unsigned char *bad, int stride)", "{", f"    double m[{max(1, nc)}];",
+            "    int cand = 0;"] + _decls(b.decl)
+    head += ["    (void)mem;"] + pre + [f"    cand = request == -1 ? {lay.behaviours.index(lay.nominal)} : request;"]
+    if not nc:
+        head.append("    m[0] = 0.0;")
+    flags = [f"    if (!{o}) {{ bad[{k} * stride] = 1; }}" for k, o in enumerate(b.bad_flags)]
+    body = [x for line in main for x in (flags if line == "@BAD@" else [line])]
+    tail = []
+    for k, m in enumerate(margins):
+        tail += [f"    m[{k}] = {m};", f"    mout[{k} * stride] = {m};"]
+    post = [x.replace("d->behaviour", "*beh") for x in post]
+    return "\n".join(head + body + tail + chain + post + [f"    return {N}_OK;", "}", ""])
 
 
 def _plain(env, lay: Layout) -> str:
