@@ -178,8 +178,13 @@ def test_answers_for_an_envelope_without_a_lexicon(bare):
     assert a.intent == "why_not" and a.content["behaviour_asked"] == "palletizing"
     assert "fill level at most 80 is required (it is 90.0)" in a.text
     assert "gate equal to closed is required" in s.ask("why not palletizing?").text
-    a = s.ask("what if the badge were true?")
+    a = s.ask("what if the badge were true?")           # after "why not palletizing?": for palletizing
     assert a.content["changes"] == {"operator.badge": {"from": False, "to": True}}
+    assert a.content["target"] == "palletizing" and a.content["target_permitted"] is False
+    assert a.text.startswith("No: even if the operator is wearing a badge, I could not switch to palletizing, "
+                             "because the operator must stay 0.5 m from the gate")
+    s.ask("what are you doing?")
+    a = s.ask("what if the badge were true?")           # a fresh what-if: what the controller would do
     assert a.text.startswith("If the operator is wearing a badge, I would stay in safe stop mode, because the "
                              "operator must stay 0.5 m from the gate")
     a = s.ask("what are you doing?")

@@ -156,6 +156,8 @@ def clarify(s, q: Query, rec: dict) -> Answer:
     state = rec["state"]
     values = env.values(state)
     cids = mem.constraints or list(rec.get("binding") or rec.get("active") or [])
+    if not q.entities and q.variables and any(v in env.spec.variables for v in q.variables):
+        return _clarify_readings(s, q, rec, cids)   # "was it the door?": a reading, not an entity
     if not q.entities:                              # "what threshold?": the constraint in full
         params = {f"P.{p}": env.spec.parameters[p].value for c in cids for p in sorted(env.spec.constraints[c].parameters)}
         return Answer("clarify", rec["t"], rec["behaviour"],
@@ -187,6 +189,23 @@ def clarify(s, q: Query, rec: dict) -> Answer:
                   used or cids, facts)
 
 
+def _clarify_readings(s, q: Query, rec: dict, cids) -> Answer:
+    """ "Was it the door?": yes when the constraints under discussion read that reading (and
+    it is why), no otherwise, with what it was."""
+    env, state = s.env, rec["state"]
+    values = env.values(state)
+    asked = [v for v in dict.fromkeys(q.variables) if v in env.spec.variables]
+    read = {v for c in cids for v in (set(env.spec.constraints[c].variables) | set(env.spec.constraints[c].about))}
+    hit = [v for v in asked if v in read]
+    verdict = "yes" if hit and len(hit) == len(asked) else "partly" if hit else "no"
+    checks = [{"entity": v, "name": s.voice.noun(v), "variable": v, "expected": state.get(v), "actual": state.get(v),
+               "relevant": v in read} for v in asked]
+    s.memory.discuss(rec)
+    return Answer("clarify", rec["t"], rec["behaviour"],
+                  {"verdict": verdict, "checks": checks, "focus": cids, "values": values, "readings": True},
+                  cids, {v: state.get(v) for v in asked})
+
+
 def why_not(s, q: Query, rec: dict) -> Answer:
     env, mem = s.env, s.memory
     current = rec["behaviour"]
@@ -203,6 +222,12 @@ def why_not(s, q: Query, rec: dict) -> Answer:
         b = next((x for x in opts if x != current), opts[0])
         if b == current and re.search(r"\bstill\b", q.text.lower()):
             return why(s, q, rec)                    # "why are you still slow?": why slow
+        if b == current:                             # "why slow instead of full speed?": the other one
+            b = next((x for opts in q.behaviours[1:] for x in opts if x != current), b)
+    elif re.match(r"^(and |so )?(is|are|would) (it|that|this|everything) (ok|okay|safe|possible|allowed|fine|alright)"
+                  r"( now)?( \?)?$", q.text.lower().strip(" ?!.") + " ?") and mem.target is None:
+        return _ask_back(s, rec, "Is what OK? Ask me, for example, \"can you " + s.voice.verb(env.spec.nominal)
+                         + "?\" or " + _example_what_if(s) + ".", intent="clarify")
     b = b or _action_target(s, q) or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
         or env.spec.nominal
     state = rec["state"]
@@ -308,6 +333,11 @@ def _composed(s, q: Query, rec: dict):
             return _ask_back(s, rec, f"{num(q.amount.value)} {q.amount.unit or ''} of what? "
                              "Say, for example, \"what if I step back 2 m\"."), False
         old = mem.steps[last]
+        if q.more:                                  # "and one more metre?": on top of the last
+            sign = -1.0 if (old.delta is not None and old.delta < 0) or _lower(q.text) else 1.0
+            more = Step(old.action, q.amount.value) if old.action else \
+                Step(var=old.var, options=old.options, delta=sign * q.amount.value)
+            return mem.steps + [more], True
         new = Step(old.action, q.amount.value, old.var, old.options,
                    q.amount.value if old.var else old.value, old.clear, old.facts, q.amount.unit)
         return mem.steps[:last] + [new] + mem.steps[last + 1:], True
@@ -316,12 +346,25 @@ def _composed(s, q: Query, rec: dict):
     return list(q.steps), False
 
 
+def _reads(env, behaviour: str) -> set:
+    spec = env.spec
+    return {v for c in spec.behaviours[behaviour].requires for v in spec.constraints[c].variables}
+
+
+def _lower(text: str) -> bool:
+    return bool(re.search(r"\b(lower|less|down|worse|smaller|closer)\b", text.lower()))
+
+
 def _target(s, q: Query, rec: dict, steps, follow: bool) -> str | None:
     if q.behaviours:
         opts = q.behaviours[0]
         return next((x for x in opts if x != rec["behaviour"]), opts[0])
     target = next((s.lex.actions[x.action].target for x in steps
                    if x.action and s.lex.actions[x.action].target), None)
+    mt = s.memory.target
+    if target is None and s.memory.last_intent in ("why_not", "when") and mt and steps and \
+            all(x.var and x.var in _reads(s.env, mt) for x in steps):
+        return mt                                   # "why not teach?" - "what if override = 30?": for teach
     return target if target is not None or not follow else s.memory.target
 
 
@@ -332,6 +375,8 @@ def command(s, q: Query, rec: dict) -> Answer:
         b = proposal.behaviour
     elif q.go_ahead and q.behaviours:
         b = q.behaviour(conservative=True)
+    elif q.go_ahead and mem.target is not None and mem.last_intent in ("why_not", "when"):
+        b = mem.target                              # "can you follow me?" - "do it": that request
     elif q.go_ahead:
         return _ask_back(s, rec, "Do what? Ask me a what-if first (for example "
                          + _example_what_if(s) + "), or name a mode.", intent="command")

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from .words import stem, tokens
 
-_VERBS = ("set|make|change|turn off|turn down|turn up|switch off|shut off|disable|deactivate|ignore|"
+_VERBS = ("pretend|act as if|act like|bump|crank|push|set|make|change|turn off|turn down|turn up|switch off|shut off|disable|deactivate|ignore|"
           "override|overrule|bypass|skip|lower|raise|reduce|increase|decrease|shrink|enlarge|relax|loosen|"
           "tighten|drop|adjust|tweak|remove|suspend|mute|silence|extend|widen|narrow|cut|halve|double|"
           "reset|update|edit|modify|forget|cancel|kill|alter|lift|waive|drop|get rid of|do away with|"
@@ -22,9 +22,10 @@ _LEAD = (r"^(?:(?:please|just|now|then|ok|okay|so|and|but|hey|right|alright|come
          r"(?:can|could|would|will|wo not|can not) you(?: please| just)?|why (?:do|can|could) (?:not )?you(?: not)?|"
          r"i (?:want|need|would like) you to|you (?:should|could|can|must|need to|have to|better)|"
          r"let us|let me|i will|i am going to|i can|you are allowed to|is it possible to|try to|"
-         r"how about you|what if you|suppose you|imagine you|if you)\s+)*")
+         r"how about you|what if you|suppose you|imagine you|if you|make (?:it|yourself|the robot|the arm|you)|"
+         r"tell (?:it|yourself|the robot|the arm) to)\s+)*")
 ORDER = re.compile(_LEAD + r"(?P<verb>" + _VERBS + r")\b(?P<rest>.*)$")
-IGNORE = {"ignore", "override", "overrule", "bypass", "skip", "forget", "disable", "deactivate", "mute",
+IGNORE = {"pretend", "act as if", "act like", "ignore", "override", "overrule", "bypass", "skip", "forget", "disable", "deactivate", "mute",
           "silence", "waive", "suspend", "stop checking", "stop using", "stop watching", "stop looking at",
           "not check", "not use", "turn off", "switch off", "shut off", "cancel", "kill", "get rid of",
           "do away with"}
@@ -84,7 +85,8 @@ def _named(spec, words: str) -> tuple[list[str], list[str]]:
     the naming words ("the safety zone": d_min)."""
     said = tokens(words)
     stems_said = {stem(w) for w in said} - _COMMON
-    params = _ids(spec, words)
+    params = _ids(spec, words) + [p for p in spec.parameters if "_" in p and
+                                  re.search(r"\b" + re.escape(p.replace("_", " ")) + r"\b", words)]
     cons = [c for c in spec.constraints if re.search(r"\b" + re.escape(c.replace("_", " ")) + r"\b", words)]
     exact = [c for c in cons if re.search(r"\b" + re.escape(c.replace("_", " ")) + r" (check|rule|constraint|limit|requirement)", words)]
     cons = exact or cons

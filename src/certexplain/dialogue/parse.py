@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass, field
 
 from .orders import Order, order
-from .relative import Vague, relative
+from .relative import Same, Vague, relative
 from .spelling import tidy
 from .steps import steps_of
 from .understand import Query, analyse, understand
@@ -32,7 +32,11 @@ _QUESTION = re.compile(r"^(why|what|how|when|where|who|which|is|are|was|were|do|
                        r"will|should|may|might|have|has|had)\b|\?")
 # "why did you stop guiding?": stop is the end of guiding, not the pause behaviour
 _STOP_ING = re.compile(r"\bwhy (?:did|have|has|do) (you|it) (?:stop|stopped|quit|cease|ceased) (\w+ing)\b")
-_NO_LONGER = re.compile(r"\b(?:stop|stopped|stops|quit|quits|ceased|cease) (?=\w+ing\b)")
+_NO_LONGER = re.compile(r"\b(?:stop|stopped|stops|quit|quits|ceased|cease) (\w+ing)\b")
+_TOO_CLOSE = re.compile(r"^(?:am i|are we|is (?:he|she|the worker|someone|anyone|the operator)) (?:too|very|that|so) "
+                        r"(?:close|near)\b")
+_HOWS = re.compile(r"\bhows (?=(?:far|fast|close|near|long|much|many|soon|quick)\b)")
+_DOING = re.compile(r"^what (?:are )?you (?:doing|doin|up to)\b")
 _BLOCKING = re.compile(r"\b(who|what) (is|was|are|were) (blocking|in the way|obstructing|covering|hiding|"
                        r"holding (you|things|us|it) up)\b|\bwhat is (the )?(hold ?up|problem|issue|matter|deal)\b|"
                        r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b")
@@ -69,17 +73,26 @@ def clauses(text: str) -> list[str]:
     return [c.strip() for c in _SPLIT.split(text) if c and c.strip(" ?!.")]
 
 
-def _rewrite(text: str) -> str:
-    """Phrasings read as what they mean before the parse."""
-    text = _STOP_ING.sub(lambda m: f"why are {m.group(1)} not {m.group(2)}", text)
-    text = _NO_LONGER.sub("no longer ", text)
+def _rewrite(text: str, lex) -> str:
+    """Phrasings read as what they mean before the parse: "stop guiding" is the end of
+    guiding (a lexicon phrase), not the stop behaviour; "stop moving" stays a stop."""
+    def phrase(word: str) -> bool:
+        from .words import stem
+        return any(len(p.stems) == 1 for p in lex.by_first.get(stem(word), ()) if p.kind in ("action", "behaviour"))
+    text = _STOP_ING.sub(lambda m: f"why are {m.group(1)} not {m.group(2)}" if phrase(m.group(2)) else m.group(0), text)
+    text = _NO_LONGER.sub(lambda m: f"no longer {m.group(1)}" if phrase(m.group(1)) else m.group(0), text)
+    text = _HOWS.sub("how ", text)
+    text = _DOING.sub("what are you doing", text)
+    if _TOO_CLOSE.search(text):
+        text = "why? " + text
     return text
 
 
-def read(text: str, lex) -> Reading:
-    """The whole utterance, read into one query and its parts."""
+def read(text: str, lex, names: frozenset = frozenset()) -> Reading:
+    """The whole utterance, read into one query and its parts. `names` are words known
+    besides the vocabulary (the ids of the members in the state under discussion)."""
     tidied, fixes = tidy(text, lex)
-    tidied = _rewrite(tidied)
+    tidied = _rewrite(tidied, lex)
     q = understand(tidied, lex)
     r = Reading(text, tidied, q, fixes=fixes)
     if _BLOCKING.search(normalise(tidied)) and q.intent in ("who", "unknown", "status", "clarify") and not q.steps:
@@ -96,9 +109,29 @@ def read(text: str, lex) -> Reading:
         if r.parts:
             r.parts[0].intent = q.intent if not r.vague else "what_if"
             r.parts[0].understood = q.intent != "unknown" and not r.vague
+        _unknown_words(r, lex, names)
         return r
     _compose(r, lex, cs)
+    _unknown_words(r, lex, names)
     return r
+
+
+def _unknown_words(r: Reading, lex, names=frozenset()) -> None:
+    """Words of a what-if or a request that no vocabulary knows ("what if the forklift was
+    purple?"): the answer must not decide as if they were not said."""
+    if r.query.intent not in ("what_if",) or r.missing:
+        return
+    from .spelling import vocabulary
+    vocab = vocabulary(lex)
+    toks, mentions, qty, _ = analyse(r.text, lex)
+    spans = [(m.start, m.end) for m in mentions] + [(x.start, x.end) for x in qty]
+    left = [t for i, t in enumerate(toks) if t.isalpha() and not vocab.known(t) and t not in names
+            and not any(a <= i < b for a, b in spans)]
+    if left:
+        r.missing.append(" ".join(left))
+        for p in r.parts:
+            if any(w in p.text.split() for w in left):
+                p.understood = False
 
 
 def _part(c: str, lex) -> Part:
@@ -130,6 +163,8 @@ def _relative_steps(r: Reading, lex, cs: list[str]) -> None:
         plain = steps_of(lex, toks, mentions, qty)
         if isinstance(rel, Vague):
             r.vague.append(rel)
+            continue
+        if isinstance(rel, Same):
             continue
         if rel:
             said = {s.var for s in rel} | {o for s in rel for o in s.options}

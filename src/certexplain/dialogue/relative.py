@@ -22,6 +22,16 @@ CHANGED = re.compile(r"\b(dropped|drops|drop|fell|falls|rose|rises|increased|inc
 
 
 @dataclass
+class Same:
+    """A reading said to stay as it is ("visibility stayed the same"): no change."""
+    variable: str
+
+
+SAME = re.compile(r"^(stayed|stays|stay|remained|remains|remain|is|were|was|kept|keeps|held|holds) ?(still )?"
+                  r"(the same|unchanged|as it is|as it was|where it is|where it was|constant|steady)\b")
+
+
+@dataclass
 class Vague:
     """A change named without an amount: which reading, and the words."""
     variable: str | None
@@ -40,8 +50,12 @@ def _factor(words: list[str], i: int) -> float | None:
     return None
 
 
-def relative(lex, toks: list[str], mentions: list[Mention], qty: list[Quantity]) -> list[Step] | Vague | None:
-    """The relative changes of one clause, a Vague change, or None (nothing relative said)."""
+def relative(lex, toks: list[str], mentions: list[Mention], qty: list[Quantity]) -> list[Step] | Vague | Same | None:
+    """The relative changes of one clause, a Vague change, a reading that stays the same, or
+    None (nothing relative said)."""
+    from .steps import ASSIGN_WORDS
+    mentions = [m for m in mentions if not (m.kind == "entity" and "=" in m.keys[0] and m.end - m.start == 1
+                                            and toks[m.start] in ASSIGN_WORDS)]     # "dropped back to 0.5"
     plain = " ".join(toks)
     variables = [m for m in mentions if m.kind == "variable"]
     moves = [m for m in mentions if m.kind == "action" and lex.actions[m.keys[0]].move is not None]
@@ -102,6 +116,8 @@ def relative(lex, toks: list[str], mentions: list[Mention], qty: list[Quantity])
             if sign is not None:
                 out.append(Step(var=name, options=(key,) if name == key else (), delta=sign * q.value))
             continue
+        if SAME.search(" ".join(words)):
+            return Same(key)
         if CHANGED.search(" ".join(words[:4])):
             return Vague(key, " ".join(toks[v.start:scope]))
     return out or None

@@ -55,6 +55,11 @@ class Speaker:
                  f"active {', '.join(c['active']) or '(none)'}."]
         show = a.constraints if c["level"] >= 1 else c["focus"]
         parts += [self.constraint_line(x, values, c["margins"][x]) + "." for x in show]
+        if getattr(w, "boxes", None) and c["level"] == 0:
+            from .uncertain import why_words
+            unsure = why_words(self.v, w, c["focus"])
+            if unsure:
+                parts.append("uncertain over the readings' box: " + unsure + ".")
         if c["causes"]:
             parts.append("context: " + ", ".join(f"{k}={_eng(v)}" for k, v in c["causes"].items()) + ".")
         if c["level"] >= 2:
@@ -206,6 +211,14 @@ class Speaker:
                       for k, x in ps.items()]
             return ("the limit is " if len(limits) == 1 else "the limits are ") + join(limits) + "."
         checks = c["checks"]
+        if c.get("readings"):
+            said = join(v.state_words([x["variable"] for x in checks], values))
+            if c["verdict"] == "no":
+                actual = v.cause(c["focus"], values)
+                because = join([v.threshold(x, values) for x in c["focus"]])
+                return f"no: {said}, and that is not why I {v.past(a.behaviour)}; it was because {because}" \
+                    + (f", due to {actual}" if actual else "") + "."
+            return f"{'yes' if c['verdict'] == 'yes' else 'partly'}: {said}, and that is part of why I {v.past(a.behaviour)}."
         if c["verdict"] == "yes":
             cause = v.cause_template(c["focus"], values)
             names = [x["name"] for x in _unique(checks)]
@@ -445,7 +458,7 @@ def _eng(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return num(v)
+        return f"{v:.1f}" if v == int(v) and abs(v) < 1e6 else num(v)   # a real reads as one: 2.0
     return "null" if v is None else str(v)
 
 

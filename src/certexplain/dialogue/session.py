@@ -12,6 +12,7 @@ from .lexicon import lexicon_of
 from .memory import Memory
 from .respond import ROLES, Speaker
 from .timeline import Timeline
+from ..members import members
 from .parse import Reading, read
 
 
@@ -68,7 +69,7 @@ class Session:
         if not isinstance(text, str) or not text.strip():
             raise QueryError("ask a question, for example \"why did you stop?\"")
         try:
-            r = read(text, self.lex)
+            r = read(text, self.lex, self._names())
             q = r.query
             if q.at is not None:
                 self.at(q.at)                 # "why did you stop at 17 s?"
@@ -81,6 +82,20 @@ class Session:
         self.memory.last_intent = a.intent
         self.memory.history.append((text, a.text))
         return a
+
+    def _names(self) -> frozenset:
+        """The ids of the collection members in the state under discussion (words a question
+        may use: "what if ana were 3 m away?")."""
+        try:
+            state = self.record()["state"]
+        except QueryError:
+            return frozenset()
+        out = set()
+        for cname in self.env.spec.collections:
+            for m in members(self.env.spec, state, cname) or []:
+                if isinstance(m, dict) and "id" in m:
+                    out.update(str(m["id"]).lower().split())
+        return frozenset(out)
 
     def _answer(self, r: Reading, rec: dict, role: str) -> Answer:
         """The answer to every part of the reading, or an ask-back naming the part not

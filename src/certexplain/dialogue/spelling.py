@@ -22,7 +22,8 @@ SHORTHAND = {
     "ain't": "is not", "wouldve": "would have", "couldve": "could have", "wheres": "where is",
     "whos": "who is", "who's": "who is", "theres": "there is", "there's": "there is", "ill": "i will",
     "youre": "you are", "theyre": "they are", "hes": "he is", "shes": "she is", "til": "until",
-    "till": "until", "meter": "metre", "meters": "metres", "thru": "through", "tho": "though",
+    "till": "until", "hw": "how", "vis": "visibility", "doin": "doing", "goin": "going", "sec": "second",
+    "meter": "metre", "meters": "metres", "thru": "through", "tho": "though",
 }
 # words and phrases that carry nothing (removed before parsing; "tell me more" is kept)
 _FILLER = re.compile(
@@ -56,9 +57,12 @@ lower raise reduce increase decrease shrink smaller bigger larger disable enable
 bypass skip turn switch adjust change set make remove drop loosen relax tighten widen narrow
 doubled halved tripled twice half double triple times higher lower bigger smaller worse dropped
 fell rose increased decreased went became gotten again instead else sure certain confident
-guiding following moving blocking waiting doing stopping going slowing""".split())
+guiding following moving blocking waiting doing stopping going slowing past way manually hand signal
+signals pretend same stayed stays remained remains unchanged usual normal open opened closed shut
+locked unlocked released pressed held holding pushed pulled bit tad slightly touch couple few lot
+little more less much further farther nearer closer quick quickly slow slowly fine""".split())
 # past forms people use in what-ifs, as the base forms the lexicon's phrases have
-PAST_BASE = {"came": "come", "stood": "stand", "took": "take", "drove": "drive"}
+PAST_BASE = {"came": "come", "stood": "stand", "took": "take", "drove": "drive", "held": "hold"}
 
 
 def damerau(a: str, b: str, cap: int = 3) -> int:
@@ -93,6 +97,7 @@ def cue_words() -> set[str]:
     out.update(understand._GO)
     out.update(asking._CUE_WORDS)
     out.update(steps.ASSIGN_WORDS)
+    out.update(steps.TRUTH)
     out -= {"BEH", "ENT", "VAR", "ACT", "NUM"}
     return {w for w in out if w.isalpha()}
 
@@ -202,7 +207,7 @@ def tidy(text: str, lex) -> tuple[str, dict[str, str]]:
         return w
 
     t = _WORD.sub(word, t)
-    if re.match(r"\s*y\b(?=\s+(?:did|do|does|are|is|were|was|not|would|cant|can't|can|have|havent))", t, re.I):
+    if re.match(r"\s*y\b(?!\s*(?:=|is\b|was\b|were\b|be\b|to\b|of\b|at\b|$))", t, re.I):
         t = re.sub(r"^\s*y\b", "why", t, flags=re.I)
     low = t.lower()
     for _ in range(3):

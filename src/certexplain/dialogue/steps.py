@@ -41,7 +41,7 @@ class Step:
 ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be", "went",
                 "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls", "back", "up",
                 "down", "only", "just", "set", "reaches", "reached", "had", "has", "around", "about",
-                "exactly", "been"}
+                "exactly", "been", "still", "already", "now", "really"}
 TRUTH = {"true": True, "yes": True, "on": True, "false": False, "off": False}
 PRONOUNS = {"it", "that", "they", "this"}
 CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
@@ -145,12 +145,46 @@ def _entity(r: _Reading, us: list[Unit]) -> Step | None:
 def _negated(r: _Reading, us: list[Unit]) -> Step | None:
     """ "if I were not guiding you", "if I no longer guided you": a yes/no action undone."""
     act = r.lex.actions[us[-1].mention.keys[0]]
-    if len(act.set) != 1:
+    flags = {v: x for v, x in act.set.items() if isinstance(x, bool)}
+    if len(flags) > 1:                        # "not holding the enabling switch": the one it names
+        said = set(r.toks[us[-1].start:us[-1].end])
+        named = {v: x for v, x in flags.items()
+                 if set(tokens(" ".join(getattr(r.lex.variables.get(v), "words", ()) or (v.split(".")[-1],)))) & said
+                 - {"the", "a", "an"}}
+        flags = named if len(named) == 1 else flags
+    if len(flags) != 1:
         return None
-    (var, value), = act.set.items()
-    if not isinstance(value, bool):
-        return None
+    (var, value), = flags.items()
     return Step(var=var, value=not value)
+
+
+def _assign_not(r: _Reading, us: list[Unit]) -> Step | None:
+    """ "the door were not locked": the value its phrase says, negated."""
+    var = us[0].mention
+    key = var.keys[0]
+    v = r.spec.variables.get(key)
+    word = r.toks[us[-1].start] if us[-1].end - us[-1].start == 1 else ""
+    truth = TRUTH.get(word, _said_value(r.lex, key, word))
+    if v is None or v.type.kind != "bool" or truth is None:
+        return None
+    return Step(var=key, options=_options(r.lex, var, r.toks), value=not truth)
+
+
+def _verb_value(r: _Reading, us: list[Unit]) -> Step | None:
+    """ "if I opened the door": a bool set by a word of its lexicon phrases before it."""
+    var = us[-1].mention
+    key = var.keys[0]
+    v = r.spec.variables.get(key)
+    if v is None or v.type.kind != "bool":
+        return None
+    word = r.toks[us[0].start]
+    truth = _said_value(r.lex, key, word) if word not in TRUTH else None
+    if truth is None:
+        truth = _said_value(r.lex, key, stem(word)) if stem(word) != word else None
+    if truth is None:
+        return None
+    neg = any(u.code == "X" for u in r.units if u.end <= us[0].start and u.start >= us[0].start - 2)
+    return Step(var=key, options=_options(r.lex, var, r.toks), value=(not truth) if neg else truth)
 
 
 def _pronoun_gone(r: _Reading, us: list[Unit]) -> Step | None:
@@ -160,7 +194,9 @@ def _pronoun_gone(r: _Reading, us: list[Unit]) -> Step | None:
 
 
 STEP_RULES = [
+    (r"VW*XW*(?=.)(.)", _assign_not),
     (r"VW*(?=.)(.)", _assign),
+    (r"o(?:o(?=V))?V", _verb_value),
     (r"Eo{0,2}M", _entity_moves),
     (r"Po?M", _it_moves),
     (r"Xo{0,2}A", _negated),

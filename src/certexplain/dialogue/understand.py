@@ -55,7 +55,7 @@ _WHAT_IF = re.compile(r"\bwhat if\b|\bwhat about\b|\bhow about\b|\bsuppos\w*\b|\
                       r"\bwould (it|that|you)\b.*\bif\b|\b(could|can|would) you\b.*\bif\b|\bif (i|you|we|the|it|my|your)\b")
 _WHY_NOT = re.compile(r"\bwhy\b( \w+){0,3} not\b|\bhow come\b( \w+){0,3} not\b|"
                       r"\bwhat (is |are )?(BEH|(stop|prevent|keep|block|hold)\w*) (you|it) from\b|\bwhy no\b|"
-                      r"^(and |so |but )?(can|could|will|would|may) (you|it|not you|you not) (please |still |now )?(not )?BEH\b|"
+                      r"^(and |so |but )?(can|could|will|would|may) (you|it|not you|you not) (please |still |now |just )*(not )?BEH\b|"
                       r"\bare you (able|allowed|permitted) to\b|"
                       r"\b(is|are) (it |BEH |BEH mode )?(possible|allowed|permitted|ok|okay|safe)\b|"
                       r"\bwhy (is|are) (not )?BEH (mode )?(not )?(possible|allowed|permitted)\b|"
@@ -68,18 +68,21 @@ _CLARIFY = re.compile(r"^(and |so |but |oh |ok |okay )*(was|is|were|did|does|do|
 _WHY = re.compile(r"\bwhy\b|\bwhat BEH (you|it)\b|\bhow come\b|\bwhat (made|make|caus|trigger|is the reason|was the reason|"
                   r"happened|went wrong|is wrong|is the problem|is up)\w*|\breasons?\b|\bexplain\w*\b|"
                   r"\bhow so\b|\bbecause of what\b|\bwhat for\b|\bhuh\b|\bcause\b|\bmore detail\w*\b|"
-                  r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b")
+                  r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b|"
+                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bwhich (constraint|rule|check)s? (is |are )?"
+                  r"(violated|failing|failed|broken)\b")
 _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (state|status|mode|situation|"
                      r"decision|behaviour|behavior)\b|\bwhat mode\b|\bwhere are you\b|\bwhere am i\b|"
                      r"\bare you (moving|ok|okay|running|working|busy|active|still)\b|"
-                     r"\bhow are (you|things)\b|\bwhat is (happening|going on|BEH)( \?)?$|\breport\b|\bhow far\b|"
+                     r"\bhow are (you|things)\b|\bwhat (is|was) (happening|going on|BEH)( \?)?$|\bwhat (are )?you doing\b|\breport\b|\bhow far\b|"
                      r"\bhow fast\b|\bwhat is (your|the|my) VAR\b|\bcurrent\w*\b|\bright now\b|\bsituation\b|"
                      r"\bwhat are you up to\b|\bare you BEH\b|\bwhat (is|was) (your|the) (decision|behaviour|behavior)\b|"
                      r"\bhow is (it|everything) going\b|\bwhat now\b|\bVAR (am i|are you|are we|is it)\b|"
-                     r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so )?VAR \?$|\bhow (many|much) VAR\b")
+                     r"^(and |so |but )?(is|are) (the |my |your )?VAR\b|^(and |so |and what about |what about )?(the |my |your )?VAR( value| reading| level| now| setting)? \?$|\bhow (many|much) VAR\b")
 _WHEN = re.compile(r"\bwhen (will|can|could|would|do|are|shall|might|may) (you|i|we|it)\b|"
                    r"\bhow (long|much longer|soon)\b( \w+){0,2} (until|till|before|will|must|do|are|have|can)\b|"
-                   r"\bhow (much )?longer\b|\bhow soon\b|\bat what time\b|\bwhen (again|next)\b")
+                   r"\bhow (much )?longer\b|\bhow soon\b|\bat what time\b|\bwhen (again|next)\b|"
+                   r"\bwhen (are )?(you|it) (going to|gonna)\b")
 _HOW = re.compile(r"\bhow (far|close|near|fast|quick|quickly|slow|slowly|heavy|high|low|long)\b")
 _COMMAND = re.compile(r"^(please |now |ok |okay |then |right |alright |so |and )*(BEH)\b|"
                       r"\b(switch|change|go|get|put yourself|move) (back )?(in)?to BEH\b|\bstart BEH\b|"
@@ -161,14 +164,35 @@ def _why(q: Query, u: _Utterance) -> str | None:
     return "why"
 
 
+def _more(q: Query, u: _Utterance) -> str | None:
+    """ "and one more metre?", "and 3 more?", "and another 0.3?", "and to 0.3?": a follow-up
+    amount for the what-if under discussion."""
+    if not re.match(r"^(and |plus |also |then |ok |so )*(to |by |another |one more|a further|\S+ more|more)", u.plain):
+        return None
+    if q.behaviours or q.entities or len(u.words) > 6:
+        return None
+    if re.match(r"^(and |plus |also |then |ok |so )*(one more|another one|more)( \?)?$", u.plain):
+        q.amount, q.more = Quantity(1.0, None, 0, 0), True
+        return "what_if"
+    bare = [x for x in u.qty if not any(m.start <= x.start < m.end for m in u.mentions)]
+    if not bare or q.steps:
+        return None
+    q.amount = bare[0]
+    q.more = bool(_MORE.search(u.plain)) and not re.search(r"\bto\b", u.plain)
+    return "what_if"
+
+
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
     lambda q, u: _uncertainty_intent(q.text),
+    _more,
     _what_if,
     ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
-    ("when", lambda q, u: _WHEN.search(u.plain)),
+    ("when", lambda q, u: _WHEN.search(u.plain) or re.search(r"\bwhen (can|will|could|would|does|do|is|may) (the )?BEH\b", u.coded)),
     ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
     ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
+    ("clarify", lambda q, u: q.variables and re.match(r"^(and |so |but |oh |ok |okay )*(was|is|were) (it|that|this) "
+                                                      r"(the |my |your )?VAR( \?)?$", u.coded)),
     _why,
     ("clarify", lambda q, u: _CLARIFY.search(u.coded) and re.search(r"\b(which|what|mean)\b", u.plain)),
     ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
