@@ -4,6 +4,7 @@ reference controller (a counterfactual's state is re-decided by the reference; `
 only where a grid search of the actionable variables finds no state)."""
 from __future__ import annotations
 
+import math
 import random
 
 import pytest
@@ -48,9 +49,45 @@ def test_why_not(name):
             assert a["permitted"] == R.permits(fam(name), s, b)
 
 
+def _after_wait(f: R.Family, a: dict, target: str, exact: bool) -> bool:
+    """A change plus a wait (docs/explain.md, "Over time"): the reference controller, run
+    from a first tick with the changed readings held still, at ticks dt apart, permits the
+    target at `resume_at`."""
+    wait, resume = a["wait"], a["resume_at"]
+    n = max(1, math.ceil(wait / R.DT[1] - 1e-9))
+    times = [wait * i / n for i in range(n)] + [resume]
+    ds = R.run(f, [dict(a["state"], t=t) for t in times], exact=exact)
+    return all(ds[-1].status[c] == "holds" for c in f.requires[target])
+
+
+MEMBER_WORDS = pytest.mark.xfail(strict=True, reason="why-not on a spec with members, time and uncertainty "
+                                  "names no member: members {} and '(? is ? m^2 away)' for a per-member says")
+
+
+@pytest.mark.parametrize("name", ["collections", pytest.param("all", marks=MEMBER_WORDS)])
+def test_why_and_why_not_name_the_members(name):
+    """The members that violate crew_clear (the reference's), by id, in why-not's `members`
+    and in the words of its `says` (docs/collections.md: `{w}` is the binding member)."""
+    env = envelope(name)
+    asked = 0
+    for s in explain_states(name, 26, 200, bad=0.0):
+        close = R.too_close(s)
+        if not close or not crew_list_ok(s):
+            continue
+        a = env.why_not(s, "continue").to_json()
+        assert a["members"].get("crew_clear") == close, (s, a["members"])
+        words = next(v["says"] for v in a["violated"] if v["constraint"] == "crew_clear")
+        assert "?" not in words and any(f"({c} is " in words for c in close), (s, words)
+        asked += 1
+    assert asked >= 5
+
+
 def _check_counterfactual(name: str, s: dict, target: str, a: dict, exact: bool = False) -> None:
     f = fam(name)
-    if a["status"] in ("optimal", "feasible"):
+    if a["status"] in ("optimal", "feasible") and f.time and a.get("wait") and a["changes"]:
+        assert not R.permits(f, a["state"], target, exact=exact), (s, target, a)   # not at once
+        assert _after_wait(f, a, target, exact), (s, target, a)
+    elif a["status"] in ("optimal", "feasible"):
         assert R.permits(f, a["state"], target, exact=exact), (s, target, a["state"])
         for k in R.SCALARS:
             if k not in R.ACTIONABLE:
@@ -73,7 +110,7 @@ def _counterfactuals(name: str, seed: int, n: int, **options) -> dict:
         for target in ("continue", "slow"):
             if R.permits(fam(name), s, target, exact=options.get("exact", False)):
                 continue
-            a = env.counterfactual(s, target, **{k: v for k, v in options.items() if k != "exact"}).to_json()
+            a = env.counterfactual(s, target, **options).to_json()
             _check_counterfactual(name, s, target, a, exact=options.get("exact", False))
             seen[a["status"]] = seen.get(a["status"], 0) + 1
     return seen
@@ -87,15 +124,15 @@ def test_counterfactual(name):
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
 def test_counterfactual_exact_answer_for_point_readings(name):
-    """Without --robust the answer is for exact readings: the reference deciding exactly permits it."""
+    """With --exact the answer is for exact readings: the reference deciding exactly permits it."""
     _counterfactuals(name, 23, 14, exact=True)
 
 
-@pytest.mark.xfail(strict=True, reason="counterfactual on a spec that declares uncertainty answers for exact readings "
-                   "by default: its state is one the robust controller does not permit the target in")
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
 def test_counterfactual_under_declared_uncertainty(name):
-    _counterfactuals(name, 23, 14)
+    """By default, on a spec that declares uncertainty, the answer is for the robust controller."""
+    seen = _counterfactuals(name, 23, 14)
+    assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
 
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
@@ -127,10 +164,9 @@ def test_what_if(name):
         assert a["target_permitted"] == R.permits(fam(name), dict(s, **changes), "continue"), (s, changes)
 
 
-@pytest.mark.xfail(strict=True, reason="what-if drops a member list that is a bad reading (more than max members): "
-                   "the hypothetical state is decided as if nobody were on the floor, not fail-safe")
 @pytest.mark.parametrize("name", ["collections", "all"])
 def test_what_if_keeps_a_bad_member_list(name):
+    """A member list that is a bad reading (more than max members) stays one in S': fail-safe."""
     for s, changes, a, r in _what_ifs(name, 24, 10, keep=lambda s: not crew_list_ok(s)):
         assert a["behaviour"] == r.behaviour, (s, changes, a["behaviour"], r.behaviour)
 

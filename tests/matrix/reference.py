@@ -267,6 +267,7 @@ class Memory:
     last_c: str = "F"                       # C's truth at the last tick
     dock_true: Fraction | None = None       # within: the last tick C surely held
     dock_unknown: Fraction | None = None    # within: the last tick C could have held
+    dock_pending: bool = False              # ... at an unusable time: as late as the next usable tick
 
 
 @dataclass
@@ -277,6 +278,8 @@ class Stepper:
     memory: Memory = field(default_factory=Memory)
 
     def time_ok(self, t) -> bool:
+        """A usable time: a finite number, after the last tick by an interval inside [time] dt
+        (a relative jitter of 1e-6 allowed); any finite t at the first tick."""
         if not _number(t):
             return False
         if not self.memory.started:
@@ -284,13 +287,28 @@ class Stepper:
         gap = Fraction(t) - self.memory.last_t
         return gap > 0 and Fraction(DT[0]) * (1 - Fraction(1, 10**6)) <= gap <= Fraction(DT[1]) * (1 + Fraction(1, 10**6))
 
+    def _bad_time(self, st: dict, t) -> None:
+        """An unusable time: what reads memory is violated, a held_for run is broken, and the
+        tick counts as one where a within's condition could have held, as late as the next
+        usable tick (when it was is not known); a t that does not increase does not move the clock."""
+        m = self.memory
+        moves = _number(t) and (not m.started or Fraction(t) > m.last_t)
+        st["settled"] = st["dock_quiet"] = "bad"
+        m.run_start, m.last_c = None, "U"
+        if moves:
+            m.started, m.last_t = True, Fraction(t)
+        m.dock_pending = True
+
     def step(self, state: dict, request: str | None = None) -> RefDecision:
         st, _ = instant(self.family, state, self.exact)
         t = state.get("t")
         if self.family.time:
             m = self.memory
             if not self.time_ok(t):
-                raise ValueError("the reference steps valid times only")
+                self._bad_time(st, t)
+                d = choose(self.family, st, request)
+                d.t = t
+                return d
             now = Fraction(t)
             c = tri(st["visibility"])
             if c == "T":
@@ -301,6 +319,8 @@ class Stepper:
                 m.run_start = None
                 st["settled"] = "violated" if c == "F" else "bad"
             m.last_c = c
+            if m.dock_pending:
+                m.dock_unknown, m.dock_pending = now, False
             zone = read_scalars(self.family, state)["human.zone"]
             d = "U" if zone is None else ("T" if zone == "dock" else "F")
             if d == "T":
@@ -370,3 +390,14 @@ def claim_fails(family: Family, prop: str, state: dict, d: RefDecision) -> bool:
         return (d.behaviour == "continue" and ok and all(m["role"] for m in members)
                 and sum(m["role"] == "visitor" for m in members) >= 1)
     raise KeyError(prop)
+
+
+def too_close(state: dict) -> list[str]:
+    """The crew members that violate crew_clear (by id, else by position `crew[i]`), in order."""
+    members, ok = read_crew(state)
+    if not ok:
+        return []
+    rx, ry = state["robot.x"], state["robot.y"]
+    crew = state.get("crew", [])
+    return [crew[i].get("id", f"crew[{i}]") for i, m in enumerate(members)
+            if m["x"] is not None and m["y"] is not None and _sep2_float(m["x"], m["y"], rx, ry) < 1.5 ** 2]

@@ -24,13 +24,16 @@ import json
 import math
 import os
 from bisect import bisect_right
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from ..decision import Decision, margin_json
 from ..state import jsonable
-from ..trace import FORMAT, FORMATS, Trace, TraceError, header
+from ..outfile import OutputError, Replacement, WriterLock, check_target
+from ..errors import CertexplainError
+from ..trace import FORMAT, FORMATS, Trace, TraceError, header, record_problem
 
 LAYOUT = "certexplain-parquet/2"
 META = b"certexplain"
@@ -161,10 +164,14 @@ def _member_rows(ws, fields) -> list | object:
 class ParquetTraceWriter:
     """Writes decisions to a Parquet trace; same use as trace.TraceWriter (append, close).
 
-    An existing trace recorded under the same envelope is kept and appended to."""
+    It holds `<path>.lock` (one writer at a time, as for JSON Lines) and writes to a
+    temporary file beside the target, renamed over it by `close`; an error, an exception
+    or a signal in the `with` block discards it (the target stays as it was, or absent).
+    An existing trace recorded under the same envelope is kept and appended to, unless
+    `replace`."""
 
-    def __init__(self, path: str | Path, envelope, row_group: int = ROW_GROUP):
-        pa = _pa()
+    def __init__(self, path: str | Path, envelope, row_group: int = ROW_GROUP, *, replace: bool = False):
+        _pa()
         import pyarrow.parquet as pq
         self.path = Path(path)
         self.envelope = envelope
@@ -176,27 +183,37 @@ class ParquetTraceWriter:
                                                 if g.name != "id"])
                        for f in self.schema if f.name.startswith(MEMBERS)]
         self._cells = [(n, _CONVERT[k]) for n, k in memory_cells(envelope)]
-        self._cids = list(envelope.constraint_ids)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        existing = None
-        if self.path.exists() and self.path.stat().st_size > 0:
-            existing = open_parquet_trace(self.path)
-            if existing.header.get("format") != FORMAT:
-                raise TraceError(f"{self.path}: a {existing.header.get('format')} trace; this writer "
-                                 f"writes {FORMAT} records: write a new trace")
-            if existing.header.get("digest") != envelope.digest:
-                raise TraceError(f"{self.path}: recorded under envelope digest "
-                                 f"{str(existing.header.get('digest', '?'))[:12]}, not "
-                                 f"{envelope.digest[:12]}; write a new trace")
+        self._w = self._new = self._lock = None
         try:
-            self._w = pq.ParquetWriter(self._tmp, self.schema, **write_options(self.schema))
+            target = check_target(self.path, what="trace", force=True)
+            self._lock = WriterLock(target, "trace")
+            Replacement.sweep(target)
+            existing = None
+            if not replace and target.exists() and target.stat().st_size > 0:
+                existing = open_parquet_trace(target)
+                if existing.header.get("format") != FORMAT:
+                    raise TraceError(f"{self.path}: a {existing.header.get('format')} trace; this writer "
+                                     f"writes {FORMAT} records: write a new trace")
+                if existing.header.get("digest") != envelope.digest:
+                    raise TraceError(f"{self.path}: recorded under envelope digest "
+                                     f"{str(existing.header.get('digest', '?'))[:12]}, not "
+                                     f"{envelope.digest[:12]}; write a new trace")
+            self._new = Replacement(target, what="trace", binary=True, suffix=".parquet")
+            self._w = pq.ParquetWriter(str(self._new.tmp), self.schema, **write_options(self.schema))
+            if existing is not None:
+                f = existing.file()
+                for i in range(f.num_row_groups):
+                    self._w.write_table(f.read_row_group(i).cast(self.schema))
+        except OutputError as e:
+            self.discard()
+            raise TraceError(str(e)) from None
         except OSError as e:
-            raise TraceError(f"{self.path}: cannot write the trace: {e}") from None
-        if existing is not None:
-            f = existing.file()
-            for i in range(f.num_row_groups):
-                self._w.write_table(f.read_row_group(i).cast(self.schema))
-        self._pa = pa
+            self.discard()
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
+        except BaseException:
+            self.discard()
+            raise
+        self._pa = _pa()
         self._reset()
 
     def _reset(self) -> None:
@@ -265,31 +282,55 @@ class ParquetTraceWriter:
                 arrays.append(pa.array(vals, type=pa.string()).dictionary_encode())
             else:
                 arrays.append(pa.array(vals, type=f.type))
-        self._w.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+        try:
+            self._w.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
         self._reset()
 
     def fsync(self) -> None:
         """Parquet has no durable partial state; the file is complete once closed."""
 
     def close(self) -> None:
+        """Finish the trace: the row groups' footer, then the rename over the target."""
         if self._w is None:
             return
         try:
             self.flush()
             self._w.close()
-            os.replace(self._tmp, self.path)
-        except OSError as e:
-            raise TraceError(f"{self.path}: cannot write the trace: {e}") from None
-        finally:
             self._w = None
-            if self._tmp.exists():
-                self._tmp.unlink()
+            self._new.commit()
+            self._new = None
+        except OutputError as e:
+            raise TraceError(str(e)) from None
+        except OSError as e:
+            raise TraceError(f"{self.path}: cannot write the trace: {e.strerror or e}") from None
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        """Abandon the new trace (the target stays as it was)."""
+        if self._w is not None:
+            try:
+                self._w.close()
+            except Exception:
+                pass
+            self._w = None
+        if self._new is not None:
+            self._new.discard()
+            self._new = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, kind, *exc):
+        if kind is None:
+            self.close()
+        else:
+            self.discard()
 
 
 def write_options(schema) -> dict:
@@ -299,6 +340,37 @@ def write_options(schema) -> dict:
     words = [f.name for f in schema if not pa.types.is_floating(f.type)]
     return {"compression": "zstd", "use_dictionary": words, "use_byte_stream_split": floats,
             "write_statistics": ["t"]}
+
+
+@contextmanager
+def reading(path):
+    """Turn pyarrow's errors on a damaged file (bit flips, truncation) into a TraceError
+    naming the file."""
+    try:
+        yield
+    except CertexplainError:
+        raise
+    except (OSError, ValueError, TypeError, KeyError, IndexError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise TraceError(f"{path}: a corrupt Parquet trace (cannot read it: {first[:200]})") from None
+
+
+REQUIRED = ("t", "request", "candidate", "behaviour", "active", "binding")
+
+
+def check_times(path, t) -> None:
+    """The JSON Lines reader's rule for `t`: finite numbers, in time order (TraceError
+    naming the file and the row)."""
+    bad = ~np.isfinite(t)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise TraceError(f"{path}: row {i}: not a decision record: 't' must be a finite number "
+                         f"of seconds, got {float(t[i])!r}")
+    back = np.flatnonzero(t[1:] < t[:-1])
+    if len(back):
+        i = int(back[0]) + 1
+        raise TraceError(f"{path}: row {i}: record at t = {t[i]:g} follows one at t = {t[i - 1]:g}: "
+                         "records must be in time order")
 
 
 class ParquetTrace:
@@ -319,8 +391,41 @@ class ParquetTrace:
     def file(self):
         if self._file is None:
             import pyarrow.parquet as pq
-            self._file = pq.ParquetFile(self.path)
+            with reading(self.path):
+                self._file = pq.ParquetFile(self.path)
         return self._file
+
+    def validate(self) -> None:
+        """The columns every record needs, and `t` as the JSON Lines reader checks it."""
+        pa = _pa()
+        f = self.file()
+        names = f.schema_arrow.names
+        missing = [c for c in REQUIRED if c not in names]
+        if missing:
+            raise TraceError(f"{self.path}: not a decision trace: no {missing[0]!r} column")
+        typ = f.schema_arrow.field("t").type
+        if not (pa.types.is_floating(typ) or pa.types.is_integer(typ)):
+            raise TraceError(f"{self.path}: not a decision record: 't' must be a finite number of "
+                             f"seconds, but the column holds {typ}")
+        with reading(self.path):
+            col = f.read(columns=["t"]).column("t")
+        if col.null_count:
+            i = int(np.flatnonzero(~col.is_valid().to_numpy(zero_copy_only=False))[0])
+            raise TraceError(f"{self.path}: row {i}: not a decision record: 't' must be a finite "
+                             "number of seconds, got null")
+        t = col.to_numpy().astype(float)
+        check_times(self.path, t)
+        self._t = t
+
+    def _records(self, table, first: int) -> list[dict]:
+        """Rows as records, each shape-checked as the JSON Lines reader checks a line."""
+        with reading(self.path):
+            recs = records_of(table)
+        for k, rec in enumerate(recs):
+            problem = record_problem(rec)
+            if problem:
+                raise TraceError(f"{self.path}: row {first + k}: not a decision record: {problem}")
+        return recs
 
     @property
     def variables(self) -> dict[str, str]:
@@ -331,15 +436,19 @@ class ParquetTrace:
 
     def __iter__(self):
         f = self.file()
+        first = 0
         for i in range(f.num_row_groups):
-            yield from records_of(f.read_row_group(i))
+            with reading(self.path):
+                table = f.read_row_group(i)
+            yield from self._records(table, first)
+            first += table.num_rows
 
     def records(self) -> list[dict]:
         return list(self)
 
     def times(self) -> np.ndarray:
         if self._t is None:
-            self._t = self.file().read(columns=["t"]).column("t").to_numpy()
+            self.validate()
         return self._t
 
     def _row(self, i: int) -> dict:
@@ -348,7 +457,9 @@ class ParquetTrace:
         for g in range(f.num_row_groups):
             n = f.metadata.row_group(g).num_rows
             if i < start + n:
-                rec = records_of(f.read_row_group(g).slice(i - start, 1))[0]
+                with reading(self.path):
+                    table = f.read_row_group(g).slice(i - start, 1)
+                rec = self._records(table, i)[0]
                 if "memory" not in rec and self._memoryless_layout():
                     rec["memory"] = self._memories()[i]
                     rec["state"].setdefault("t", rec["t"])
@@ -396,7 +507,8 @@ class ParquetTrace:
     def latest_with(self, behaviour: str, t: float, limit: int | None = None) -> dict | None:
         """The latest record at or before t whose decision was `behaviour` (the whole
         column is searched at once, so `limit` needs no use here)."""
-        table = self.file().read(columns=["t", "behaviour"])
+        with reading(self.path):
+            table = self.file().read(columns=["t", "behaviour"])
         ts = table.column("t").to_numpy()
         b = table.column("behaviour").combine_chunks()
         words = b.dictionary.to_pylist() if hasattr(b, "dictionary") else None
@@ -433,7 +545,8 @@ def records_of(table) -> list[dict]:
         if errs is not None and errs[i]:
             rec["input_errors"] = json.loads(errs[i])
         if mem is not None and mem[i] is not None:
-            rec["memory"] = {k: jsonable(x) for k, x in mem[i].items()}
+            rec["memory"] = {k: x if x.__class__ is not float or math.isfinite(x) else jsonable(x)
+                             for k, x in mem[i].items()}
         out.append(rec)
     return out
 
@@ -469,4 +582,6 @@ def open_parquet_trace(path: str | Path, envelope=None) -> ParquetTrace:
                          f"{h.get('version')} (digest {str(h.get('digest'))[:12]}), but the loaded "
                          f"envelope {envelope.id!r} {envelope.version} has digest "
                          f"{envelope.digest[:12]}: explanations would not be grounded in the P it ran under")
-    return ParquetTrace(path, h, meta, envelope)
+    tr = ParquetTrace(path, h, meta, envelope)
+    tr.validate()
+    return tr
