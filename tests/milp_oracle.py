@@ -72,6 +72,8 @@ def oracle(case: Case, metric: str, *, count_limit: int | None = None):
     h.setOptionValue("output_flag", False)
     h.setOptionValue("mip_rel_gap", 0.0)
     h.setOptionValue("mip_abs_gap", 1e-10)
+    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    h.setOptionValue("mip_feasibility_tolerance", 1e-10)
     inf = highspy.kHighsInf
     x = []
     for i in range(n):

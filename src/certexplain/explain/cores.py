@@ -61,7 +61,8 @@ def blocking_cores(env, state: dict, behaviour: str, *, timeout: float | None = 
     rest = [c for c in reqs if c not in fail_safe]
     deadline = deadline or Deadline(timeout)
     cores, complete = _marco(env, state, pins, rest, deadline, "exact")
-    if cores:          # exact reals are a candidate verdict: the controller computes in float64
+    from .counterfactual import on_float_model
+    if cores and on_float_model(env):   # exact reals are a candidate verdict: float64 decides
         cores, complete = _on_controller(env, state, pins, rest, behaviour, deadline, cores,
                                          complete)
     order = {c: i for i, c in enumerate(reqs)}
@@ -99,7 +100,7 @@ def _on_controller(env, state, pins, names, behaviour, deadline: Deadline, cores
     except UnsupportedOperatorError:
         return cores, complete
     if not found and not _reachable(env, state, behaviour, deadline):
-        return [], False                   # the float model admits it, no witness found
+        return cores, complete             # the float model over-approximates: exact decides
     return found, done
 
 
@@ -107,6 +108,8 @@ def _reachable(env, state: dict, behaviour: str, deadline: Deadline) -> bool:
     """A state the controller permits `behaviour` in was found (float model + runtime)."""
     from .controller import float_solve
     from .problem import Problem
+    if bad_readings(env.spec, state, reads(env.spec, requirements(env.spec, behaviour))):
+        return False
     prob = Problem(env, state, behaviour, "l1")
     if not prob.free:
         return False

@@ -164,13 +164,20 @@ def solve(prob: Problem, held, deadline: Deadline, stats: _Stats, multistart: in
         res = _solve(prob, search, free, held, deadline, stats, multistart)
     finally:
         stats.checks += search.checks
-    if res.status in ("infeasible", "unknown") and not extra:
+    if res.status in ("infeasible", "unknown") and not extra and on_float_model(prob.env):
         if deadline.expired():
             return _Result("unknown", reason="the solver timed out before the controller's "
                                              "float64 arithmetic was searched") \
                 if res.status == "infeasible" else res
         res = _on_controller(prob, held, deadline, stats, res)
     return res
+
+
+def on_float_model(env) -> bool:
+    """Whether the float model describes env's decision: the envelope's own (a view over
+    boxes or instances decides with its own evaluator, and keeps exact reals)."""
+    from ..views import _View
+    return not isinstance(env, _View)
 
 
 def _on_controller(prob: Problem, held, deadline: Deadline, stats: _Stats, res: _Result) -> _Result:
@@ -188,9 +195,11 @@ def _on_controller(prob: Problem, held, deadline: Deadline, stats: _Stats, res: 
     if status == "unknown":
         return _Result("unknown", reason="the solver timed out before the controller's float64 "
                                          "arithmetic was decided")
-    if full is None:
-        return _Result("unknown", reason="exact arithmetic finds no state, and the float model "
-                                         "admits one but no float64 state near it re-checks")
+    if full is None:                  # the float model over-approximates: exact reals decide
+        res.reason = "; ".join(x for x in (res.reason, "the float model of the runtime admits a "
+                                           "state near the boundary, but the controller permits "
+                                           "none of the float64 states near it") if x)
+        return res
     stats.seed = "float-model"
     changed = prob.changed(full)
     reason = ("reached through the controller's float64 rounding at a boundary (exact "
