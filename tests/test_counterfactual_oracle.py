@@ -90,13 +90,14 @@ def test_l0_count_is_the_number_of_variables_changed_as_printed(vertex):
     assert ans.lower_bound == 1.0
 
 
-def test_a_vertex_optimum_prints_as_short_decimals(vertex):
+def test_a_vertex_optimum_prints_within_1e9_of_the_optimum(vertex):
+    """The optimum (9.2, 16.5333...) sits on two boundaries: the printed state re-checks and
+    costs within 1e-9 relative of 4.67 + 11.2633... (a linear question's tolerance)."""
     s = {"env.x0": 0.0, "human.x3": 13.87, "env.x4": 5.27, "human.y": 0.0}
     ans = vertex.counterfactual(s, "vertex", metric="l1")
     assert ans.status == "optimal"
-    assert abs(ans.cost - (4.67 + 11.26333333)) <= 2e-3
-    for c in ans.changes.values():
-        assert len(repr(c["to"]).split(".")[-1]) <= 6, ans.changes
+    best = (Fraction(1387, 100) - Fraction(46, 5)) + (Fraction(248, 15) - Fraction(527, 100))
+    assert abs(Fraction(ans.to_json()["cost_exact"]) - best) <= best / 10 ** 9, ans.changes
     assert vertex.permitted("vertex", ans.state)
 
 

@@ -219,7 +219,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
         from .milp import milp_candidate
         status, cand = milp_candidate(prob, search, free, held, deadline)
         if cand is not None:
-            best, optimistic, stats.seed = cand, True, "highs"
+            best, optimistic, stats.seed = _snap(prob, cand), True, "highs"
     if best is None:
         r = search.check()
         if r == UNSAT:
@@ -294,6 +294,15 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                   else "the printed state is further from the bound than the tolerance")
     return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
                    changed, reason, _signature(prob, full))
+
+
+def _snap(prob: Problem, cand: dict) -> dict:
+    """HiGHS's optimum moved onto the requirements: its float tolerances leave it up to
+    1e-9 outside, below the optimum by more than the linear tolerance allows, so the nearest
+    re-checking rounding within the tolerance (short decimals first) is the candidate."""
+    c = prob.cost_of(cand)
+    got = printable(prob, cand, c + prob.tolerance(c))
+    return cand if got is None else {v: got[0][v] for v in prob.free}
 
 
 def _keep_unneeded(prob: Problem, full: dict, cost):
