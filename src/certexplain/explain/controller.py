@@ -46,6 +46,10 @@ class FloatSearch:
         s.add(*enc.pin(pins, list(pins)))
         for c in prob.requirements:
             s.add(s.use(enc.holds(c)))
+        self._objective()
+
+    def _objective(self) -> None:
+        prob, s = self.prob, self.s
         fixed = {v: prob.state[v] for v in self.held}
         self._cost = s.use(self.exact.term(prob.fix(prob.cost.objective, fixed)))
         self._count = s.use(self.exact.term(prob.fix(prob.cost.count, fixed)))
@@ -71,6 +75,54 @@ class FloatSearch:
         got = self.s.values(self.free)
         got.update({v: self.prob.state[v] for v in self.held})
         return got
+
+
+class RelaxedSearch(FloatSearch):
+    """z3 checks in exact reals of the requirements with each margin relaxed by a bound on
+    its float64 rounding error (explain/rounding_error.py): every state the controller
+    permits is in it, so unsat and lower bounds hold for the controller. None from `of`
+    where some margin has no error bound."""
+
+    @classmethod
+    def of(cls, prob: Problem, deadline: Deadline, held=()):
+        low = prob.low
+        pins = {v: prob.state[v] for v in (*prob.pinned, *held)}
+        conds = []
+        for c in prob.requirements:
+            cond = relaxed(prob.env, c, pins)
+            if cond is None:
+                return None
+            conds.append(cond)
+        self = cls.__new__(cls)
+        self.prob, self.deadline = prob, deadline
+        self.held = tuple(held)
+        self.free = [v for v in prob.free if v not in self.held]
+        self.exact = prob.env.encoding("exact")
+        self.s = s = Session(self.exact, deadline, names=self.free)
+        for cond in conds:
+            s.add(s.prepared(cond))
+        self._objective()
+        return self
+
+
+def relaxed(env, cid: str, pins: dict):
+    """`margin(c) >= -E` in exact reals (the pinned readings substituted), E a bound on the
+    float64 rounding error of c's margin over the ranges: it holds wherever the controller
+    finds c to hold. None where there is no such bound."""
+    from ..ir import cmp, const, substitute
+    from .rounding_error import error_bound
+    low = env.lowering("exact")
+    m = low.margin(env.spec.constraints[cid].holds)
+    if pins:
+        m = low.prepare(substitute(m, {low.var(v): const(x, env.spec.variables[v].type)
+                                       for v, x in pins.items()}))
+    e = error_bound(m, low.intervals)
+    if e is None:
+        return None
+    x = float(e)
+    if Fraction(x) < e:
+        x = math.nextafter(x, math.inf)
+    return low.prepare(cmp("ge", m, const(-x)))
 
 
 def _near(x: float, lo: float, hi: float) -> list[float]:
@@ -156,24 +208,32 @@ def float_solve(prob: Problem, held, deadline: Deadline, seeds=()):
     full state or None, exact cost, proved lower bound or None, l0 count, checks).
     status: optimal / feasible / infeasible (proved over the float model) / unknown (the
     budget ran out) / undecided (the float model admits a state, no float64 one re-checks)."""
-    fs = FloatSearch(prob, deadline, held)
+    used = []
     best = None
     for seed in seeds:
         got = witnesses(prob, seed)
         if got and (best is None or got[0][1] < best[1]):
             best = got[0]
-    r = fs.check()
-    if r == UNSAT:
-        return "infeasible", None, None, None, None, fs.checks
-    if r == SAT:
-        got = witnesses(prob, fs.model_vals())
-        if got and (best is None or got[0][1] < best[1]):
-            best = got[0]
+    relaxed = RelaxedSearch.of(prob, deadline, held)
+    for fs in ([relaxed] if relaxed is not None else []) + [None]:
+        if fs is None:                    # the float model: slower, but it decides more
+            fs = FloatSearch(prob, deadline, held)
+        used.append(fs)
+        r = fs.check()
+        if r == UNSAT:
+            return "infeasible", None, None, None, None, sum(f.checks for f in used)
+        if r == SAT:
+            got = witnesses(prob, fs.model_vals())
+            if got and (best is None or got[0][1] < best[1]):
+                best = got[0]
+        if best is None:
+            got = ends(prob, held)
+            best = got[0] if got else None
+        if best is not None or r != SAT:
+            break
     if best is None:
-        got = ends(prob, held)
-        best = got[0] if got else None
-    if best is None:
-        return ("unknown" if r != SAT else "undecided"), None, None, None, None, fs.checks
+        return ("unknown" if r != SAT else "undecided"), None, None, None, None, \
+            sum(f.checks for f in used)
     full, cost = best
     count, count_proved = None, True
     if prob.metric == "l0":
@@ -203,4 +263,4 @@ def float_solve(prob: Problem, held, deadline: Deadline, seeds=()):
         full, cost = got[0]
     status = "optimal" if proven else "feasible"
     lb = (Fraction(count) if prob.metric == "l0" else lower) if proven else None
-    return status, full, cost, lb, count, fs.checks
+    return status, full, cost, lb, count, sum(f.checks for f in used)

@@ -89,6 +89,14 @@ def _on_controller(env, state, pins, names, behaviour, deadline: Deadline, cores
     a state the controller permits was found. A spec the float model cannot express keeps
     the exact verdict."""
     from ..ir.walk import UnsupportedOperatorError
+    from .controller import relaxed
+    values = {v: state[v] for v in pins}
+    conds = {c: relaxed(env, c, values) for c in names}
+    if all(conds[c] is not None for core in cores for c in core):
+        s = Session(env.encoding("exact"), deadline)       # margins relaxed by their rounding
+        if all(s.check(facts=[s.prepared(conds[c]) for c in core], model=False) == "unsat"
+               for core in cores):
+            return cores, complete
     try:
         s = Session(env.encoding("float"), deadline)
         s.add(*s.enc.pin(state, pins))
