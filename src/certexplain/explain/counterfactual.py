@@ -205,7 +205,8 @@ def _on_controller(prob: Problem, held, deadline: Deadline, stats: _Stats, res: 
     reason = ("reached through the controller's float64 rounding at a boundary (exact "
               "arithmetic finds no such state)")
     if status == "feasible":
-        reason += "; timed out before the lower bound met the cost"
+        reason += ("; timed out before the lower bound met the cost" if deadline.expired() else
+                   "; the lower bound was not proved (no cheaper float64 state near the models)")
     return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
                    changed, reason, _signature(prob, full))
 
@@ -296,12 +297,16 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                    changed, reason, _signature(prob, full))
 
 
+SNAP = Fraction(1, 10 ** 6)
+
+
 def _snap(prob: Problem, cand: dict) -> dict:
-    """HiGHS's optimum moved onto the requirements: its float tolerances leave it up to
-    1e-9 outside, below the optimum by more than the linear tolerance allows, so the nearest
-    re-checking rounding within the tolerance (short decimals first) is the candidate."""
+    """HiGHS's optimum moved onto the requirements: its float tolerances leave it a little
+    outside, below the optimum by more than the linear tolerance allows, so the shortest
+    re-checking rounding within 1e-6 of its cost is the candidate (the proof that follows
+    bisects down from there if it is not within the tolerance)."""
     c = prob.cost_of(cand)
-    got = printable(prob, cand, c + prob.tolerance(c))
+    got = printable(prob, cand, c + max(prob.tolerance(c), SNAP * (1 + abs(c))))
     return cand if got is None else {v: got[0][v] for v in prob.free}
 
 
