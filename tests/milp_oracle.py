@@ -70,6 +70,7 @@ def oracle(case: Case, metric: str, *, count_limit: int | None = None):
     n = len(case.names)
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 1)            # one thread, as certexplain's HiGHS
     h.setOptionValue("mip_rel_gap", 0.0)
     h.setOptionValue("mip_abs_gap", 1e-10)
     h.setOptionValue("primal_feasibility_tolerance", 1e-10)

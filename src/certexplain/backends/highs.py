@@ -49,6 +49,17 @@ def _highs():
     return h
 
 
+def _reset_scheduler() -> bool:
+    """Drop a thread scheduler another Highs instance in this process started with more
+    threads (then `threads = 1` is an error and HiGHS solves nothing); True if done."""
+    reset = getattr(highspy.Highs, "resetGlobalScheduler", None) or \
+        getattr(highspy.Highs, "resetThreadScheduler", None)
+    if reset is None:
+        return False
+    reset(True)
+    return True
+
+
 class NotLinear(Exception):
     """The IR has a construct this backend does not translate (a product of variables...)."""
 
@@ -361,7 +372,8 @@ class MilpTranslator:
             lp.integrality_ = [highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
                                for i in m.integer]
         h.passModel(lp)
-        h.run()
+        if h.run() == highspy.HighsStatus.kError and _reset_scheduler():
+            h.run()                       # another Highs in the process started 2 threads
         status = h.getModelStatus()
         if status == highspy.HighsModelStatus.kInfeasible:
             return "infeasible", None, None

@@ -60,11 +60,15 @@ def blocking_cores(env, state: dict, behaviour: str, *, timeout: float | None = 
     fail_safe = tuple(c for c in reqs if spec.constraints[c].variables & bad.keys())
     rest = [c for c in reqs if c not in fail_safe]
     deadline = deadline or Deadline(timeout)
-    cores, complete = _marco(env, state, pins, rest, deadline, "exact")
     from .counterfactual import on_float_model
-    if cores and on_float_model(env):   # exact reals are a candidate verdict: float64 decides
-        cores, complete = _on_controller(env, state, pins, rest, behaviour, deadline, cores,
-                                         complete)
+    got = _relaxed_marco(env, state, pins, rest, deadline) if on_float_model(env) else None
+    if got is not None and got[0]:
+        cores, complete = got              # they block the controller (and exact reals)
+    else:
+        cores, complete = _marco(env, state, pins, rest, deadline, "exact")
+        if cores and on_float_model(env):  # exact reals are a candidate verdict: float64 decides
+            cores, complete = _on_controller(env, state, pins, rest, behaviour, deadline, cores,
+                                             complete)
     order = {c: i for i, c in enumerate(reqs)}
     out = [(c,) for c in fail_safe] + cores
     out = sorted({tuple(sorted(x, key=order.__getitem__)) for x in out},
@@ -78,6 +82,22 @@ def _marco(env, state: dict, pins, names, deadline: Deadline, mode: str):
     s = Session(env.encoding(mode), deadline)
     s.add(*s.enc.pin(state, pins))
     lits = {c: s.holds(c) for c in names}
+    found, complete = s.marco(list(lits.values()))
+    name = {lit.get_id(): c for c, lit in lits.items()}
+    return [tuple(name[x.get_id()] for x in core) for core in found], complete
+
+
+def _relaxed_marco(env, state: dict, pins, names, deadline: Deadline):
+    """The minimal sets of requirements that stay unsatisfiable with each margin relaxed by
+    its float64 rounding error (explain/controller.relaxed): no state the controller can
+    compute escapes them. None where some margin has no error bound."""
+    from .controller import relaxed
+    values = {v: state[v] for v in pins}
+    conds = {c: relaxed(env, c, values) for c in names}
+    if any(x is None for x in conds.values()):
+        return None
+    s = Session(env.encoding("exact"), deadline)
+    lits = {c: s.literal(("relaxed", c), s.prepared(conds[c])) for c in names}
     found, complete = s.marco(list(lits.values()))
     name = {lit.get_id(): c for c, lit in lits.items()}
     return [tuple(name[x.get_id()] for x in core) for core in found], complete

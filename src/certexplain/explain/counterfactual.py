@@ -47,6 +47,7 @@ class _Result:
     changed: tuple[str, ...] = ()
     reason: str = ""
     signature: tuple = ()
+    on_controller: bool = False          # infeasible proved for the float64 controller too
 
 
 @dataclass
@@ -164,7 +165,8 @@ def solve(prob: Problem, held, deadline: Deadline, stats: _Stats, multistart: in
         res = _solve(prob, search, free, held, deadline, stats, multistart)
     finally:
         stats.checks += search.checks
-    if res.status in ("infeasible", "unknown") and not extra and on_float_model(prob.env):
+    if res.status in ("infeasible", "unknown") and not extra and on_float_model(prob.env) \
+            and not res.on_controller:
         if deadline.expired():
             return _Result("unknown", reason="the solver timed out before the controller's "
                                              "float64 arithmetic was searched") \
@@ -219,6 +221,14 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
     if prob.linear:
         from .milp import milp_candidate
         status, cand = milp_candidate(prob, search, free, held, deadline)
+        if status == "infeasible" and not search.extra and on_float_model(prob.env):
+            from .controller import RelaxedSearch
+            relaxed = RelaxedSearch.of(prob, deadline, held)
+            if relaxed is not None:        # unsat with float64 rounding allowed: unsat for both
+                r = relaxed.check()
+                search.checks += relaxed.checks
+                if r == UNSAT:
+                    return _Result("infeasible", on_controller=True)
         if cand is not None:
             best, optimistic, stats.seed = _snap(prob, cand), True, "highs"
     if best is None:
