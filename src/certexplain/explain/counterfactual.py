@@ -262,12 +262,17 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
             best, lower = got
     best_cost = prob.cost_of(best)
     proven = count_proved
+    retries, step = (OPTIMISTIC_RETRIES if optimistic else 0), None
     while proven:
         tol = prob.tolerance(best_cost)
         if best_cost - lower <= tol / 2:
             break
+        was_optimistic = optimistic
         if optimistic:
             mid, optimistic = best_cost - tol / 2, False
+        elif step is not None and best_cost - 16 * step > (lower + best_cost) / 2:
+            step *= 16                       # galloping down from a candidate near the optimum
+            mid = best_cost - step
         else:
             mid = min(best_cost - tol / 2, (lower + best_cost) / 2)
         r = search.check(objective_below=mid, count_at_most=count)
@@ -280,6 +285,11 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                 proven = False
             else:
                 best, best_cost = cand, c
+                if was_optimistic and retries:   # a linear model is a vertex: often the optimum
+                    retries -= 1
+                    optimistic = True
+                elif was_optimistic:
+                    step = tol / 2
         else:
             proven = False
     limit = (lower + prob.tolerance(best_cost)) if proven else math.inf
@@ -352,6 +362,7 @@ def _min_count(prob: Problem, search: Search, best: dict):
     return best, count, True
 
 
+OPTIMISTIC_RETRIES = 3         # z3 models tried as the optimum before bisecting
 SHORT = 4                      # digits tried by rounding before a grid search (linear)
 GRID = (1, 2, 3, 4, 5, 6)
 
