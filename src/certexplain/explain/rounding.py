@@ -106,12 +106,15 @@ def printable(prob, values: dict, limit, *, count: int | None = None,
     for vals in candidates(values, prob.state, prob.spec, prob.numeric, max_digits):
         if rough is not None and quick is not None and quick(vals) > rough:
             continue                       # clearly over the limit: no exact arithmetic needed
+        full = prob.full(vals)
+        m = prob.env.margins(full)
+        if not all(m[r] >= 0 for r in prob.requirements):
+            continue                       # the controller refuses it: no exact cost needed
         c = prob.cost_of(vals)
         if c > limit:
             continue
         if count is not None and prob.count_of(vals) > count:
             continue
-        full = prob.full(vals)
         if verified(prob.env, full, prob.requirements):
             return full, c
     return None
