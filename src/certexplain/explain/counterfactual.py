@@ -244,6 +244,9 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
             seed, tight = nlp_seed(prob, set(held), deadline, multistart, start=best)
             if seed is not None and prob.cost_of(seed) <= prob.cost_of(best):
                 best, optimistic, stats.seed = seed, tight, "ipopt" if tight else "ipopt-rounded"
+            axis = _axis_seed(prob, held)
+            if axis is not None and prob.cost_of(axis) < prob.cost_of(best):
+                best, optimistic, stats.seed = axis, True, "axis"
     count, count_proved = None, True
     if prob.metric == "l0":
         best, count, count_proved = _min_count(prob, search, best)
@@ -318,6 +321,41 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
 
 
 SNAP = Fraction(1, 10 ** 6)
+
+
+def _axis_seed(prob: Problem, held) -> dict | None:
+    """The cheapest move of one number alone that the controller permits: bisected on the
+    runtime between the reading and each end of its range (a count over members, a
+    non-smooth cost IPOPT cannot follow, is often met by moving one member out)."""
+    best, best_cost = None, None
+    base = {v: prob.state[v] for v in prob.free}
+
+    def permits(v, x) -> bool:
+        from .controller import controller_permits
+        return controller_permits(prob, prob.full({**base, v: x}))
+
+    for v in prob.numeric:
+        var = prob.spec.variables[v]
+        if v in held or var.type.kind != "real" or var.range is None:
+            continue
+        x0 = float(prob.state[v])
+        for end in (float(var.range[0]), float(var.range[1])):
+            if end == x0 or not permits(v, end):
+                continue
+            a, b = x0, end
+            for _ in range(128):
+                mid = a + (b - a) / 2
+                if mid in (a, b):
+                    break
+                if permits(v, mid):
+                    b = mid
+                else:
+                    a = mid
+            vals = {**base, v: b}
+            c = prob.cost_of(vals)
+            if best_cost is None or c < best_cost:
+                best, best_cost = vals, c
+    return best
 
 
 def _snap(prob: Problem, cand: dict) -> dict:
