@@ -16,7 +16,9 @@ and e the operands' errors:
   neg, abs, min, max, to_real   no rounding: the largest operand error
   ite        on a condition without arithmetic (bools, enums): the larger branch error
 anything else (a comparison inside arithmetic, collections, a division by a variable) has
-no bound here (None): the caller then searches the float model."""
+no bound here (None): the caller then searches the float model. The bound is summed in
+float64 over non-negative terms and then scaled by 1 + 1e-9, which covers the rounding of
+the sum itself (each operation adds at most 2^-53 relative)."""
 from __future__ import annotations
 
 import math
@@ -24,18 +26,20 @@ from fractions import Fraction
 
 from ..ir import Node, iter_nodes
 
-U = Fraction(1, 2 ** 53)
-ETA = Fraction(2) ** -1074
+U = 2.0 ** -53
+ETA = 5e-324
+SAFETY = 1 + 1e-9         # the bound is summed in float64 (all terms >= 0): each operation
+                          # adds at most 2^-53 relative, so 1e-9 covers 10^7 of them
 _EXACT = frozenset({"neg", "abs", "min", "max", "to_real", "strict"})
 _ROUNDED = frozenset({"add", "sub", "mul", "div", "sqrt"})
 _CONDITION_OPS = frozenset({"var", "const", "eq", "ne", "not", "and", "or"})
 
 
-def _mag(iv, n: Node) -> Fraction | None:
+def _mag(iv, n: Node) -> float | None:
     r = iv.walk(n)
     if r is None or not (math.isfinite(r[0]) and math.isfinite(r[1])):
         return None
-    return max(abs(Fraction(r[0])), abs(Fraction(r[1])))
+    return max(abs(r[0]), abs(r[1]))
 
 
 def _exact_condition(c: Node) -> bool:
@@ -47,12 +51,13 @@ def _exact_condition(c: Node) -> bool:
 
 def error_bound(node: Node, iv) -> Fraction | None:
     """A bound on |float64 value - exact value| of node over the ranges, or None."""
-    memo: dict[Node, Fraction | None] = {}
+    memo: dict[Node, float | None] = {}
     for n in _post(node):
         memo[n] = _one(n, memo, iv)
         if memo[n] is None:
             return None
-    return memo[node]
+    e = memo[node] * SAFETY + ETA
+    return Fraction(e) if math.isfinite(e) else None
 
 
 def _post(root: Node) -> list[Node]:
@@ -73,12 +78,12 @@ def _post(root: Node) -> list[Node]:
     return out
 
 
-def _one(n: Node, memo, iv) -> Fraction | None:
+def _one(n: Node, memo, iv) -> float | None:
     op = n.op
     if op in ("const", "var", "param"):
-        return Fraction(0)
+        return 0.0
     if n.type.kind == "int" and op in ("add", "sub", "mul", "neg", "abs", "min", "max"):
-        return Fraction(0) if all(memo[a] == 0 for a in n.args) else None
+        return 0.0 if all(memo[a] == 0 for a in n.args) else None
     if op in _EXACT:
         extra = ETA if op == "strict" else 0
         return max(memo[a] for a in n.args) + extra
@@ -103,10 +108,8 @@ def _one(n: Node, memo, iv) -> Fraction | None:
         a, b = n.args
         if b.op != "const" or float(b.value) == 0:
             return None
-        e = memo[a] / abs(Fraction(b.value))
+        e = memo[a] / abs(float(b.value))
     else:
         ea = memo[n.args[0]]
-        e = Fraction(math.sqrt(ea) * (1 + 1e-15)) if ea else Fraction(0)   # math.sqrt rounds
-        if e and e * e < ea:
-            e = Fraction(math.nextafter(float(e), math.inf))
+        e = math.sqrt(ea) * (1 + 1e-15) if ea else 0.0
     return e + U * (m + e) + ETA
