@@ -411,6 +411,11 @@ def _print(prob, search, best, best_cost, limit, count, deadline):
     state on a decimal grid found by the solver (a vertex optimum needs its numbers moved
     together); else an exact model under the limit, else a model kept off every boundary."""
     slack = limit if limit != math.inf else math.inf
+    if limit != math.inf and best_cost <= limit and all(
+            isinstance(best[v], (float, int)) and not isinstance(best[v], bool) for v in prob.numeric):
+        full = prob.full(best)             # already printed (snapped): the shortest rounding
+        if verified(prob.env, full, prob.requirements):
+            return full, best_cost
     vals = _undust(prob, best, limit - best_cost if limit != math.inf else 0)
     got = printable(prob, vals, slack, count=count, max_digits=SHORT)
     if got is not None or deadline.expired():
