@@ -43,8 +43,6 @@ def test_decide_python(name):
     _decide_states(name, boxes=name != "all")
 
 
-@pytest.mark.xfail(strict=True, reason="an interval reading read inside held_for leaves the operator uncertain "
-                   "(status 'uncertain', margin -inf) even where its condition fails over the whole box")
 def test_decide_python_interval_readings_with_time():
     _decide_states("all", boxes=True)
 
@@ -116,14 +114,10 @@ def test_step_interval_readings(name):
     _step_runs(name, boxes=True)
 
 
-@pytest.mark.xfail(strict=True, reason="robust held_for of an interval reading never leaves the fallback: "
-                   "a box {lo, hi} wholly inside the condition leaves the operator uncertain for ever")
 def test_step_interval_readings_with_time():
     _step_runs("all", boxes=True)
 
 
-@pytest.mark.xfail(strict=True, reason="robust held_for of an interval reading never leaves the fallback: "
-                   "a box {lo, hi} wholly inside the condition leaves the operator uncertain for ever")
 def test_step_held_for_over_a_sure_box():
     f = fam("all")
     base = {"human.x": 6.0, "human.y": 0.0, "human.zone": "aisle", "robot.x": 0.0, "robot.y": 0.0,

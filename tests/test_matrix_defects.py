@@ -11,8 +11,6 @@ SITE = {"human.x": 4.0, "human.y": 0.0, "human.zone": "aisle", "robot.x": 0.0, "
         "env.visibility": 0.9, "env.door_closed": True}
 
 
-@pytest.mark.xfail(strict=True, reason="JSON margins write null for both +inf (all(...) over no members) and -inf "
-                   "(a bad member list): a holding and a violated constraint print the same margin")
 @pytest.mark.parametrize("name", ["collections", "all"])
 def test_json_margins_tell_plus_from_minus_infinity(name, tmp_path):
     f = R.FAMILY[name]
@@ -56,10 +54,8 @@ def test_a_wait_alone(tmp_path):
     assert (env.why_not(s, "continue").to_json()["wait"], env.counterfactual(s, "continue").to_json()["wait"]) == (0.5, 0.5)
 
 
-@pytest.mark.xfail(strict=True, reason="a proof note says 'over runs the property is proved' of a property that "
-                   "prove refutes over runs")
 def test_proof_notes_do_not_contradict_the_runs(tmp_path):
-    _, report, _ = cli("prove", R.FAMILY["all"].spec, "--no-certificates", "--json", ok=(0, 1))
+    _, report, _ = cli("prove", R.FAMILY["all"].spec, "--no-certificates", "--timeout", "120", "--json", ok=(0, 1))
     status = {o["id"]: o for o in report["obligations"]}
     prop = R.FALSE_PROPERTY["all"]
     assert status[prop]["status"] == "refuted"

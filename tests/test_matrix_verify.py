@@ -49,7 +49,7 @@ def confirm_counterexample(f: R.Family, prop: str, cx: dict) -> None:
 @pytest.mark.parametrize("name", FAMILIES)
 def test_check(name):
     f = fam(name)
-    code, out, _ = cli("check", f.spec, "--json", ok=(0, 1))
+    code, out, _ = cli("check", f.spec, "--json", "--timeout", "120", ok=(0, 1))
     assert code == (0 if out["consistent"] else 1)
     violated = [x for x in out["findings"] if x["check"] == "property_violated"]
     if name != "uncertainty":
@@ -69,7 +69,7 @@ def test_check(name):
                    "false property that prove refutes with a confirmed counterexample")
 def test_check_refutes_a_false_property_under_uncertainty():
     f = fam("uncertainty")
-    _, out, _ = cli("check", f.spec, "--json", ok=(0, 1))
+    _, out, _ = cli("check", f.spec, "--json", "--timeout", "120", ok=(0, 1))
     violated = [x for x in out["findings"] if x["check"] == "property_violated"]
     assert [x["subject"] for x in violated] == [R.FALSE_PROPERTY["uncertainty"]], out["findings"]
 
@@ -85,7 +85,7 @@ def proofs(tmp_path_factory):
     def get(name: str):
         if name not in _PROOFS:
             d = tmp_path_factory.mktemp(f"proofs-{name}")
-            code, report, _ = cli("prove", fam(name).spec, "--out", d, "--json", ok=(0, 1))
+            code, report, _ = cli("prove", fam(name).spec, "--out", d, "--timeout", "120", "--json", ok=(0, 1))
             _PROOFS[name] = (code, report, d / f"matrix-{name}")
         return _PROOFS[name]
     yield get
@@ -146,8 +146,6 @@ def test_prove_verify(name, proofs):
             assert o["ok"], o
 
 
-@pytest.mark.xfail(strict=True, reason="prove --verify fails on the certificate prove has just written when the "
-                   "refuting run lists members: 'tick 0 reads 'crew', which is no variable of matrix-all'")
 def test_prove_verify_with_members_in_a_refuting_run(proofs):
     code, out = _verify(proofs("all")[2])
     assert code == 1 and not out["stale"]
@@ -173,7 +171,7 @@ def _true_only(name: str, tmp_path):
 def test_prove_and_verify_true_properties(name, tmp_path):
     """A spec whose properties all hold: prove exits 0 and its certificate verifies (exit 0)."""
     spec = _true_only(name, tmp_path)
-    code, report, _ = cli("prove", spec, "--out", tmp_path / "proofs", "--json", ok=(0, 1))
+    code, report, _ = cli("prove", spec, "--out", tmp_path / "proofs", "--timeout", "120", "--json", ok=(0, 1))
     assert code == 0 and report["proved"], [o for o in report["obligations"] if o["status"] != "proved"]
     code, out = _verify(tmp_path / "proofs" / f"matrix-{name}")
     assert code == 0 and out["verified"], out
@@ -227,7 +225,9 @@ def test_export_smtlib(name, flt):
         for b in R.CHAIN:
             solver = z3.Solver()
             solver.set("rlimit", 5_000_000)
-            solver.add(z3.parse_smt2_string(text + _pins(f, s) + f"\n(assert |domain|)\n(assert |permitted.{b}|)"))
+            first = "\n(assert |initial|)" if f.time else ""      # the tick relation, at a first tick
+            solver.add(z3.parse_smt2_string(text + _pins(f, s) + first +
+                                            f"\n(assert |domain|)\n(assert |permitted.{b}|)"))
             verdict = solver.check()
             assert verdict != z3.unknown, (s, b)
             assert (verdict == z3.sat) == R.permits(f, s, b, exact=True), (s, b, verdict)
@@ -240,8 +240,6 @@ def test_export_float_reads_in_z3(name):
     assert "(define-fun |permitted.continue|" in text
 
 
-@pytest.mark.xfail(strict=True, reason="export of a spec with time silently encodes first-tick semantics "
-                   "(held_for is the constant false; no memory is declared and the text does not say so)")
 @pytest.mark.parametrize("name", ["time", "all"])
 def test_export_of_time_says_what_it_encodes(name):
     _, text, _ = cli("export", fam(name).spec, "--format", "smtlib")
