@@ -65,8 +65,6 @@ def test_check(name):
             R.decide(f, x["witness"])     # a complete state of the family's variables
 
 
-@pytest.mark.xfail(strict=True, reason="check on a spec that declares uncertainty says 'inconclusive' (an error) for a "
-                   "false property that prove refutes with a confirmed counterexample")
 def test_check_refutes_a_false_property_under_uncertainty():
     f = fam("uncertainty")
     _, out, _ = cli("check", f.spec, "--json", "--timeout", "120", ok=(0, 1))

@@ -158,6 +158,21 @@ class _Checker:
         self.o.questions += 1
         return s
 
+    def boxed(self) -> bool:
+        from .robust_prove import declared
+        return bool(declared(self.spec))
+
+    def box_session(self) -> Session:
+        """A session over the declared boxes (views.BoxView): its decision is the robust
+        controller's, so an exact-real counterexample that the boxes move away from (the
+        robust controller decides otherwise at its readings) is looked for there too."""
+        from ..views import BoxView
+        from .robust_prove import declared
+        s = Session(BoxView(self.env, declared(self.spec)).encoding("exact"),
+                    Deadline(self.timeout_ms / 1000))
+        self.o.questions += 1
+        return s
+
     def sure_unsat(self, *keys, claim=None) -> bool:
         """An exact-real `unsat` holds for the float64 controller too only if the float model
         of the runtime is unsat as well: asked in a fresh float-mode session, the whole
@@ -456,6 +471,10 @@ class _Checker:
         env = self.env
         for p in self.spec.properties:
             w, cand, r = self._property(p)
+            if w is None and r == SAT and self.boxed():     # the controller decides over boxes
+                bw, bcand, br = self._property(p, self.box_session())
+                if bw is not None:
+                    w, cand = bw, bcand
             if w is None and r == UNSAT and not self.sure_unsat(claim=p):
                 w, cand, r = self._property(p, self.float_session())   # look again in float64
                 if w is None:
