@@ -22,12 +22,6 @@ def test_json_margins_tell_plus_from_minus_infinity(name, tmp_path):
     assert a["constraints"]["crew_clear"]["margin"] != b["constraints"]["crew_clear"]["margin"]
 
 
-CHANGE_AND_WAIT = pytest.mark.xfail(strict=True, reason="on a single state of a spec with time, why-not and "
-                                    "counterfactual say no change fixes a held_for requirement (wait null) where a "
-                                    "change plus a wait permits the target")
-
-
-@CHANGE_AND_WAIT
 @pytest.mark.parametrize("name", ["time", "all"])
 def test_a_change_and_a_wait(name):
     """The worker 1 m away in the cell with the door open: stepping back and closing the door,
@@ -40,7 +34,10 @@ def test_a_change_and_a_wait(name):
     env = envelope(name)
     wn = env.why_not(s, "continue").to_json()
     cf = env.counterfactual(s, "continue").to_json()
-    assert wn["fixable"] is not False and cf["status"] in ("optimal", "feasible"), (wn["text"], cf["text"])
+    # at this tick settled blocks (fixable is false: a blocking core, docs/explain.md); the
+    # answer is a change plus a wait
+    assert wn["changes"] and wn["wait"] == 0.5, wn["text"]
+    assert cf["status"] in ("optimal", "feasible"), cf["text"]
     assert cf["wait"] == 0.5 and R.permits(f, cf["state"], "slow")
 
 
