@@ -60,11 +60,7 @@ def _after_wait(f: R.Family, a: dict, target: str, exact: bool) -> bool:
     return all(ds[-1].status[c] == "holds" for c in f.requires[target])
 
 
-MEMBER_WORDS = pytest.mark.xfail(strict=True, reason="why-not on a spec with members, time and uncertainty "
-                                  "names no member: members {} and '(? is ? m^2 away)' for a per-member says")
-
-
-@pytest.mark.parametrize("name", ["collections", pytest.param("all", marks=MEMBER_WORDS)])
+@pytest.mark.parametrize("name", ["collections", "all"])
 def test_why_and_why_not_name_the_members(name):
     """The members that violate crew_clear (the reference's), by id, in why-not's `members`
     and in the words of its `says` (docs/collections.md: `{w}` is the binding member)."""

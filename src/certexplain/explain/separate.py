@@ -259,7 +259,8 @@ def _balanced(parts: list[Part], best: dict, prob: Problem) -> None:
               if spec.variables[v].type.numeric]
     if not shared or not any(_moved(best[v], prob.state[v]) for v in shared):
         return
-    x = {v: float(best[v]) for p in parts for v in p.free}
+    x = {v: float(best[v]) if spec.variables[v].type.numeric else best[v]
+         for p in parts for v in p.free}                    # an enum or bool stays itself
 
     def grad_cost(v):
         d, w = x[v] - float(prob.state[v]), float(spec.variables[v].cost)
