@@ -227,3 +227,21 @@ def test_decide_at_a_parquet_tick_is_its_json_lines_twin(recorded, capsys):
                 for p in (jl, pq)]
         assert outs[0] == outs[1]
     assert outs[0]["behaviour"] == "slow" and outs[0]["memory"]["clock.started"] is True
+
+
+def test_flat_member_keys_replay_as_member_lists(recorded, tmp_path):
+    """A hand-written trace naming members by flat keys (`crew[0].x`): the same decisions,
+    on the stepped path (construction, with memory) and the batch path (construction-crowd)."""
+    for stem, coll in (("crew_close", "crew"), ("crowded_site", "workers")):
+        spec, (jl, _) = next(x for x in recorded if x[1][0].endswith(f"{stem}.jsonl"))
+        lines = Path(jl).read_text().splitlines()
+        out = [lines[0]]
+        for line in lines[1:]:
+            rec = json.loads(line)
+            for i, m in enumerate(rec["state"].pop(coll)):
+                rec["state"].update({f"{coll}[{i}].{k}": v for k, v in m.items() if k != "id"})
+            out.append(json.dumps(rec))
+        p = tmp_path / f"{stem}-flat.jsonl"
+        p.write_text("\n".join(out) + "\n")
+        r = replay(certexplain.load(spec), [str(p)]).to_json()
+        assert r["changed"] == 0 and r["ignored_variables"] == [] and r["ticks"] == len(lines) - 1, stem
