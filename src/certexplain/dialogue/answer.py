@@ -31,6 +31,8 @@ class Answer:
     request: str | None = None            # a command: the behaviour requested
     decision: object = None               # a command: the controller's Decision
     result: object = None                 # the engine's typed answer the words are built from
+    parts: list = field(default_factory=list)   # the utterance's clauses as read (parse.Part)
+    read_as: str | None = None            # the utterance as read, when spelling was corrected
 
     def to_json(self) -> dict:
         out = {"intent": self.intent, "answer": self.text,
@@ -43,9 +45,13 @@ class Answer:
             out["request"] = self.request
         if self.decision is not None:
             out["decision"] = self.decision.to_json()
+        if self.parts:
+            out["parts"] = [p.to_json() for p in self.parts]
+        if self.read_as is not None:
+            out["read_as"] = self.read_as
         for k in ("changes", "target", "target_permitted", "feasible", "level", "accepted",
                   "conditions", "why_not", "counterfactual", "refused", "options", "asked",
-                  "differs", "unanswered", "resume_at", "wait", "temporal", "behaviour_asked"):
+                  "differs", "unanswered", "resume_at", "wait", "temporal", "behaviour_asked", "missing"):
             if k in self.content:
                 out[k] = _clean(self.content[k])
         return out
@@ -150,6 +156,8 @@ def clarify(s, q: Query, rec: dict) -> Answer:
     state = rec["state"]
     values = env.values(state)
     cids = mem.constraints or list(rec.get("binding") or rec.get("active") or [])
+    if not q.entities and q.variables and any(v in env.spec.variables for v in q.variables):
+        return _clarify_readings(s, q, rec, cids)   # "was it the door?": a reading, not an entity
     if not q.entities:                              # "what threshold?": the constraint in full
         params = {f"P.{p}": env.spec.parameters[p].value for c in cids for p in sorted(env.spec.constraints[c].parameters)}
         return Answer("clarify", rec["t"], rec["behaviour"],
@@ -181,6 +189,23 @@ def clarify(s, q: Query, rec: dict) -> Answer:
                   used or cids, facts)
 
 
+def _clarify_readings(s, q: Query, rec: dict, cids) -> Answer:
+    """ "Was it the door?": yes when the constraints under discussion read that reading (and
+    it is why), no otherwise, with what it was."""
+    env, state = s.env, rec["state"]
+    values = env.values(state)
+    asked = [v for v in dict.fromkeys(q.variables) if v in env.spec.variables]
+    read = {v for c in cids for v in (set(env.spec.constraints[c].variables) | set(env.spec.constraints[c].about))}
+    hit = [v for v in asked if v in read]
+    verdict = "yes" if hit and len(hit) == len(asked) else "partly" if hit else "no"
+    checks = [{"entity": v, "name": s.voice.noun(v), "variable": v, "expected": state.get(v), "actual": state.get(v),
+               "relevant": v in read} for v in asked]
+    s.memory.discuss(rec)
+    return Answer("clarify", rec["t"], rec["behaviour"],
+                  {"verdict": verdict, "checks": checks, "focus": cids, "values": values, "readings": True},
+                  cids, {v: state.get(v) for v in asked})
+
+
 def why_not(s, q: Query, rec: dict) -> Answer:
     env, mem = s.env, s.memory
     current = rec["behaviour"]
@@ -197,7 +222,13 @@ def why_not(s, q: Query, rec: dict) -> Answer:
         b = next((x for x in opts if x != current), opts[0])
         if b == current and re.search(r"\bstill\b", q.text.lower()):
             return why(s, q, rec)                    # "why are you still slow?": why slow
-    b = b or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
+        if b == current:                             # "why slow instead of full speed?": the other one
+            b = next((x for opts in q.behaviours[1:] for x in opts if x != current), b)
+    elif re.match(r"^(and |so )?(is|are|would) (it|that|this|everything) (ok|okay|safe|possible|allowed|fine|alright)"
+                  r"( now)?( \?)?$", q.text.lower().strip(" ?!.") + " ?") and mem.target is None:
+        return _ask_back(s, rec, "Is what OK? Ask me, for example, \"can you " + s.voice.verb(env.spec.nominal)
+                         + "?\" or " + _example_what_if(s) + ".", intent="clarify")
+    b = b or _action_target(s, q) or mem.target or (rec.get("candidate") if rec.get("candidate") != current else None) \
         or env.spec.nominal
     state = rec["state"]
     wn = env.why_not(state, b, cores=s.cores)
@@ -213,6 +244,17 @@ def why_not(s, q: Query, rec: dict) -> Answer:
     return Answer("why_not", rec["t"], current,
                   {"why_not": wn, "behaviour_asked": b, "values": env.values(state)},
                   violated, facts, result=wn)
+
+
+def _action_target(s, q: Query) -> str | None:
+    """The behaviour an action named in the question is for ("why aren't you guided?":
+    the guide action's manual-follow)."""
+    acts = s.lex.actions
+    for st in q.steps:
+        a = acts.get(st.action) if st.action else next((x for x in acts.values() if st.var in x.set), None)
+        if a is not None and a.target:
+            return a.target
+    return None
 
 
 def what_if(s, q: Query, rec: dict) -> Answer:
@@ -291,6 +333,11 @@ def _composed(s, q: Query, rec: dict):
             return _ask_back(s, rec, f"{num(q.amount.value)} {q.amount.unit or ''} of what? "
                              "Say, for example, \"what if I step back 2 m\"."), False
         old = mem.steps[last]
+        if q.more:                                  # "and one more metre?": on top of the last
+            sign = -1.0 if (old.delta is not None and old.delta < 0) or _lower(q.text) else 1.0
+            more = Step(old.action, q.amount.value) if old.action else \
+                Step(var=old.var, options=old.options, delta=sign * q.amount.value)
+            return mem.steps + [more], True
         new = Step(old.action, q.amount.value, old.var, old.options,
                    q.amount.value if old.var else old.value, old.clear, old.facts, q.amount.unit)
         return mem.steps[:last] + [new] + mem.steps[last + 1:], True
@@ -299,12 +346,25 @@ def _composed(s, q: Query, rec: dict):
     return list(q.steps), False
 
 
+def _reads(env, behaviour: str) -> set:
+    spec = env.spec
+    return {v for c in spec.behaviours[behaviour].requires for v in spec.constraints[c].variables}
+
+
+def _lower(text: str) -> bool:
+    return bool(re.search(r"\b(lower|less|down|worse|smaller|closer)\b", text.lower()))
+
+
 def _target(s, q: Query, rec: dict, steps, follow: bool) -> str | None:
     if q.behaviours:
         opts = q.behaviours[0]
         return next((x for x in opts if x != rec["behaviour"]), opts[0])
     target = next((s.lex.actions[x.action].target for x in steps
                    if x.action and s.lex.actions[x.action].target), None)
+    mt = s.memory.target
+    if target is None and s.memory.last_intent in ("why_not", "when") and mt and steps and \
+            all(x.var and x.var in _reads(s.env, mt) for x in steps):
+        return mt                                   # "why not teach?" - "what if override = 30?": for teach
     return target if target is not None or not follow else s.memory.target
 
 
@@ -315,6 +375,8 @@ def command(s, q: Query, rec: dict) -> Answer:
         b = proposal.behaviour
     elif q.go_ahead and q.behaviours:
         b = q.behaviour(conservative=True)
+    elif q.go_ahead and mem.target is not None and mem.last_intent in ("why_not", "when"):
+        b = mem.target                              # "can you follow me?" - "do it": that request
     elif q.go_ahead:
         return _ask_back(s, rec, "Do what? Ask me a what-if first (for example "
                          + _example_what_if(s) + "), or name a mode.", intent="command")
@@ -420,6 +482,39 @@ def unanswered(s, text: str, reason: str) -> Answer:
     rec = s.timeline.last() if s.t is None else (s.timeline.at(s.t) or s.timeline.last())
     t, b = (rec["t"], rec["behaviour"]) if rec else (None, None)
     return Answer("unknown", t, b, {"unanswered": reason}, text=f"I could not answer that: {reason}")
+
+
+def order(s, o, rec: dict) -> Answer:
+    """An order to change what is certified: refused, naming what it would change; the
+    decision stands."""
+    spec = s.env.spec
+    params = list(dict.fromkeys(o.parameters))
+    facts = {f"P.{p}": spec.parameters[p].value for p in params}
+    cids = list(o.constraints) or [c for c, x in spec.constraints.items() if set(params) & set(x.parameters)]
+    info = {"kind": "order", "reason": f"order to {o.verb} {o.words}".strip(), "verb": o.verb,
+            "parameters": [f"P.{p}" for p in params], "constraints": list(o.constraints)}
+    s.memory.discuss(rec)
+    return Answer("command", rec["t"], rec["behaviour"], {"refused": info, "accepted": False}, cids, facts)
+
+
+def partial(s, r, rec: dict) -> Answer:
+    """A what-if (or request) with a part not understood or a change without an amount:
+    asked back, naming that part; nothing is decided on the rest alone."""
+    voice = s.voice
+    bits = []
+    for v in r.vague:
+        noun = voice.noun(v.variable) if v.variable in s.env.spec.variables or v.variable in s.env.spec.defines \
+            else "it"
+        bits.append(f"by how much {noun} would change (\"{v.words}\"): say an amount or a value, for "
+                    f"example \"{v.words.split()[0]} 0.1 lower\" or \"... were 0.3\"")
+    if r.missing:
+        bits.append("what " + join([f"\"{m}\"" for m in r.missing]) + " means here")
+    understood = [p.text for p in r.parts if p.understood and p.intent not in ("filler",)]
+    head = ("I understood " + join([f"\"{u}\"" for u in understood]) + ", but not ") if understood else "I did not understand "
+    text = head + join(bits) + "; I answer the whole question, not part of it, so I decide nothing yet."
+    a = _ask_back(s, rec, text[:1].upper() + text[1:])
+    a.content["missing"] = list(r.missing) + [v.words for v in r.vague]
+    return a
 
 
 def _refused(s, rec, e: Refused) -> Answer:
