@@ -46,11 +46,7 @@ def bag(tmp_path):
     })
 
 
-INGEST_TIME = pytest.mark.xfail(strict=True, reason="ingest decides each tick of a spec with time as a first tick "
-                                "(Envelope.decide): the ingested trace is not the controller's run")
-
-
-@pytest.mark.parametrize("name", ["plain", "uncertainty", pytest.param("time", marks=INGEST_TIME)])
+@pytest.mark.parametrize("name", ["plain", "uncertainty", "time"])
 def test_ingest_decides_the_reference_run(name, tmp_path):
     f = R.FAMILY[name]
     m = tmp_path / "map.toml"
