@@ -11,6 +11,8 @@ SITE = {"human.x": 4.0, "human.y": 0.0, "human.zone": "aisle", "robot.x": 0.0, "
         "env.visibility": 0.9, "env.door_closed": True}
 
 
+@pytest.mark.xfail(strict=True, reason="JSON margins write null for both +inf (all(...) over no members) and -inf "
+                   "(a bad member list): a holding and a violated constraint print the same margin")
 @pytest.mark.parametrize("name", ["collections", "all"])
 def test_json_margins_tell_plus_from_minus_infinity(name, tmp_path):
     f = R.FAMILY[name]

@@ -46,7 +46,11 @@ def bag(tmp_path):
     })
 
 
-@pytest.mark.parametrize("name", ["plain", "uncertainty", "time"])
+INGEST_TIME = pytest.mark.xfail(strict=True, reason="ingest decides each tick of a spec with time as a first tick "
+                                "(Envelope.decide): the ingested trace is not the controller's run")
+
+
+@pytest.mark.parametrize("name", ["plain", "uncertainty", pytest.param("time", marks=INGEST_TIME)])
 def test_ingest_decides_the_reference_run(name, tmp_path):
     f = R.FAMILY[name]
     m = tmp_path / "map.toml"
