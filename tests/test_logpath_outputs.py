@@ -116,7 +116,7 @@ def test_sigint_to_an_ingest_process(tmp_path):
     import time
     topics = messages(False)
     bag = write(tmp_path / "bag", "mcap", topics)
-    (tmp_path / "map.toml").write_text(MAPPING.replace("rate = 10.0 ", "rate = 5000.0 "))
+    (tmp_path / "map.toml").write_text(MAPPING.replace("rate = 10.0 ", "rate = 20.0 "))
     out = tmp_path / "out" / "t.jsonl"
     out.parent.mkdir()
     script = (
@@ -256,20 +256,27 @@ def test_full_disk_for_real(tiny_disk, tmp_path, capsys, suffix):
     topics["/perception/visibility"][1].extend(
         (6000 * MS + i * 100 * MS, scalar(ts, "std_msgs/msg/Float64", 0.9)) for i in range(3000))
     bag = write(tmp_path / "bag", "mcap", topics)
+    _fill(tiny_disk, 88 * 1024)                      # about 8 KiB left: less than either trace
     out = tiny_disk / f"t{suffix}"
-    rc, _, err = _ingest_cli(capsys, tmp_path, bag, MAPPING.replace("rate = 10.0 ", "rate = 100.0 "), out)
+    rc, _, err = _ingest_cli(capsys, tmp_path, bag, MAPPING.replace("rate = 10.0 ", "rate = 20.0 "), out)
     assert rc == 2 and "Traceback" not in err, err
     assert "No space left on device" in err
-    assert _files(tiny_disk) == []
+    assert _files(tiny_disk) == ["filler"]
+
+
+def _fill(d: Path, size: int) -> Path:
+    """A file of `size` bytes (or as many as fit) in d."""
+    filler = d / "filler"
+    with open(filler, "wb") as f:
+        try:
+            f.write(b"x" * size)
+        except OSError:
+            pass
+    return filler
 
 
 def test_prove_out_on_a_full_disk_leaves_no_empty_certificate(tiny_disk, capsys):
-    filler = tiny_disk / "filler"
-    with open(filler, "wb") as f:
-        try:
-            f.write(b"x" * (92 * 1024))
-        except OSError:
-            pass
+    filler = _fill(tiny_disk, 92 * 1024)
     rc, _, err = run_cli(capsys, "prove", SPECS / "palletizing.toml", "--out", tiny_disk, "--timeout", "30")
     assert rc == 2 and "Traceback" not in err, err
     assert "No space left on device" in err
@@ -309,3 +316,17 @@ def test_module_limits_are_documented():
     text = (Path(__file__).resolve().parent.parent / "docs" / "fleet.md").read_text()
     assert f"{MAX_TICKS:,}" in text and f"{MAX_GAP:,.0f} s" in text
     assert ingest_mod.MAX_TICKS == MAX_TICKS
+
+
+def test_a_rate_outside_the_envelopes_dt_is_refused(tmp_path, capsys):
+    """specs/construction.toml ticks 0.05 to 0.5 s apart: at 1 Hz every tick after the first
+    would have an unusable time (fail-safe for ever), so ingest refuses the mapping."""
+    bag = write(tmp_path / "bag", "mcap", messages(False))
+    out = tmp_path / "t.jsonl"
+    rc, _, err = _ingest_cli(capsys, tmp_path, bag, MAPPING.replace("rate = 10.0 ", "rate = 1.0 "), out)
+    assert rc == 2 and "Traceback" not in err
+    assert "rate = 1 puts ticks 1 s apart, outside envelope 'construction-beam-transport''s [time] dt = " \
+           "[0.05, 0.5]: choose a rate between 2 and 20 ticks per second" in err
+    assert not out.exists()
+    rc, _, err = _ingest_cli(capsys, tmp_path, bag, MAPPING.replace("rate = 10.0 ", "rate = 20.0 "), out)
+    assert rc == 0, err

@@ -58,6 +58,19 @@ def check_span(bag, start: int, end: int, rate: float) -> int:
     return tick_count(start, end, rate)
 
 
+def check_rate(env, mapping: Mapping) -> None:
+    """For an envelope with memory, ticks 1/rate apart must lie within its `[time] dt`
+    (else every tick after the first has an unusable time: a mapping mistake, not data)."""
+    dt = getattr(env.spec, "dt", None)
+    if getattr(env, "temporal", None) is None or not dt:
+        return
+    step = 1.0 / mapping.rate
+    if not dt[0] * (1 - 1e-6) <= step <= dt[1] * (1 + 1e-6):
+        raise IngestError(f"{mapping.path}: rate = {mapping.rate:g} puts ticks {step:g} s apart, outside "
+                          f"envelope {env.id!r}'s [time] dt = [{dt[0]:g}, {dt[1]:g}]: choose a rate "
+                          f"between {1 / dt[1]:g} and {1 / dt[0]:g} ticks per second")
+
+
 class IngestError(TraceError):
     """A bag ingest refuses (beyond its limits); nothing is written."""
 
@@ -90,6 +103,7 @@ def ingest(env, bag: str | Path, mapping: Mapping, trace: str | Path) -> IngestR
                              "choose another name)")
     exists()
     rate = mapping.rate
+    check_rate(env, mapping)
     gap = round(MAX_GAP * 1e9)
     with open_bag(bag, mapping, env.spec) as b:
         n = check_span(bag, b.start, b.end, rate)
