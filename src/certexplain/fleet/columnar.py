@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from bisect import bisect_right
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,9 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from ..decision import Decision, margin_json
-from ..state import jsonable
-from ..outfile import OutputError, Replacement, WriterLock, check_target
 from ..errors import CertexplainError
+from ..outfile import OutputError, Replacement, WriterLock, check_target
+from ..state import jsonable
 from ..trace import FORMAT, FORMATS, Trace, TraceError, header, record_problem
 
 LAYOUT = "certexplain-parquet/2"
@@ -122,18 +121,7 @@ _OTHER = object()
 _CONVERT = {"real": _real, "int": _int, "bool": _bool, "enum": _word}
 
 
-def _kinds():
-    pa = _pa()
-    return {pa.float64(): "real", pa.int64(): "int", pa.bool_(): "bool", pa.string(): "enum"}
-
-
-class _Kinds(dict):
-    def __missing__(self, typ):
-        self.update(_kinds())
-        return dict.__getitem__(self, typ)
-
-
-_KIND = _Kinds()
+_KIND = {"double": "real", "int64": "int", "bool": "bool", "string": "enum"}   # Arrow type names
 
 
 def _member_rows(ws, fields) -> list | object:
@@ -179,8 +167,8 @@ class ParquetTraceWriter:
         self.row_group = row_group
         self._vars = [(n, _CONVERT[v.type.kind]) for n, v in envelope.spec.variables.items()]
         self._time = TIME in self.schema.names
-        self._colls = [(f.name[len(MEMBERS):], [(g.name, _CONVERT[_KIND[g.type]]) for g in f.type.value_type
-                                                if g.name != "id"])
+        self._colls = [(f.name[len(MEMBERS):], [(g.name, _CONVERT[_KIND[str(g.type)]])
+                                                for g in f.type.value_type if g.name != "id"])
                        for f in self.schema if f.name.startswith(MEMBERS)]
         self._cells = [(n, _CONVERT[k]) for n, k in memory_cells(envelope)]
         self._w = self._new = self._lock = None
