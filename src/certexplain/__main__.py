@@ -1,6 +1,6 @@
 """`python -m certexplain COMMAND ...`: the same command line as `certexplain COMMAND ...`."""
 import sys
 
-from .cli import main
+from .cli import entry
 
-sys.exit(main())
+sys.exit(entry())

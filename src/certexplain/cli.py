@@ -118,10 +118,17 @@ def main(argv: list[str] | None = None) -> int:
     except CertexplainError as e:
         report(e, command, as_json)
         return 2
+    except MemoryError:
+        pass                              # reported below, once its frames are freed
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:
         return 0
+    import gc
+    gc.collect()
+    from .budget import out_of_memory
+    report(out_of_memory(command), command, as_json)
+    return 2
 
 
 def report(e: CertexplainError, command: str | None, as_json: bool) -> None:
@@ -137,5 +144,17 @@ def report(e: CertexplainError, command: str | None, as_json: bool) -> None:
           file=sys.stderr)
 
 
+def entry() -> int:
+    """The `certexplain` program: main() within the command line's memory budget (budget.py;
+    main() itself, called from Python, leaves the caller's process as it is)."""
+    from .budget import apply
+    try:
+        apply()
+    except CertexplainError as e:
+        report(e, None, "--json" in sys.argv[1:])
+        return 2
+    return main()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())
