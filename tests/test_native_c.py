@@ -44,6 +44,9 @@ def test_compiles_with_the_strict_flags(path, tmp_path):
     assert r.returncode == 0, r.stderr
     text = c.read_text()
     assert "#include <stdio.h>" not in text and "malloc" not in text
+    statics = [x for x in text.splitlines() if x.startswith("static")]
+    assert all(x.startswith(("static const ", "static void pick(")) for x in statics)   # no mutable global
+    assert "switch (" not in text or text.count("switch (") == text.count("default:")
     includes = [x for x in text.splitlines() if x.startswith("#include")]
     assert includes == ["#include <math.h>", f'#include "{h.name}"']
     assert nbuild.STRICT == STRICT          # the flags the build uses are the documented ones
