@@ -10,7 +10,6 @@ from __future__ import annotations
 import ctypes
 import struct
 
-import numpy as np
 
 from ..backends.runtime import _ids_ok, _unknown
 from ..decision import BatchDecision, Decision

@@ -17,7 +17,7 @@ from ..ir import Node, iter_nodes, variables
 from ..ir.parse import may_be_infinite
 from ..ir.passes import Lowering
 from ..ir.passes.temporal import MEMORY, OKT, OK_T, PREVIOUS, TIME, T_MAX
-from .codegen import CCodegen, Unsupported, ctype
+from .codegen import CCodegen, Unsupported
 from .names import distinct, envelope_name, ident
 from .templates import literal_int, literal_real
 
