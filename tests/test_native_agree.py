@@ -342,3 +342,27 @@ def test_where_the_c_and_the_runtime_differ_in_type_not_value():
         c.step({"env.camera_conf": 0.9, "env.obstacle": False, "robot.load": 0, "t": t})
     assert type(py.memory["rate3.value"]) is int and type(c.memory["rate3.value"]) is float
     assert py.memory == c.memory
+
+
+def test_enum_string_columns_match_exactly():
+    """String enum columns matched in C: prefixes, extensions, empty strings, a column
+    narrower than some values, and non-string columns (codes, objects) as the batch reads them."""
+    env, nat = pair("specs/construction-v2.toml")
+    var = next(v for v in env.spec.variables.values() if v.type.kind == "enum")
+    base = columns(env, [Hostile(env, seed=9, bad=0.0).state() for _ in range(1)])
+    vals = list(var.type.values)
+    tricky = vals + [x[:-1] for x in vals] + [x + "x" for x in vals] + ["", " " + vals[0], vals[0].upper()]
+    short = min(len(x) for x in vals)
+    for col in (np.array(tricky), np.array([x[:short] for x in tricky]), np.array(tricky, dtype=object),
+                np.arange(-1, len(vals) + 1).repeat(3)[:len(tricky)]):
+        n = len(col)
+        cols = {k: np.repeat(v, n, axis=0) for k, v in base.items()}
+        cols[var.name] = col
+        want, got = env.decide_batch(cols), nat.decide_batch(cols)
+        assert np.array_equal(got.behaviour, want.behaviour)
+        for cid in want.margins:
+            assert np.array_equal(np.asarray(want.margins[cid], dtype=float).view(np.uint64),
+                                  got.margins[cid].view(np.uint64))
+        assert got.bad_inputs.keys() == want.bad_inputs.keys()
+        for v in want.bad_inputs:
+            assert np.array_equal(got.bad_inputs[v], want.bad_inputs[v])

@@ -113,11 +113,15 @@ def _column(nat, var, kind: str, col, n: int):
     if kind == "enum" and c is not None and c.dtype.kind == "U":
         c = np.ascontiguousarray(c)
         width = c.dtype.itemsize // 4
-        values = np.array(var.type.values)
-        vw = values.dtype.itemsize // 4
+        values = np.zeros((len(var.type.values), width), dtype=np.uint32)
+        for j, x in enumerate(var.type.values):
+            if len(x) <= width:                  # a longer value matches no string of the column
+                values[j, :len(x)] = [ord(ch) for ch in x]
+            else:
+                values[j, 0] = 0xFFFFFFFF
         codes = np.empty(n, dtype=np.int32)
         if n:
-            nat._c_codes(n, c.ctypes.data, width, values.ctypes.data, len(values), vw, codes.ctypes.data)
+            nat._c_codes(n, c.ctypes.data, width, values.ctypes.data, len(values), width, codes.ctypes.data)
         return codes, ones
     x, ok = _converter(var)(c, n)
     if kind == "enum":

@@ -36,17 +36,15 @@ def columns_source(lay: Layout) -> str:
               f"        e = {n}_lean(&r, request, &m, &behaviour[i], &margins[i], &bad[i], rows);",
               "        if (e != 0) { return e; }",
               "    }", "    return 0;", "}", "",
-              "/* codes[i]: the index of string i (UCS4, `width` code points) among `values`\n"
-              "   (count strings of `vwidth` code points, zero padded), or -1 */",
+              "/* codes[i]: the index of string i (UCS4, `width` code points) among `values` (count\n"
+              "   strings of `width` code points, zero padded as numpy pads), or -1 */",
               f"void {n}_enum_codes(int rows, const unsigned int *s, int width, const unsigned int *values, "
-              "int count, int vwidth, int *codes)", "{", "    int i, j, c, same;",
-              "    for (i = 0; i < rows; i++) {", "        codes[i] = -1;",
-              "        for (j = 0; j < count && codes[i] < 0; j++) {", "            same = 1;",
-              "            for (c = 0; c < width || c < vwidth; c++) {",
-              "                unsigned int a = c < width ? s[i * width + c] : 0u;",
-              "                unsigned int b = c < vwidth ? values[j * vwidth + c] : 0u;",
-              "                if (a != b) { same = 0; break; }",
-              "            }", "            if (same) { codes[i] = j; }", "        }", "    }", "}", ""]
+              "int count, int vwidth, int *codes)", "{", "    int i, j, c;", "    (void)vwidth;",
+              "    for (i = 0; i < rows; i++) {", "        const unsigned int *x = s + (long)i * width;",
+              "        codes[i] = -1;", "        for (j = 0; j < count; j++) {",
+              "            const unsigned int *y = values + (long)j * width;",
+              "            for (c = 0; c < width && x[c] == y[c]; c++) { }",
+              "            if (c == width) { codes[i] = j; break; }", "        }", "    }", "}", ""]
     return "\n".join(lines)
 
 
