@@ -1,0 +1,81 @@
+"""The native controller on the fuzz kit's random envelopes (random expression shapes over
+powers, ite, min / max / abs / sqrt / division, huge and tiny constants) and hostile
+readings (NaN, inf, huge integers, wrong types, numpy scalars, missing): bit for bit the
+Python runtime's decisions, or the same error. Derandomised: CI replays the same inputs."""
+from __future__ import annotations
+
+import random
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from certexplain import Envelope
+from certexplain.errors import CertexplainError, SpecError
+from certexplain.loader import load_text
+from certexplain.native import Unsupported
+
+from fuzzkit.envelopes import columns, envelopes, random_state, readings
+from test_native_agree import key
+
+FUZZ = settings(deadline=None, derandomize=True, database=None, max_examples=12,
+                suppress_health_check=list(HealthCheck))
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
+
+
+def agree(text: str, states: list[dict], seed: int) -> int:
+    try:
+        env = Envelope(load_text(text, "fuzz.toml"))
+    except SpecError:
+        return 0
+    try:
+        nat = env.native()
+    except Unsupported:
+        return 0
+    rng = random.Random(seed)
+    states = states + [random_state(rng, env.spec) for _ in range(200)]
+    for s in states:
+        try:
+            want = env.decide(s)
+        except CertexplainError as e:
+            with pytest.raises(type(e)) as got:
+                nat.decide(s)
+            assert str(got.value) == str(e)
+            continue
+        assert key(nat.decide(s)) == key(want), (text, s)
+    plain = [s for s in states if all(type(v) in (float, int, bool, str) for v in s.values())]
+    if plain:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            cols = columns(env, plain)
+            want, got = env.decide_batch(cols), nat.decide_batch(cols)
+        assert np.array_equal(got.behaviour, want.behaviour), text
+        for cid in want.margins:      # (the Python batch gives a constant margin as a 0-d array)
+            w = np.broadcast_to(np.asarray(want.margins[cid], dtype=float), got.margins[cid].shape)
+            assert np.array_equal(w.view(np.uint64), got.margins[cid].view(np.uint64)), (text, cid)
+    return 1
+
+
+@FUZZ
+@given(envelopes(), st.lists(readings(), min_size=20, max_size=40), st.integers(0, 2**31))
+def test_random_envelopes_bit_identical(env, states, seed):
+    agree(env.text, states, seed)
+
+
+@pytest.mark.slow
+@settings(FUZZ, max_examples=150)
+@given(envelopes(max_constraints=6, depth=4), st.lists(readings(), min_size=50, max_size=100),
+       st.integers(0, 2**31))
+def test_random_envelopes_bit_identical_slow(env, states, seed):
+    agree(env.text, states, seed)
