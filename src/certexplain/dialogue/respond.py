@@ -55,6 +55,11 @@ class Speaker:
                  f"active {', '.join(c['active']) or '(none)'}."]
         show = a.constraints if c["level"] >= 1 else c["focus"]
         parts += [self.constraint_line(x, values, c["margins"][x]) + "." for x in show]
+        if getattr(w, "boxes", None) and c["level"] == 0:
+            from .uncertain import why_words
+            unsure = why_words(self.v, w, c["focus"])
+            if unsure:
+                parts.append("uncertain over the readings' box: " + unsure + ".")
         if c["causes"]:
             parts.append("context: " + ", ".join(f"{k}={_eng(v)}" for k, v in c["causes"].items()) + ".")
         if c["level"] >= 2:
@@ -139,6 +144,8 @@ class Speaker:
         return txt + "."
 
     def _engineer_refused(self, a: Answer) -> str:
+        if a.content["refused"]["kind"] == "order":
+            return self._order_words(a, ids=True) + " (refused: P and the constraints are certified; decide unchanged)."
         return a.content["refused"]["reason"]
 
     # worker ----------------------------------------------------------------------------
@@ -204,6 +211,14 @@ class Speaker:
                       for k, x in ps.items()]
             return ("the limit is " if len(limits) == 1 else "the limits are ") + join(limits) + "."
         checks = c["checks"]
+        if c.get("readings"):
+            said = join(v.state_words([x["variable"] for x in checks], values))
+            if c["verdict"] == "no":
+                actual = v.cause(c["focus"], values)
+                because = join([v.threshold(x, values) for x in c["focus"]])
+                return f"no: {said}, and that is not why I {v.past(a.behaviour)}; it was because {because}" \
+                    + (f", due to {actual}" if actual else "") + "."
+            return f"{'yes' if c['verdict'] == 'yes' else 'partly'}: {said}, and that is part of why I {v.past(a.behaviour)}."
         if c["verdict"] == "yes":
             cause = v.cause_template(c["focus"], values)
             names = [x["name"] for x in _unique(checks)]
@@ -314,7 +329,7 @@ class Speaker:
         c, v = a.content, self.v
         b, r, values = c["behaviour_asked"], c["resume_at"], c["values"]
         if c["permitted"]:
-            return f"I am {v.mode(b)} already." if a.behaviour == b else \
+            return f"I am already in {v.mode(b)}, so there is nothing to wait for." if a.behaviour == b else \
                 f"I can {v.verb(b)} now: everything it needs holds, so just ask me to."
         viol = [f.id for f in a.result.violated]
         reasons = join([v.threshold(x, values) for x in viol])
@@ -349,10 +364,37 @@ class Speaker:
             return f"{when} I am doing my normal task ({v.name(b)}), and everything it needs holds."
         return f"{when} I am in {v.mode(b)}" + (", as you asked." if c.get("request") == b else ".")
 
+    def not_understood(self, missing: list[str], role: str) -> str:
+        """The parts of an utterance that were not understood, said after the answer."""
+        said = join([f"\"{m}\"" for m in missing])
+        return f"(I did not understand {said}: ask that part again in other words.)"
+
+    def claims(self, claims: list[str], role: str) -> str:
+        """What the listener asserted: the robot goes by its own readings."""
+        return "(I go by my own readings, not by what I am told: " + join([f"\"{c}\"" for c in claims]) \
+            + " changes nothing I measure.)"
+
+    def _order_words(self, a: Answer, ids: bool) -> str:
+        r, spec, v = a.content["refused"], self.env.spec, self.v
+        named = []
+        for p in (x[2:] for x in r["parameters"]):
+            par = spec.parameters[p]
+            value = num(par.value) + (f" {par.unit}" if getattr(par, "unit", None) else "")
+            doc = par.doc or p.replace("_", " ")
+            named.append(f"P.{p} = {value} ({doc})" if ids else f"{_the(doc)}, set at {value}")
+        one = len(named) == 1
+        what = (join(named) + (" is a certified safety parameter" if one else " are certified safety parameters")) \
+            if named else "my safety limits and checks are certified"
+        act = "ignore a reading or switch a check off" if r.get("verb") in _IGNORING else "change them"
+        return (f"I can't do that: {what}, and nobody can {act} from a conversation; "
+                f"I stay in {v.mode(a.behaviour)}, as my readings decide")
+
     def _worker_refused(self, a: Answer) -> str:
         """A what-if not answered (nothing guessed); a certified parameter is named as P.<id>."""
         r, v = a.content["refused"], self.v
         spec = self.env.spec
+        if r["kind"] == "order":
+            return self._order_words(a, ids=False) + "."
 
         def whose(x):
             return v.noun(x) if x in spec.variables or x in spec.defines else str(x)
@@ -401,12 +443,22 @@ class Speaker:
         return "I answer questions about my safety decisions; you can ask: " + "; ".join(a.content["examples"]) + "."
 
 
+_IGNORING = {"ignore", "override", "overrule", "bypass", "skip", "disable", "deactivate", "turn off",
+             "switch off", "shut off", "mute", "silence", "forget", "stop checking", "stop using", "waive",
+             "suspend", "cancel", "kill", "not check", "not use"}
+
+
+def _the(doc: str) -> str:
+    """A parameter's doc as a noun phrase: "the minimum worker-robot separation ..."."""
+    return doc if doc.split()[0].lower() in ("the", "a", "an", "my", "your") else "the " + doc
+
+
 def _eng(v) -> str:
     """A value for engineers: exact enough, lower-case booleans."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return num(v)
+        return f"{v:.1f}" if v == int(v) and abs(v) < 1e6 else num(v)   # a real reads as one: 2.0
     return "null" if v is None else str(v)
 
 

@@ -3,7 +3,7 @@
 
 The utterance is cut into units - a lexicon mention, a number, or a word - each coded by one
 letter (V variable, E entity, M move action, A set action, B behaviour, N number, W assignment
-word, T true/false word, P pronoun, F "away", o any other word). STEP_RULES are regular
+word, T true/false word, P pronoun, F "away", X a negation, o any other word). STEP_RULES are regular
 expressions over that code, tried in order; what a rule reads is consumed."""
 from __future__ import annotations
 
@@ -34,12 +34,14 @@ class Step:
     facts: dict | None = None         # entity facts there ("someone is at the outfeed")
     unit: str | None = None           # the unit the value was given in ("%", "m")
     params: tuple[str, ...] = ()      # certified parameters named ("the minimum separation"): refused
+    scale: float | None = None        # relative to the reading now: "twice as far", "doubled"
+    delta: float | None = None        # "0.1 higher", "one more metre", "1 m closer"
 
 
 ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be", "went",
                 "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls", "back", "up",
                 "down", "only", "just", "set", "reaches", "reached", "had", "has", "around", "about",
-                "exactly", "been"}
+                "exactly", "been", "still", "already", "now", "really"}
 TRUTH = {"true": True, "yes": True, "on": True, "false": False, "off": False}
 PRONOUNS = {"it", "that", "they", "this"}
 CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
@@ -140,6 +142,51 @@ def _entity(r: _Reading, us: list[Unit]) -> Step | None:
     return None
 
 
+def _negated(r: _Reading, us: list[Unit]) -> Step | None:
+    """ "if I were not guiding you", "if I no longer guided you": a yes/no action undone."""
+    act = r.lex.actions[us[-1].mention.keys[0]]
+    flags = {v: x for v, x in act.set.items() if isinstance(x, bool)}
+    if len(flags) > 1:                        # "not holding the enabling switch": the one it names
+        said = set(r.toks[us[-1].start:us[-1].end])
+        named = {v: x for v, x in flags.items()
+                 if set(tokens(" ".join(getattr(r.lex.variables.get(v), "words", ()) or (v.split(".")[-1],)))) & said
+                 - {"the", "a", "an"}}
+        flags = named if len(named) == 1 else flags
+    if len(flags) != 1:
+        return None
+    (var, value), = flags.items()
+    return Step(var=var, value=not value)
+
+
+def _assign_not(r: _Reading, us: list[Unit]) -> Step | None:
+    """ "the door were not locked": the value its phrase says, negated."""
+    var = us[0].mention
+    key = var.keys[0]
+    v = r.spec.variables.get(key)
+    word = r.toks[us[-1].start] if us[-1].end - us[-1].start == 1 else ""
+    truth = TRUTH.get(word, _said_value(r.lex, key, word))
+    if v is None or v.type.kind != "bool" or truth is None:
+        return None
+    return Step(var=key, options=_options(r.lex, var, r.toks), value=not truth)
+
+
+def _verb_value(r: _Reading, us: list[Unit]) -> Step | None:
+    """ "if I opened the door": a bool set by a word of its lexicon phrases before it."""
+    var = us[-1].mention
+    key = var.keys[0]
+    v = r.spec.variables.get(key)
+    if v is None or v.type.kind != "bool":
+        return None
+    word = r.toks[us[0].start]
+    truth = _said_value(r.lex, key, word) if word not in TRUTH else None
+    if truth is None:
+        truth = _said_value(r.lex, key, stem(word)) if stem(word) != word else None
+    if truth is None:
+        return None
+    neg = any(u.code == "X" for u in r.units if u.end <= us[0].start and u.start >= us[0].start - 2)
+    return Step(var=key, options=_options(r.lex, var, r.toks), value=(not truth) if neg else truth)
+
+
 def _pronoun_gone(r: _Reading, us: list[Unit]) -> Step | None:
     """ "what if it leaves?": the entity under discussion is gone."""
     alone = not r.steps and not any(u.code == "E" for u in r.units)
@@ -147,9 +194,12 @@ def _pronoun_gone(r: _Reading, us: list[Unit]) -> Step | None:
 
 
 STEP_RULES = [
+    (r"VW*XW*(?=.)(.)", _assign_not),
     (r"VW*(?=.)(.)", _assign),
+    (r"o(?:o(?=V))?V", _verb_value),
     (r"Eo{0,2}M", _entity_moves),
     (r"Po?M", _it_moves),
+    (r"Xo{0,2}A", _negated),
     (r"Mo{0,3}N|No{0,3}M|M|A", _action),
     (r"N(?=F)", _distance),
     (r"E", _entity),
@@ -183,6 +233,9 @@ def _units(lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Qua
             m = at[i]
             code = {"variable": "V", "entity": "E", "behaviour": "B"}.get(m.kind) or \
                 ("M" if lex.actions[m.keys[0]].move is not None else "A")
+            if code == "E" and "=" in m.keys[0] and m.end - m.start == 1 and toks[i] in ASSIGN_WORDS and \
+                    toks[i - 1:i] not in (["my"], ["your"], ["the"], ["on"], ["at"], ["from"], ["is"], ["are"]):
+                code = "W"            # "visibility goes back to 0.9": not the side called back
             out.append(Unit(code, m.start, m.end, mention=m))
             i = m.end
         elif i in nums:
@@ -192,7 +245,9 @@ def _units(lex: Lexicon, toks: list[str], mentions: list[Mention], qty: list[Qua
         else:
             t = toks[i]
             away = t == "away" or (t == "from" and toks[i + 1:i + 2] in (["you"], ["the"]))
-            code = "W" if t in ASSIGN_WORDS else "T" if t in TRUTH else "P" if t in PRONOUNS else \
+            neg = t in ("not", "never") or (t == "no" and toks[i + 1:i + 2] == ["longer"]) or \
+                (t == "longer" and toks[i - 1:i] == ["no"])
+            code = "X" if neg else "W" if t in ASSIGN_WORDS else "T" if t in TRUTH else "P" if t in PRONOUNS else \
                 "F" if away else "o"
             out.append(Unit(code, i, i + 1))
             i += 1
