@@ -79,3 +79,65 @@ def test_random_envelopes_bit_identical(env, states, seed):
        st.integers(0, 2**31))
 def test_random_envelopes_bit_identical_slow(env, states, seed):
     agree(env.text, states, seed)
+
+
+WRAPS = ["held_for({c}, 0.3)", "within({c}, 0.5)", "({c}) or not within({c}, 0.2)", "earlier({c}, 1)",
+         "({c}) and rate(g.a) < 5", "({c}) and abs(rate(g.b)) <= 100", "previous_decision != 'stop' or ({c})",
+         "held_for({c}, P.q) or within(not ({c}), 0.15)"]
+
+
+def timed(text: str, rng: random.Random) -> str:
+    """The random envelope with time: each constraint's condition inside a temporal operator."""
+    import json
+    out = []
+    for line in text.splitlines():
+        if line.startswith("holds = "):
+            c = json.loads(line[len("holds = "):])
+            line = "holds = " + json.dumps(rng.choice(WRAPS).format(c=c))
+        elif line == "[policy]":
+            out += ["[time]", "dt = [0.05, 0.5]", ""]
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def agree_runs(text: str, seed: int, ticks: int = 150) -> int:
+    try:
+        env = Envelope(load_text(text, "fuzz.toml"))
+    except SpecError:
+        return 0
+    if getattr(env, "temporal", None) is None:
+        return 0
+    nat = env.native()
+    rng = random.Random(seed)
+    py, c = env.controller(), nat.controller()
+    t = rng.uniform(-5, 5)
+    for _ in range(ticks):
+        s = random_state(rng, env.temporal.spec, hostile=0.1)
+        p = rng.random()
+        t = t + (rng.uniform(0.05, 0.5) if p < 0.85 else rng.choice([0.01, 0.7, -0.1, 0.0]))
+        if p < 0.97:
+            s["t"] = t
+        elif p < 0.99:
+            s["t"] = rng.choice([float("nan"), float("inf"), None, "1"])
+        try:
+            want = py.step(s)
+        except CertexplainError as e:
+            with pytest.raises(type(e)):
+                c.step(s)
+            continue
+        assert key(c.step(s)) == key(want), (text, s)
+        assert c.memory == py.memory
+    return 1
+
+
+@FUZZ
+@given(envelopes(max_constraints=3, depth=2), st.integers(0, 2**31))
+def test_random_envelopes_with_time_bit_identical(env, seed):
+    agree_runs(timed(env.text, random.Random(seed)), seed)
+
+
+@pytest.mark.slow
+@settings(FUZZ, max_examples=100)
+@given(envelopes(max_constraints=4, depth=3), st.integers(0, 2**31))
+def test_random_envelopes_with_time_bit_identical_slow(env, seed):
+    agree_runs(timed(env.text, random.Random(seed)), seed, ticks=600)

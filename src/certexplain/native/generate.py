@@ -419,7 +419,7 @@ def _finish(env, lay: Layout, spec, b: _Body, pre: list[str], main: list[str], p
                                  for k, o in enumerate(b.bad_flags)]
     body = [x for line in main for x in (bad if line == "@BAD@" else [line])]
     text += head + body + tail + chain + post + [f"    return {N}_OK;", "}", ""]
-    lay.lean = _lean(lay, spec, b, pre, main, post, margins, statics)
+    lay.lean = _lean(lay, spec, b, pre, main, post, margins, statics, okt)
     text += [f"int {n}_step_batch(int rows, const {n}_readings *r, int request, {n}_decision *d)", "{",
              "    int k;", "    int e;", f"    {n}_memory mem;",
              f"    if (r == 0 || d == 0) {{ return {N}_E_NULL; }}",
@@ -429,7 +429,7 @@ def _finish(env, lay: Layout, spec, b: _Body, pre: list[str], main: list[str], p
     return "\n".join(text)
 
 
-def _lean(lay: Layout, spec, b: _Body, pre, main, post, margins, statics) -> str:
+def _lean(lay: Layout, spec, b: _Body, pre, main, post, margins, statics, okt: str) -> str:
     """The batch kernel: the step's code, writing only the behaviour, the margins and the
     bad-reading flags of one row into the columns (stride `rows`)."""
     n, N = lay.name, lay.upper
@@ -447,6 +447,8 @@ def _lean(lay: Layout, spec, b: _Body, pre, main, post, margins, statics) -> str
     for k, m in enumerate(margins):
         tail += [f"    m[{k}] = {m};", f"    mout[{k} * stride] = {m};"]
     post = [x.replace("d->behaviour", "*beh") for x in post]
+    if okt != "1":
+        tail.append(f"    (void){okt};")
     return "\n".join(head + body + tail + chain + post + [f"    return {N}_OK;", "}", ""])
 
 
