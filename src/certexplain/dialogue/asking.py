@@ -10,7 +10,8 @@ was were be been being the a an to what how come still only instead now then so 
 ever yet mode anymore there that this me us my your let right take need needed get make able allowed
 permitted possible ok okay safe from stop stopping stops prevent prevents preventing keep keeping
 block blocking blocks hold holding holds ? ! . = either again also too already yourself if about
-suppose imagine happen happens instead more further one another say""".split())
+suppose imagine happen happens instead more further one another say moving going driving working
+carrying running travelling traveling rolling motion anything anymore doing""".split())
 
 
 def unnamed(lex, q) -> str | None:

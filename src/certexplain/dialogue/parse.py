@@ -39,7 +39,8 @@ _HOWS = re.compile(r"\bhows (?=(?:far|fast|close|near|long|much|many|soon|quick)
 _DOING = re.compile(r"^what (?:are )?you (?:doing|doin|up to)\b")
 _BLOCKING = re.compile(r"\b(who|what) (is|was|are|were) (blocking|in the way|obstructing|covering|hiding|"
                        r"holding (you|things|us|it) up)\b|\bwhat is (the )?(hold ?up|problem|issue|matter|deal)\b|"
-                       r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b")
+                       r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b|"
+                       r"\b(is|was) (something|anything) (wrong|up|the matter)\b|\bwhat is the (hold|catch)\b")
 
 
 @dataclass

@@ -69,6 +69,11 @@ def relative(lex, toks: list[str], mentions: list[Mention], qty: list[Quantity])
         f = _factor(toks, _index(toks, plain, m.start(1) + len(m.group(1)) - 1))
         if f is not None:
             return [Step(var="distance", scale=f)]
+    m = re.search(r"\b(twice|double|thrice|triple|(?:\w+) times) as (close|near)\b", plain)
+    if m and movable and not moves:
+        f = _factor(toks, _index(toks, plain, m.start(1) + len(m.group(1)) - 1))
+        if f:
+            return [Step(var="distance", scale=1.0 / f)]
     if dist_var is not None and not moves:
         f = next((FACTORS[w] for w in toks[dist_var.end:] if w in ("doubled", "halved", "tripled")), None)
         if f is not None:

@@ -22,6 +22,10 @@ SHORTHAND = {
     "ain't": "is not", "wouldve": "would have", "couldve": "could have", "wheres": "where is",
     "whos": "who is", "who's": "who is", "theres": "there is", "there's": "there is", "ill": "i will",
     "youre": "you are", "theyre": "they are", "hes": "he is", "shes": "she is", "til": "until",
+    "dont": "do not", "doesnt": "does not", "didnt": "did not", "isnt": "is not", "arent": "are not",
+    "wasnt": "was not", "werent": "were not", "cant": "can not", "wont": "will not", "wouldnt": "would not",
+    "couldnt": "could not", "shouldnt": "should not", "havent": "have not", "hasnt": "has not",
+    "im": "i am", "ive": "i have", "whats": "what is", "thats": "that is", "lets": "let us",
     "till": "until", "hw": "how", "vis": "visibility", "doin": "doing", "goin": "going", "sec": "second",
     "meter": "metre", "meters": "metres", "thru": "through", "tho": "though",
 }
@@ -60,9 +64,50 @@ fell rose increased decreased went became gotten again instead else sure certain
 guiding following moving blocking waiting doing stopping going slowing past way manually hand signal
 signals pretend same stayed stays remained remains unchanged usual normal open opened closed shut
 locked unlocked released pressed held holding pushed pulled bit tad slightly touch couple few lot
-little more less much further farther nearer closer quick quickly slow slowly fine""".split())
+little more less much further farther nearer closer quick quickly slow slowly fine improve improved
+improves improving climbed jumped changed worsened worsen gone gotten went stayed""".split())
 # past forms people use in what-ifs, as the base forms the lexicon's phrases have
 PAST_BASE = {"came": "come", "stood": "stand", "took": "take", "drove": "drive", "held": "hold"}
+
+
+# everyday phrasings -> the phrase a lexicon is likely to list; used only when the envelope's
+# lexicon has the replacement and not the words said
+SYNONYMS = [
+    (r"\b(?P<who>i|we|he|she|they|you|worker|operator|person) (?:\w+ )?(?:walk|walked|walking|stroll|strolled|"
+     r"wander|wandered|shift|shifted|went|go|get|got|moved|move)(?: \w+)? (?:away|back|off)\b", "\\g<who> step back"),
+    (r"^(?:walk|stroll|get|move) (?:away|back|off)\b", "step back"),
+    (r"\b(?:retreat|retreated|retreating|backed off|backed away)\b", "step back"),
+    (r"\b(?P<who>i|we|he|she|they|you|worker|operator|person) (?:\w+ )?(?:walk|walked|walking|came|come|coming|"
+     r"get|got|move|moved|step|stepped|go|went) (?:nearer|near|towards you|toward you|up to you|over to you|"
+     r"in closer)\b", "\\g<who> come closer"),
+    (r"\b(?:walked|walking|walk|came|coming|got|getting) closer\b", "come closer"),
+    (r"\b(?:speed up|hurry up|hurry|go quicker|go quick|get going|get a move on|move it|go go go|go go)\b", "go faster"),
+    (r"\b(?:do not|dont|don't) (?:stop|pause|halt)\b", "keep going"),
+    (r"\b(?:keep moving|keep driving|keep working|keep on going|move along|carry on moving)\b", "keep going"),
+    (r"\b(?:start moving|start again|get moving|move again|go again now)\b", "resume"),
+    (r"\b(?:lead|guiding|guide|signal) (?:it|the robot|the arm) (?:through|past|around)\b", "guide you past"),
+    (r"\bfollow (?:after )?me\b", "follow me"),
+]
+
+
+def synonyms(text: str, lex) -> str:
+    """Everyday phrasings replaced by a phrase of the envelope's lexicon meaning the same,
+    where the lexicon has that phrase and does not have what was said."""
+    from .understand import _match
+    for pat, rep in SYNONYMS:
+        m = re.search(pat, text)
+        if m is None:
+            continue
+        who = m.groupdict().get("who")
+        said = tokens(m.group(0))[1 if who else 0:]
+        known = _match(lex, [stem(t) for t in said])
+        if known and known[0].start == 0 and known[0].end == len(said):
+            continue                                   # the lexicon knows the words said
+        new = tokens(re.sub(r"\\g<\w+> ?", "", rep))
+        hit = _match(lex, [stem(t) for t in new])
+        if hit and hit[0].start == 0 and hit[0].end == len(new):
+            text = text[:m.start()] + m.expand(rep) + text[m.end():]
+    return text
 
 
 def damerau(a: str, b: str, cap: int = 3) -> int:
@@ -93,11 +138,13 @@ def cue_words() -> set[str]:
     for name in dir(understand):
         obj = getattr(understand, name)
         if isinstance(obj, re.Pattern):
-            out.update(re.findall(r"[a-z]{2,}", obj.pattern))
+            out.update(re.findall(r"[a-z]{2,}", re.sub(r"\\[a-zA-Z]", " ", obj.pattern)))
     out.update(understand._GO)
     out.update(asking._CUE_WORDS)
     out.update(steps.ASSIGN_WORDS)
     out.update(steps.TRUTH)
+    from .relative import DOWN, FACTORS, UP
+    out.update(UP | DOWN | set(FACTORS))
     out -= {"BEH", "ENT", "VAR", "ACT", "NUM"}
     return {w for w in out if w.isalpha()}
 
@@ -215,6 +262,7 @@ def tidy(text: str, lex) -> tuple[str, dict[str, str]]:
         if new == low:
             break
         low = new
+    low = synonyms(low, lex)
     return low.strip() or text.lower().strip(), fixes
 
 

@@ -41,7 +41,9 @@ class Step:
 ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became", "equals", "be", "went",
                 "goes", "gets", "got", "dropped", "drops", "rose", "rises", "fell", "falls", "back", "up",
                 "down", "only", "just", "set", "reaches", "reached", "had", "has", "around", "about",
-                "exactly", "been", "still", "already", "now", "really"}
+                "exactly", "been", "still", "already", "now", "really", "improved", "improves", "increased",
+                "increases", "decreased", "decreases", "climbed", "climbs", "sank", "sinks", "dipped", "dips",
+                "changed", "changes", "jumped", "jumps", "lowered", "raised", "reduced", "went", "came"}
 TRUTH = {"true": True, "yes": True, "on": True, "false": False, "off": False}
 PRONOUNS = {"it", "that", "they", "this"}
 CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"

@@ -27,7 +27,7 @@ SHARPER = re.compile(r"\b(estimate|estimates|reading|readings|measurement|sensin
 def intent(text: str) -> str | None:
     """`sure` / `sharper` for the uncertainty questions, else None."""
     t = text.lower()
-    if SHARPER.search(t) and re.search(r"\bif\b|\bwould\b|\bwere\b", t):
+    if SHARPER.search(t) and re.search(r"\bif\b|\bwould\b|\bwere\b", t) and not re.search(r"\d", t):
         return "sharper"
     if SURE.search(t):
         return "sure"
