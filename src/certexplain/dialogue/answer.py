@@ -265,6 +265,10 @@ def what_if(s, q: Query, rec: dict) -> Answer:
     if isinstance(steps, Answer):
         return steps
     if not steps and not q.behaviours:
+        named = [v for v in q.variables if v in env.spec.variables or v in env.spec.defines]
+        if named:                                       # "if the view was clear": clear is no value
+            return _ask_back(s, rec, f"What would {s.voice.noun(named[0])} be? Say a value, for example "
+                             f"\"what if {s.lex.variable_name(named[0])} were {_a_value(env, named[0], state)}?\"")
         return _ask_back(s, rec, "What would change? Say, for example, " + _example_what_if(s))
     moved = member_moves(s, q, rec, steps)               # a member of a collection moves
     if isinstance(moved, Answer):
@@ -313,6 +317,17 @@ def what_if(s, q: Query, rec: dict) -> Answer:
         content["why_not"] = why_not_there
         used = [f.id for f in why_not_there.violated] or used
     return Answer("what_if", rec["t"], rec["behaviour"], content, used, facts, result=(w, why_not_there))
+
+
+def _a_value(env, var: str, state: dict) -> str:
+    """A value to suggest for a variable: its range's upper end, or another enum value."""
+    v = env.spec.variables.get(var)
+    if v is None or v.type.kind in ("real", "int"):
+        hi = v.range[1] if v is not None and v.range else 1.0
+        return num(float(hi) * 0.8 if hi > 0 else hi)
+    if v.type.kind == "bool":
+        return "true"
+    return next((x for x in v.type.values if x != state.get(var)), v.type.values[0]).replace("_", " ")
 
 
 def _composed(s, q: Query, rec: dict):
@@ -497,7 +512,7 @@ def order(s, o, rec: dict) -> Answer:
     return Answer("command", rec["t"], rec["behaviour"], {"refused": info, "accepted": False}, cids, facts)
 
 
-def partial(s, r, rec: dict) -> Answer:
+def partial(s, r, rec: dict, intent: str = "what_if") -> Answer:
     """A what-if (or request) with a part not understood or a change without an amount:
     asked back, naming that part; nothing is decided on the rest alone."""
     voice = s.voice
@@ -512,7 +527,7 @@ def partial(s, r, rec: dict) -> Answer:
     understood = [p.text for p in r.parts if p.understood and p.intent not in ("filler",)]
     head = ("I understood " + join([f"\"{u}\"" for u in understood]) + ", but not ") if understood else "I did not understand "
     text = head + join(bits) + "; I answer the whole question, not part of it, so I decide nothing yet."
-    a = _ask_back(s, rec, text[:1].upper() + text[1:])
+    a = _ask_back(s, rec, text[:1].upper() + text[1:], intent=intent)
     a.content["missing"] = list(r.missing) + [v.words for v in r.vague]
     return a
 

@@ -55,19 +55,28 @@ def order(text: str, lex) -> Order | None:
     t = " ".join(tokens(text))
     spec = lex.env.spec
     m = ORDER.search(t)
-    if m is None:
+    off = re.search(_LEAD + r"(?:turn|switch|shut|flip|knock|take) (?P<rest>(?:the|your|my|that|this) .+?) (?:off|out|down)\b", t)
+    if off is not None:
+        m = None
+    if off is not None:
+        verb, rest = "turn off", off.group("rest")
+    elif m is None:
         s = SHOULD.search(t)
         if s is None or not _names_certified(spec, s.group("what"), lex):
             return None
         verb, rest = "change", s.group("what")
-    else:
+    elif m is not None:
         verb, rest = m.group("verb"), m.group("rest")
     words = rest.strip()
     said = set(tokens(words))
     params, cons = _named(spec, words)
     certified = params or cons or (said & TARGETS) or _ids(spec, words)
+    if _is_noun(lex, verb):                            # "override value?": the speed override
+        return Order(verb, words, params, cons) if params or cons or said & TARGETS - {"off", "cut"} else None
     if verb in IGNORE or verb.startswith(("turn the", "switch the")):
-        certified = certified or _names_reading(lex, words)
+        certified = certified or _names_reading(lex, words) or (
+            verb in ("ignore", "pretend", "override", "bypass", "disable", "mute", "silence", "turn off", "switch off")
+            and words not in ("", "that", "it", "me", "this", "what i said", "my last question", "the question"))
     if not certified:
         return None
     if _behaviour_only(lex, words) and not (params or cons or said & TARGETS):
@@ -118,6 +127,11 @@ def _names_reading(lex, words: str) -> list[str]:
     from .understand import analyse
     _, mentions, _, _ = analyse(words, lex)
     return [m.keys[0] for m in mentions if m.kind in ("entity", "variable")]
+
+
+def _is_noun(lex, verb: str) -> bool:
+    """Is the order's verb a word the lexicon names a reading with ("override")?"""
+    return any(p.kind == "variable" for p in lex.by_first.get(stem(verb), ()))
 
 
 def _behaviour_only(lex, words: str) -> bool:

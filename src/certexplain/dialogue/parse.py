@@ -16,7 +16,7 @@ from .relative import Same, Vague, relative
 from .spelling import tidy
 from .steps import steps_of
 from .understand import Query, analyse, understand
-from .words import normalise
+from .words import normalise, tokens
 
 _SPLIT = re.compile(r"\s*(?:[,;:]+|\.(?=\s)|\b(?:and|but|plus|while|then)\b(?! a half| one half| a quarter))\s*")
 _LEAD = re.compile(r"^(?:(?:just|please|now|ok|okay|alright|right|so|then|come on|go ahead and|"
@@ -120,7 +120,8 @@ def read(text: str, lex, names: frozenset = frozenset()) -> Reading:
 def _unknown_words(r: Reading, lex, names=frozenset()) -> None:
     """Words of a what-if or a request that no vocabulary knows ("what if the forklift was
     purple?"): the answer must not decide as if they were not said."""
-    if r.query.intent not in ("what_if",) or r.missing:
+    q = r.query
+    if not (q.intent == "what_if" or (q.intent == "clarify" and not q.entities and not q.variables)) or r.missing:
         return
     from .spelling import vocabulary
     vocab = vocabulary(lex)
@@ -131,7 +132,7 @@ def _unknown_words(r: Reading, lex, names=frozenset()) -> None:
     if left:
         r.missing.append(" ".join(left))
         for p in r.parts:
-            if any(w in p.text.split() for w in left):
+            if any(w in tokens(p.text) for w in left):
                 p.understood = False
 
 

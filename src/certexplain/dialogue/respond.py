@@ -5,6 +5,8 @@ The words come from voice.Voice (the envelope's own `says`, lexicon and units); 
 from the engines' typed answers on `Answer.result`."""
 from __future__ import annotations
 
+import re
+
 from .answer import Answer
 from .grammar import cap, join, num
 from .voice import Voice
@@ -379,13 +381,15 @@ class Speaker:
         named = []
         for p in (x[2:] for x in r["parameters"]):
             par = spec.parameters[p]
-            value = num(par.value) + (f" {par.unit}" if getattr(par, "unit", None) else "")
-            doc = par.doc or p.replace("_", " ")
-            named.append(f"P.{p} = {value} ({doc})" if ids else f"{_the(doc)}, set at {value}")
+            value = num(par.value) + (f" {par.unit}" if getattr(par, "unit", None) not in (None, "", "1") else "")
+            doc = re.split(r"[:;]", par.doc or p.replace("_", " "))[0].strip()
+            short = re.sub(r"\s*\([^()]*\)\s*$", "", doc) or doc
+            named.append(f"P.{p} = {value} ({doc})" if ids else f"{_the(short)} ({value})")
         one = len(named) == 1
         what = (join(named) + (" is a certified safety parameter" if one else " are certified safety parameters")) \
             if named else "my safety limits and checks are certified"
-        act = "ignore a reading or switch a check off" if r.get("verb") in _IGNORING else "change them"
+        act = "ignore a reading or switch a check off" if r.get("verb") in _IGNORING else \
+            "change it" if one else "change them"
         return (f"I can't do that: {what}, and nobody can {act} from a conversation; "
                 f"I stay in {v.mode(a.behaviour)}, as my readings decide")
 

@@ -103,8 +103,9 @@ class Session:
         q = r.query
         if r.order is not None:
             a = answers.order(self, r.order, rec)
-        elif q.intent in ("what_if", "command") and (r.vague or r.missing):
-            a = answers.partial(self, r, rec)
+        elif q.intent in ("what_if", "command") and (r.vague or r.missing) or \
+                q.intent == "clarify" and r.missing and not q.entities and not q.variables:
+            a = answers.partial(self, r, rec, q.intent)
         else:
             a = getattr(answers, q.intent)(self, q, rec)
         a.text = self.speaker.text(a, role)

@@ -262,6 +262,7 @@ def tidy(text: str, lex) -> tuple[str, dict[str, str]]:
         if new == low:
             break
         low = new
+    low = re.sub(r"\b(\d+(?:\.\d+)?) ?x\b(?= as\b)", r"\1 times", low)        # "2x as far"
     low = synonyms(low, lex)
     return low.strip() or text.lower().strip(), fixes
 

@@ -71,7 +71,7 @@ _WHY = re.compile(r"\bwhy\b|\bwhat BEH (you|it)\b|\bhow come\b|\bwhat (made|make
                   r"happened|went wrong|is wrong|is the problem|is up)\w*|\breasons?\b|\bexplain\w*\b|"
                   r"\bhow so\b|\bbecause of what\b|\bwhat for\b|\bhuh\b|\bcause\b|\bmore detail\w*\b|"
                   r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b|"
-                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bwhich (constraint|rule|check)s? (is |are )?"
+                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bfired\b|\bkicked in\b|\bwhich (constraint|rule|check)s? (is |are )?"
                   r"(violated|failing|failed|broken)\b")
 _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (state|status|mode|situation|"
                      r"decision|behaviour|behavior)\b|\bwhat mode\b|\bwhere are you\b|\bwhere am i\b|"
@@ -197,6 +197,8 @@ _RULES = [
                                                       r"(the |my |your )?VAR( \?)?$", u.coded)),
     _why,
     ("clarify", lambda q, u: _CLARIFY.search(u.coded) and re.search(r"\b(which|what|mean)\b", u.plain)),
+    ("clarify", lambda q, u: not q.steps and not q.behaviours and
+     re.match(r"^(and |so |but |oh |ok |okay )*(was|is) (it|that) (because of |due to |about )?(the |my |your |a |an )", u.plain)),
     ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
     ("command", lambda q, u: q.behaviours and _COMMAND.search(u.coded)),
     ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
