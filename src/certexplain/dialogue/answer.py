@@ -358,6 +358,8 @@ def _composed(s, q: Query, rec: dict):
         return mem.steps[:last] + [new] + mem.steps[last + 1:], True
     if q.steps and mem.steps and (q.more or q.text.strip().lower().startswith(("and ", "also ", "plus "))):
         return mem.steps + q.steps, True
+    if not q.steps and q.more and mem.steps:           # "is that enough?": the same what-if again
+        return list(mem.steps), True
     return list(q.steps), False
 
 

@@ -84,6 +84,8 @@ def _rewrite(text: str, lex) -> str:
     text = _NO_LONGER.sub(lambda m: f"no longer {m.group(1)}" if phrase(m.group(1)) else m.group(0), text)
     text = _HOWS.sub("how ", text)
     text = _DOING.sub("what are you doing", text)
+    if re.match(r"^(?:and|so|ok|okay|well|but|what about) now\s*\??$", text):
+        text = "what are you doing now?"                 # "and now?": the decision as it is
     if _TOO_CLOSE.search(text):
         text = "why? " + text
     return text

@@ -166,6 +166,15 @@ def _why(q: Query, u: _Utterance) -> str | None:
     return "why"
 
 
+def _enough(q: Query, u: _Utterance) -> str | None:
+    """ "is that enough?", "would that work?": the what-if under discussion, asked again."""
+    if re.match(r"^(and |so |but |ok )*(is|would|will|does) (that|this|it) (be )?(enough|sufficient|work|help|"
+                r"do it|do the trick|be enough|make a difference|change anything)\b", u.plain) and not q.steps:
+        q.more = True
+        return "what_if"
+    return None
+
+
 def _more(q: Query, u: _Utterance) -> str | None:
     """ "and one more metre?", "and 3 more?", "and another 0.3?", "and to 0.3?": a follow-up
     amount for the what-if under discussion."""
@@ -173,7 +182,7 @@ def _more(q: Query, u: _Utterance) -> str | None:
         return None
     if q.behaviours or q.entities or len(u.words) > 6:
         return None
-    if re.match(r"^(and |plus |also |then |ok |so )*(one more|another one|more)( \?)?$", u.plain):
+    if re.match(r"^(and |plus |also |then |ok |so )*(one more|another one|another|more|the same again)( \?)?$", u.plain):
         q.amount, q.more = Quantity(1.0, None, 0, 0), True
         return "what_if"
     bare = [x for x in u.qty if not any(m.start <= x.start < m.end for m in u.mentions)]
@@ -187,6 +196,7 @@ def _more(q: Query, u: _Utterance) -> str | None:
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
     lambda q, u: _uncertainty_intent(q.text),
+    _enough,
     _more,
     _what_if,
     ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
