@@ -21,7 +21,9 @@ from .words import normalise, tokens
 _SPLIT = re.compile(r"\s*(?:[,;:]+|\.(?=\s)|\b(?:and|but|plus|while|then)\b(?! a half| one half| a quarter))\s*")
 _LEAD = re.compile(r"^(?:(?:just|please|now|ok|okay|alright|right|so|then|come on|go ahead and|"
                    r"and|but|also|plus)\s+)+")
-_FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|then|so|yes|no|sure|"
+_FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|then|so|yes|no|sure|what|what then|"
+                     r"then what|what happens|what happens then|what would happen|what would you do|what do you do|"
+                     r"and then|what would you do then|how about that|what about that|"
                      r"well|hey|hi|hello|robot|buddy|mate|pal|man|just|too|as well|also|again|"
                      r"really|quickly|[?!.])*$")
 _CLAIM = re.compile(r"\b(is|are|was|am|has|have|seems?|looks?) (fine|ok|okay|gone|clear|safe|away|"

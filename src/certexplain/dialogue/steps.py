@@ -43,7 +43,8 @@ ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became",
                 "down", "only", "just", "set", "reaches", "reached", "had", "has", "around", "about",
                 "exactly", "been", "still", "already", "now", "really", "improved", "improves", "increased",
                 "increases", "decreased", "decreases", "climbed", "climbs", "sank", "sinks", "dipped", "dips",
-                "changed", "changes", "jumped", "jumps", "lowered", "raised", "reduced", "went", "came"}
+                "changed", "changes", "jumped", "jumps", "lowered", "raised", "reduced", "went", "came",
+                "stayed", "stays", "remained", "remains", "kept", "keeps", "held", "holds", "stood"}
 TRUTH = {"true": True, "yes": True, "on": True, "false": False, "off": False}
 PRONOUNS = {"it", "that", "they", "this"}
 CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
@@ -192,7 +193,7 @@ def _verb_value(r: _Reading, us: list[Unit]) -> Step | None:
 def _pronoun_gone(r: _Reading, us: list[Unit]) -> Step | None:
     """ "what if it leaves?": the entity under discussion is gone."""
     alone = not r.steps and not any(u.code == "E" for u in r.units)
-    return Step(clear={}) if alone and CLEAR.search(r.text(0, len(r.toks))) else None
+    return Step(clear={}) if alone and CLEAR.search(r.text(us[0].start, len(r.toks))) else None
 
 
 STEP_RULES = [

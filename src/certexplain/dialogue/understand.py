@@ -178,7 +178,8 @@ def _enough(q: Query, u: _Utterance) -> str | None:
 def _more(q: Query, u: _Utterance) -> str | None:
     """ "and one more metre?", "and 3 more?", "and another 0.3?", "and to 0.3?": a follow-up
     amount for the what-if under discussion."""
-    if not re.match(r"^(and |plus |also |then |ok |so )*(to |by |another |one more|a further|\S+ more|more)", u.plain):
+    if not re.match(r"^(and |plus |also |then |ok |so )*(to |by |another |one more|a further|\S+ more|more)", u.plain) \
+            and not re.match(r"^(and |ok |so |no |make it )*(\S+ ){1,3}instead\b", u.plain):
         return None
     if q.behaviours or q.entities or len(u.words) > 6:
         return None
