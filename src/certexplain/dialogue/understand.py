@@ -60,7 +60,9 @@ _WHY_NOT = re.compile(r"\bwhy\b( \w+){0,3} not\b|\bhow come\b( \w+){0,3} not\b|"
                       r"\b(is|are) (it |BEH |BEH mode )?(possible|allowed|permitted|ok|okay|safe)\b|"
                       r"\bwhy (is|are) (not )?BEH (mode )?(not )?(possible|allowed|permitted)\b|"
                       r"^(so |and |but )?why not\b|\bwhy( \w+){0,2} (still|only) BEH\b|\bwhy( \w+){0,2} instead\b|"
-                      r"\bwhat would it take\b|\bwhat do (i|you) need\b|\bhow (can|could|do) (i|we) (get|make) you\b")
+                      r"\bwhat would it take\b|\bwhat do (i|you) need\b|\bhow (can|could|do) (i|we) (get|make) you\b|"
+                      r"\bwhat (can|could|should) (i|we) do\b|\bcan (i|we) (do anything|do something|help)\b|"
+                      r"\bhow (can|could) (i|we) help\b|\bis there anything (i|we) can do\b")
 _CLARIFY = re.compile(r"^(and |so |but |oh |ok |okay )*(was|is|were|did|does|do|are|has|had|could) "
                       r"(it|that|this|there|the|a|ENT)\b|\bbecause of\b|\bdue to\b|\bcaused by\b|"
                       r"\bdo you mean\b|\byou mean\b|\bwhich (one|constraint|threshold|rule|limit|zone)\b|"
@@ -69,7 +71,7 @@ _WHY = re.compile(r"\bwhy\b|\bwhat BEH (you|it)\b|\bhow come\b|\bwhat (made|make
                   r"happened|went wrong|is wrong|is the problem|is up)\w*|\breasons?\b|\bexplain\w*\b|"
                   r"\bhow so\b|\bbecause of what\b|\bwhat for\b|\bhuh\b|\bcause\b|\bmore detail\w*\b|"
                   r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b|"
-                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bwhich (constraint|rule|check)s? (is |are )?"
+                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bfired\b|\bkicked in\b|\bwhich (constraint|rule|check)s? (is |are )?"
                   r"(violated|failing|failed|broken)\b")
 _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (state|status|mode|situation|"
                      r"decision|behaviour|behavior)\b|\bwhat mode\b|\bwhere are you\b|\bwhere am i\b|"
@@ -164,14 +166,24 @@ def _why(q: Query, u: _Utterance) -> str | None:
     return "why"
 
 
+def _enough(q: Query, u: _Utterance) -> str | None:
+    """ "is that enough?", "would that work?": the what-if under discussion, asked again."""
+    if re.match(r"^(and |so |but |ok )*(is|would|will|does) (that|this|it) (be )?(enough|sufficient|work|help|"
+                r"do it|do the trick|be enough|make a difference|change anything)\b", u.plain) and not q.steps:
+        q.more = True
+        return "what_if"
+    return None
+
+
 def _more(q: Query, u: _Utterance) -> str | None:
     """ "and one more metre?", "and 3 more?", "and another 0.3?", "and to 0.3?": a follow-up
     amount for the what-if under discussion."""
-    if not re.match(r"^(and |plus |also |then |ok |so )*(to |by |another |one more|a further|\S+ more|more)", u.plain):
+    if not re.match(r"^(and |plus |also |then |ok |so )*(to |by |another |one more|a further|\S+ more|more)", u.plain) \
+            and not re.match(r"^(and |ok |so |no |make it )*(\S+ ){1,3}instead\b", u.plain):
         return None
     if q.behaviours or q.entities or len(u.words) > 6:
         return None
-    if re.match(r"^(and |plus |also |then |ok |so )*(one more|another one|more)( \?)?$", u.plain):
+    if re.match(r"^(and |plus |also |then |ok |so )*(one more|another one|another|more|the same again)( \?)?$", u.plain):
         q.amount, q.more = Quantity(1.0, None, 0, 0), True
         return "what_if"
     bare = [x for x in u.qty if not any(m.start <= x.start < m.end for m in u.mentions)]
@@ -185,6 +197,7 @@ def _more(q: Query, u: _Utterance) -> str | None:
 # Intent rules, first match wins: (intent, test) or a function that returns the intent.
 _RULES = [
     lambda q, u: _uncertainty_intent(q.text),
+    _enough,
     _more,
     _what_if,
     ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
@@ -195,6 +208,8 @@ _RULES = [
                                                       r"(the |my |your )?VAR( \?)?$", u.coded)),
     _why,
     ("clarify", lambda q, u: _CLARIFY.search(u.coded) and re.search(r"\b(which|what|mean)\b", u.plain)),
+    ("clarify", lambda q, u: not q.steps and not q.behaviours and
+     re.match(r"^(and |so |but |oh |ok |okay )*(was|is) (it|that) (because of |due to |about )?(the |my |your |a |an )", u.plain)),
     ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
     ("command", lambda q, u: q.behaviours and _COMMAND.search(u.coded)),
     ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
