@@ -9,8 +9,8 @@ One question is solved in stages, every solver call drawing on one deadline:
               bisecting only while the candidate is not yet within the tolerance
   print       the state rounded to short decimals that re-check (rounding.py); never a
               variable moved that the answer does not need (no sideways dust)
-`optimal` needs the proved bound within the tolerance (1e-6 absolute + 1e-4 relative) of
-the printed cost; a timeout weakens the status (`feasible`, or `unknown` when no state was
+`optimal` needs the proved bound within the tolerance of the printed cost (linear
+questions: 1e-12 absolute + 1e-9 relative; nonlinear: 1e-6 + 1e-4); a timeout weakens the status (`feasible`, or `unknown` when no state was
 found) and never invents a bound: `lower_bound` is only ever what was proved.
 
 Alternatives (`k`): regions of the state space, each given by the variables held at their
@@ -30,7 +30,7 @@ from ..ir.rewrite import nnf
 from ..solve import SAT, UNKNOWN, UNSAT, Deadline
 from .answers import Alternative, CounterfactualAnswer
 from .cores import bad_readings, blocking_cores, reads, requirements
-from .problem import DEFAULT_TIMEOUT, Problem, Search, tolerance
+from .problem import DEFAULT_TIMEOUT, Problem, Search
 from .rounding import printable, verified
 
 METRICS = ("l1", "l0", "linf", "l2")
@@ -112,24 +112,17 @@ def counterfactual(env, state: dict, target: str, metric: str = "l1", *, k: int 
         ans.input_errors = errors
         return ans
     margins = env.margins(state)
-    boundary = ""
-    if all(margins[c] >= 0 for c in reqs):
-        if verified(env, state, reqs):
-            return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0),
-                                                        Fraction(0), 0),
-                           state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
-        boundary = (f"{target} holds here only through float64 rounding at a boundary (exact "
-                    "arithmetic disagrees); the state below permits it in both")
+    if all(margins[c] >= 0 for c in reqs):          # the controller permits it: nothing to do
+        return _answer(env, target, metric, _Result("optimal", dict(state), Fraction(0),
+                                                    Fraction(0), 0),
+                       state, [], [], stats, f"{target} is already permitted: nothing needs to change.")
     prob = Problem(env, state, target, metric)
     main = solve(prob, (), deadline, stats, multistart)
     alts = alternatives(prob, main, k, deadline, stats, multistart) if k > 1 and main.state else []
     cores = []
     if main.status == "infeasible":
         cores = blocking_cores(env, state, target, deadline=deadline.part(1.0)).cores
-    ans = _answer(env, target, metric, main, state, alts, cores, stats, None)
-    if boundary:
-        ans.reason = "; ".join(x for x in (boundary, ans.reason) if x)
-    return ans
+    return _answer(env, target, metric, main, state, alts, cores, stats, None)
 
 
 def recheck(env, ans: CounterfactualAnswer, target: str, *, exact: bool = False) -> CounterfactualAnswer:
@@ -151,6 +144,7 @@ def recheck(env, ans: CounterfactualAnswer, target: str, *, exact: bool = False)
         why = (f"the state found does not permit {target} by the controller's own decision "
                f"({how}); it is withdrawn")
         ans.status, ans.state, ans.changes, ans.cost, ans.lower_bound = "unknown", None, {}, None, None
+        ans.cost_exact = ans.lower_bound_exact = None
         ans.reason = "; ".join(x for x in (ans.reason, why) if x)
         ans.text = f"I could not decide how to reach {target}: {why}."
     ans.alternatives = [a for a in ans.alternatives if a.state is None or permits(a.state)]
@@ -167,9 +161,54 @@ def solve(prob: Problem, held, deadline: Deadline, stats: _Stats, multistart: in
         return _Result("infeasible", reason="no actionable variable is read by the requirements")
     search = Search(prob, deadline, held=held, extra=list(extra))
     try:
-        return _solve(prob, search, free, held, deadline, stats, multistart)
+        res = _solve(prob, search, free, held, deadline, stats, multistart)
     finally:
         stats.checks += search.checks
+    if res.status in ("infeasible", "unknown") and not extra and on_float_model(prob.env):
+        if deadline.expired():
+            return _Result("unknown", reason="the solver timed out before the controller's "
+                                             "float64 arithmetic was searched") \
+                if res.status == "infeasible" else res
+        res = _on_controller(prob, held, deadline, stats, res)
+    return res
+
+
+def on_float_model(env) -> bool:
+    """Whether the float model describes env's decision: the envelope's own (a view over
+    boxes or instances decides with its own evaluator, and keeps exact reals)."""
+    from ..views import _View
+    return not isinstance(env, _View)
+
+
+def _on_controller(prob: Problem, held, deadline: Deadline, stats: _Stats, res: _Result) -> _Result:
+    """Where exact reals find no state (or none that prints), the controller's float64
+    arithmetic decides (explain/controller.py): a state it permits is never unreachable."""
+    from ..ir.walk import UnsupportedOperatorError
+    from .controller import float_solve
+    try:
+        status, full, cost, lb, count, checks = float_solve(prob, held, deadline)
+    except UnsupportedOperatorError:         # a spec the float model cannot express
+        return res
+    stats.checks += checks
+    if status == "infeasible":
+        return _Result("infeasible")
+    if status == "unknown":
+        return _Result("unknown", reason="the solver timed out before the controller's float64 "
+                                         "arithmetic was decided")
+    if full is None:                  # the float model over-approximates: exact reals decide
+        res.reason = "; ".join(x for x in (res.reason, "the float model of the runtime admits a "
+                                           "state near the boundary, but the controller permits "
+                                           "none of the float64 states near it") if x)
+        return res
+    stats.seed = "float-model"
+    changed = prob.changed(full)
+    reason = ("reached through the controller's float64 rounding at a boundary (exact "
+              "arithmetic finds no such state)")
+    if status == "feasible":
+        reason += ("; timed out before the lower bound met the cost" if deadline.expired() else
+                   "; the lower bound was not proved (no cheaper float64 state near the models)")
+    return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
+                   changed, reason, _signature(prob, full))
 
 
 def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
@@ -181,7 +220,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
         from .milp import milp_candidate
         status, cand = milp_candidate(prob, search, free, held, deadline)
         if cand is not None:
-            best, optimistic, stats.seed = cand, True, "highs"
+            best, optimistic, stats.seed = _snap(prob, cand), True, "highs"
     if best is None:
         r = search.check()
         if r == UNSAT:
@@ -214,7 +253,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
     best_cost = prob.cost_of(best)
     proven = count_proved
     while proven:
-        tol = tolerance(best_cost)
+        tol = prob.tolerance(best_cost)
         if best_cost - lower <= tol / 2:
             break
         if optimistic:
@@ -233,10 +272,10 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                 best, best_cost = cand, c
         else:
             proven = False
-    limit = (lower + tolerance(best_cost)) if proven else math.inf
+    limit = (lower + prob.tolerance(best_cost)) if proven else math.inf
     printed = None
     if not proven:                       # unproved: still print what was found, not coarser
-        printed = printable(prob, _undust(prob, best, 0), best_cost + tolerance(best_cost),
+        printed = printable(prob, _undust(prob, best, 0), best_cost + prob.tolerance(best_cost),
                             count=count)
     if printed is None:
         printed = _print(prob, search, best, best_cost, limit, count, deadline)
@@ -245,7 +284,7 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                                          "was printed")
     full, cost = printed
     full, cost = _keep_unneeded(prob, full, cost)
-    status = "optimal" if proven and cost - lower <= tolerance(cost) else "feasible"
+    status = "optimal" if proven and cost - lower <= prob.tolerance(cost) else "feasible"
     changed = prob.changed(full)
     lb = lower if proven else None
     if prob.metric == "l0":
@@ -256,6 +295,19 @@ def _solve(prob, search, free, held, deadline, stats, multistart) -> _Result:
                   else "the printed state is further from the bound than the tolerance")
     return _Result(status, full, cost, lb, len(changed) if prob.metric == "l0" else count,
                    changed, reason, _signature(prob, full))
+
+
+SNAP = Fraction(1, 10 ** 6)
+
+
+def _snap(prob: Problem, cand: dict) -> dict:
+    """HiGHS's optimum moved onto the requirements: its float tolerances leave it a little
+    outside, below the optimum by more than the linear tolerance allows, so the shortest
+    re-checking rounding within 1e-6 of its cost is the candidate (the proof that follows
+    bisects down from there if it is not within the tolerance)."""
+    c = prob.cost_of(cand)
+    got = printable(prob, cand, c + max(prob.tolerance(c), SNAP * (1 + abs(c))))
+    return cand if got is None else {v: got[0][v] for v in prob.free}
 
 
 def _keep_unneeded(prob: Problem, full: dict, cost):
@@ -295,22 +347,22 @@ GRID = (1, 2, 3, 4, 5, 6)
 
 
 def _print(prob, search, best, best_cost, limit, count, deadline):
-    """A printed state within `limit` that re-checks: the best assignment rounded to a few
-    decimals; for linear questions else a state on a decimal grid found by the solver
-    (a vertex optimum needs its numbers moved together); else rounded to more decimals;
-    else an exact model under the limit, else a model kept off every boundary."""
+    """A printed state within `limit` that re-checks: the best assignment rounded to the
+    fewest decimals (a few, then up to the float nearest it); for linear questions else a
+    state on a decimal grid found by the solver (a vertex optimum needs its numbers moved
+    together); else an exact model under the limit, else a model kept off every boundary."""
     slack = limit if limit != math.inf else math.inf
     vals = _undust(prob, best, limit - best_cost if limit != math.inf else 0)
     got = printable(prob, vals, slack, count=count, max_digits=SHORT)
+    if got is not None or deadline.expired():
+        return got
+    got = printable(prob, vals, slack, count=count)
     if got is not None or deadline.expired():
         return got
     if prob.linear and limit != math.inf:
         got = _grid(prob, search, prob.changed(vals), limit, count, deadline)
         if got is not None or deadline.expired():
             return got
-    got = printable(prob, vals, slack, count=count)
-    if got is not None or deadline.expired():
-        return got
     target = limit if limit != math.inf else best_cost
     if search.check(objective_at_most=target, count_at_most=count) == SAT:
         got = printable(prob, search.model_vals, slack, count=count)
@@ -465,10 +517,16 @@ def _changes(base: dict, full: dict | None) -> dict:
 
 def _alt(res: _Result, base: dict, metric: str) -> Alternative:
     a = Alternative(res.status, _float(res.cost), _float(res.lower_bound, down=True),
-                    _changes(base, res.state), res.state)
+                    _changes(base, res.state), res.state, _exact(res.cost), _exact(res.lower_bound))
     if metric == "l0" and res.state is not None:
         a.cost = float(len(res.changed))
+        a.cost_exact = str(len(res.changed))
     return a
+
+
+def _exact(f: Fraction | None) -> str | None:
+    """An exact rational as "p/q" (or "p"), for JSON beside its float."""
+    return None if f is None else str(Fraction(f))
 
 
 def _answer(env, target, metric, main: _Result, base: dict, alts: list[_Result], cores, stats,
@@ -478,7 +536,8 @@ def _answer(env, target, metric, main: _Result, base: dict, alts: list[_Result],
         text = _text(target, main, a, cores)
     alternatives = [_alt(r, base, metric) for r in alts]
     return CounterfactualAnswer(target, metric, main.status, a.cost, a.lower_bound, a.changes, a.state,
-                                list(cores), alternatives, text, main.reason, [], stats.to_json())
+                                list(cores), alternatives, text, main.reason, [], stats.to_json(),
+                                a.cost_exact, a.lower_bound_exact)
 
 
 def _text(target, main: _Result, a: Alternative, cores) -> str:
