@@ -31,9 +31,9 @@ def same_decision(d, r: R.RefDecision, where) -> None:
 
 # ---------------------------------------------------------------- decide
 
-def _decide_states(name: str, boxes: bool) -> None:
+def _decide_states(name: str, boxes: bool, seed: int = 11, n: int = 150) -> None:
     env = envelope(name)
-    for i, s in enumerate(gen.states(fam(name), 11, 150, boxes=boxes)):
+    for i, s in enumerate(gen.states(fam(name), seed, n, boxes=boxes)):
         for request in (None, "slow"):
             same_decision(env.decide(s, request=request), R.decide(fam(name), s, request), (i, s, request))
 
@@ -62,14 +62,18 @@ def test_decide_cli(name, tmp_path):
             assert out["constraints"][c]["holds"] == (st == "holds"), (i, c)
 
 
-@pytest.mark.parametrize("name", FAMILIES)
-def test_decide_batch(name):
+def _batch(name: str, seed: int = 13, n: int = 400) -> None:
     f = fam(name)
-    states = [s for s in gen.states(f, 13, 400, boxes=False) if batchable(f, s)]
+    states = [s for s in gen.states(f, seed, n, boxes=False) if batchable(f, s)]
     b = envelope(name).decide_batch(columns(f, states))
     for i, s in enumerate(states):
         r = R.decide(f, s)
         assert b.behaviour[i] == r.behaviour, (i, s, b.behaviour[i], r.behaviour, r.status)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_decide_batch(name):
+    _batch(name)
 
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])

@@ -107,6 +107,18 @@ def test_counterfactual(name):
     assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
 
 
+@pytest.mark.xfail(strict=True, reason="counterfactual crashes (ValueError: could not convert string to float: 'aisle', "
+                   "explain/separate.py _balanced) where the worker's zone and two crew members must change")
+def test_counterfactual_with_members_and_an_enum_to_change():
+    s = {"human.x": 1.0, "human.y": 0.0, "human.zone": "cell", "robot.x": 0.5, "robot.y": 0.0, "env.visibility": 0.657,
+         "env.door_closed": False, "crew": [{"x": 0.5, "y": -1.941, "role": "visitor", "id": "w0"},
+                                             {"x": 1.0, "y": 1.5, "role": "picker"}, {"x": 3.0, "y": 2.5, "role": "picker", "id": "w2"}]}
+    assert reachable(fam("collections"), s, "continue") is not None
+    a = envelope("collections").counterfactual(s, "continue").to_json()
+    assert a["status"] == "optimal"
+    _check_counterfactual("collections", s, "continue", a)
+
+
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
 def test_counterfactual_exact_answer_for_point_readings(name):
     """Without --robust the answer is for exact readings: the reference deciding exactly permits it."""
