@@ -56,7 +56,7 @@ def test_counterfactual_robust_many(name):
     assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 3, seen
 
 
-@pytest.mark.parametrize("name", FAMILIES)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[SEPARATE_CRASH] if n == "collections" else []) for n in FAMILIES])
 def test_what_if_many(name):
     for s, changes, a, r in E._what_ifs(name, 1024, 300):
         assert a["behaviour"] == r.behaviour, (s, changes)

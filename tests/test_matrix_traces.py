@@ -118,6 +118,20 @@ def test_parquet_trace_and_dask_replay(name, traces, tmp_path, dask_client):
     assert local["changed"] == 0, local["changes"][:3]
 
 
+@pytest.mark.parametrize("name", ["time", "all"])
+def test_decide_a_tick_with_its_memory(name, traces, tmp_path):
+    """A state file carrying a trace record's memory judges that tick of the run
+    (docs/time.md): each decision is the reference's at that tick, continue included."""
+    _, _, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    picked = [i for i, d in enumerate(ref) if d.behaviour == "continue"][:3] + [i for i, d in enumerate(ref) if d.behaviour == "slow"][1:3]
+    assert len(picked) == 5
+    for i in picked:
+        state = dict(records[i]["state"], t=records[i]["t"], memory=records[i]["memory"])
+        _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", state), "--json")
+        assert (out["behaviour"], out["binding"]) == (ref[i].behaviour, ref[i].binding), (i, records[i]["t"])
+
+
 # ---------------------------------------------------------------- ask
 
 WHY = {"slow": "why did you slow down?", "stop": "why did you stop?", "pause": "why did you pause?"}
