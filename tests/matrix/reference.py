@@ -272,10 +272,13 @@ class Memory:
 
 @dataclass
 class Stepper:
-    """A controller with memory: docs/time.md's held_for and within, three-valued (docs/uncertainty.md)."""
+    """A controller with memory: docs/time.md's held_for and within, three-valued (docs/uncertainty.md);
+    times compared in float64 as the runtime computes them (`edge` notes a comparison within
+    rounding of its bound, where the formula the runtime uses could decide otherwise)."""
     family: Family
     exact: bool = False
     memory: Memory = field(default_factory=Memory)
+    edge: bool = False                      # a time comparison fell within rounding of its bound
 
     def time_ok(self, t) -> bool:
         """A usable time: a finite number, after the last tick by an interval inside [time] dt
@@ -284,8 +287,15 @@ class Stepper:
             return False
         if not self.memory.started:
             return True
-        gap = Fraction(t) - self.memory.last_t
-        return gap > 0 and Fraction(DT[0]) * (1 - Fraction(1, 10**6)) <= gap <= Fraction(DT[1]) * (1 + Fraction(1, 10**6))
+        gap = float(t) - float(self.memory.last_t)
+        lo, hi = DT[0] * (1 - 1e-6), DT[1] * (1 + 1e-6)
+        self._edge(gap - lo, hi - gap)
+        return gap > 0 and lo <= gap <= hi
+
+    def _edge(self, *margins: float) -> None:
+        """Note a time comparison within rounding of its bound (float64 and exact reals may part)."""
+        if any(abs(m) < 1e-9 for m in margins):
+            self.edge = True
 
     def _bad_time(self, st: dict, t) -> None:
         """An unusable time: what reads memory is violated, a held_for run is broken, and the
@@ -314,7 +324,9 @@ class Stepper:
             if c == "T":
                 if m.run_start is None:
                     m.run_start, m.run_tainted = now, m.last_c == "U"
-                st["settled"] = "holds" if now - m.run_start >= T_SETTLE else ("bad" if m.run_tainted else "violated")
+                held = float(now) - float(m.run_start)
+                self._edge(held - float(T_SETTLE))
+                st["settled"] = "holds" if held >= float(T_SETTLE) else ("bad" if m.run_tainted else "violated")
             else:
                 m.run_start = None
                 st["settled"] = "violated" if c == "F" else "bad"
@@ -327,9 +339,11 @@ class Stepper:
                 m.dock_true = now
             elif d == "U":
                 m.dock_unknown = now
-            if m.dock_true is not None and now - m.dock_true <= T_DOCK:
+            ago = [None if x is None else float(now) - float(x) for x in (m.dock_true, m.dock_unknown)]
+            self._edge(*(float(T_DOCK) - a for a in ago if a is not None))
+            if ago[0] is not None and ago[0] <= float(T_DOCK):
                 st["dock_quiet"] = "violated"
-            elif m.dock_unknown is not None and now - m.dock_unknown <= T_DOCK:
+            elif ago[1] is not None and ago[1] <= float(T_DOCK):
                 st["dock_quiet"] = "bad"
             else:
                 st["dock_quiet"] = "holds"
