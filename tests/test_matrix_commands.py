@@ -92,6 +92,29 @@ def test_decide_batch_interval_columns(name):
         assert b.behaviour[i] == r.behaviour, (i, s, b.behaviour[i], r.behaviour, r.status)
 
 
+@pytest.mark.parametrize("name", ["uncertainty", "all"])
+def test_decide_batch_bad_interval_rows(name):
+    """Unusable boxes ({lo, hi} with an infinite or NaN end, or lo > hi) decide their own row
+    fail-safe, and no row changes its neighbour's decision (issue 21)."""
+    import math
+
+    import numpy as np
+    f = fam(name)
+    base = {"human.x": 3.0, "human.y": 0.0, "human.zone": "aisle", "robot.x": 0.0, "robot.y": 0.0,
+            "env.visibility": 0.9, "env.door_closed": True}
+    if f.members:
+        base["crew"] = [{"x": 5.0, "y": 0.0, "role": "picker"}]
+    good = {"human.x": (2.9, 3.1), "env.visibility": (0.88, 0.92)}
+    for var, (lo, hi) in good.items():
+        for bad in ((lo, -math.inf), (-math.inf, -math.inf), (math.inf, math.inf), (math.nan, math.nan), (hi, lo)):
+            rows = [dict(base, **{var: {"lo": b[0], "hi": b[1]}}) for b in (bad, (lo, hi), bad)]
+            cols = columns(f, rows)
+            cols[var] = {"lo": np.array([r[var]["lo"] for r in rows]), "hi": np.array([r[var]["hi"] for r in rows])}
+            got = list(envelope(name).decide_batch(cols).behaviour)
+            assert got == [R.decide(f, r).behaviour for r in rows], (var, bad, got)
+            assert got[1] == envelope(name).decide(rows[1]).behaviour
+
+
 # ---------------------------------------------------------------- step
 
 def _step_runs(name: str, boxes: bool, seeds=range(8), bad_time: float = 0.0, ticks: int = 36) -> None:
