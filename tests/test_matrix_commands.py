@@ -8,7 +8,7 @@ import pytest
 
 from matrix import gen
 from matrix import reference as R
-from matrix.harness import batchable, cli, columns, envelope, reachable, write_state
+from matrix.harness import batchable, cli, columns, envelope, write_state
 
 FAMILIES = R.FAMILIES
 TIMELESS = ("plain", "collections", "uncertainty")
@@ -51,7 +51,6 @@ def test_decide_python_interval_readings_with_time():
 
 @pytest.mark.parametrize("name", FAMILIES)
 def test_decide_cli(name, tmp_path):
-    env = envelope(name)
     for i, s in enumerate(gen.states(fam(name), 12, 4)):
         _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", s), "--json",
                         process=i == 0)
