@@ -163,6 +163,22 @@ def test_ask_why_on_a_trace(name, traces):
 
 
 @pytest.mark.parametrize("name", FAMILIES)
+def test_chat_on_a_trace(name, traces):
+    """chat --json over the trace: each question one JSON line; `:at T` moves to the tick, and
+    the why there is grounded on the reference's binding constraints."""
+    _, trace, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    stop = next(i for i, d in enumerate(ref) if d.behaviour == "stop" and i > 0)
+    slow = next(i for i, d in enumerate(ref) if d.behaviour == "slow" and d.binding)
+    lines = [f":at {records[stop]['t']}", "why did you stop?", f":at {records[slow]['t']}", "why did you slow down?"]
+    _, text, _ = cli("chat", fam(name).spec, "--trace", trace, "--json", process=True, stdin="\n".join(lines) + "\n")
+    turns = [json.loads(x) for x in text.splitlines() if x.strip()]
+    answers = [t for t in turns if "said" in t]
+    assert [a["behaviour"] for a in answers] == ["stop", "slow"], turns
+    assert [a["grounding"]["constraints"] for a in answers] == [ref[stop].binding, ref[slow].binding], turns
+
+
+@pytest.mark.parametrize("name", FAMILIES)
 def test_plot(name, traces, tmp_path):
     _, trace, _ = traces[name]
     png = tmp_path / "run.png"

@@ -25,15 +25,16 @@ def envelope(name: str):
     return certexplain.load(R.FAMILY[name].spec)
 
 
-def cli(*args, ok=(0,), process: bool = False) -> tuple[int, object, str]:
+def cli(*args, ok=(0,), process: bool = False, stdin: str | None = None) -> tuple[int, object, str]:
     """`certexplain ARGS`: its exit code, its --json output parsed, and stderr. In this process
     by default (the command line's own `main`: an uncaught exception fails the test), or as
-    `python -m certexplain` in a process of its own, where no traceback may be printed."""
+    `python -m certexplain` in a process of its own (with `stdin`, fed to it: its output is then
+    left as text), where no traceback may be printed."""
     argv = [str(a) for a in args]
     if process:
         env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
         p = subprocess.run([sys.executable, "-m", "certexplain", *argv], capture_output=True, text=True,
-                           env=env, timeout=600, cwd=ROOT)
+                           env=env, timeout=600, cwd=ROOT, input=stdin)
         code, stdout, stderr = p.returncode, p.stdout, p.stderr
     else:
         from certexplain.cli import main
@@ -48,7 +49,7 @@ def cli(*args, ok=(0,), process: bool = False) -> tuple[int, object, str]:
         stdout, stderr = out.getvalue(), err.getvalue()
     assert "Traceback" not in stderr and "Traceback" not in stdout, stderr
     assert code in ok, (code, stdout[-2000:], stderr[-2000:])
-    parsed = json.loads(stdout) if "--json" in argv and stdout.strip() else stdout
+    parsed = json.loads(stdout) if "--json" in argv and stdout.strip() and stdin is None else stdout
     return code, parsed, stderr
 
 
