@@ -8,7 +8,7 @@ import pytest
 
 from matrix import gen
 from matrix import reference as R
-from matrix.harness import batchable, cli, columns, envelope, reachable, write_state
+from matrix.harness import batchable, cli, columns, envelope, write_state
 
 FAMILIES = R.FAMILIES
 TIMELESS = ("plain", "collections", "uncertainty")
@@ -31,9 +31,9 @@ def same_decision(d, r: R.RefDecision, where) -> None:
 
 # ---------------------------------------------------------------- decide
 
-def _decide_states(name: str, boxes: bool) -> None:
+def _decide_states(name: str, boxes: bool, seed: int = 11, n: int = 150) -> None:
     env = envelope(name)
-    for i, s in enumerate(gen.states(fam(name), 11, 150, boxes=boxes)):
+    for i, s in enumerate(gen.states(fam(name), seed, n, boxes=boxes)):
         for request in (None, "slow"):
             same_decision(env.decide(s, request=request), R.decide(fam(name), s, request), (i, s, request))
 
@@ -49,7 +49,6 @@ def test_decide_python_interval_readings_with_time():
 
 @pytest.mark.parametrize("name", FAMILIES)
 def test_decide_cli(name, tmp_path):
-    env = envelope(name)
     for i, s in enumerate(gen.states(fam(name), 12, 4)):
         _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", s), "--json",
                         process=i == 0)
@@ -60,14 +59,18 @@ def test_decide_cli(name, tmp_path):
             assert out["constraints"][c]["holds"] == (st == "holds"), (i, c)
 
 
-@pytest.mark.parametrize("name", FAMILIES)
-def test_decide_batch(name):
+def _batch(name: str, seed: int = 13, n: int = 400) -> None:
     f = fam(name)
-    states = [s for s in gen.states(f, 13, 400, boxes=False) if batchable(f, s)]
+    states = [s for s in gen.states(f, seed, n, boxes=False) if batchable(f, s)]
     b = envelope(name).decide_batch(columns(f, states))
     for i, s in enumerate(states):
         r = R.decide(f, s)
         assert b.behaviour[i] == r.behaviour, (i, s, b.behaviour[i], r.behaviour, r.status)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_decide_batch(name):
+    _batch(name)
 
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])
@@ -84,6 +87,29 @@ def test_decide_batch_interval_columns(name):
     for i, s in enumerate(states):
         r = R.decide(f, s)
         assert b.behaviour[i] == r.behaviour, (i, s, b.behaviour[i], r.behaviour, r.status)
+
+
+@pytest.mark.parametrize("name", ["uncertainty", "all"])
+def test_decide_batch_bad_interval_rows(name):
+    """Unusable boxes ({lo, hi} with an infinite or NaN end, or lo > hi) decide their own row
+    fail-safe, and no row changes its neighbour's decision (issue 21)."""
+    import math
+
+    import numpy as np
+    f = fam(name)
+    base = {"human.x": 3.0, "human.y": 0.0, "human.zone": "aisle", "robot.x": 0.0, "robot.y": 0.0,
+            "env.visibility": 0.9, "env.door_closed": True}
+    if f.members:
+        base["crew"] = [{"x": 5.0, "y": 0.0, "role": "picker"}]
+    good = {"human.x": (2.9, 3.1), "env.visibility": (0.88, 0.92)}
+    for var, (lo, hi) in good.items():
+        for bad in ((lo, -math.inf), (-math.inf, -math.inf), (math.inf, math.inf), (math.nan, math.nan), (hi, lo)):
+            rows = [dict(base, **{var: {"lo": b[0], "hi": b[1]}}) for b in (bad, (lo, hi), bad)]
+            cols = columns(f, rows)
+            cols[var] = {"lo": np.array([r[var]["lo"] for r in rows]), "hi": np.array([r[var]["hi"] for r in rows])}
+            got = list(envelope(name).decide_batch(cols).behaviour)
+            assert got == [R.decide(f, r).behaviour for r in rows], (var, bad, got)
+            assert got[1] == envelope(name).decide(rows[1]).behaviour
 
 
 # ---------------------------------------------------------------- step

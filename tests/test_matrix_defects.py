@@ -41,7 +41,7 @@ def test_a_change_and_a_wait(name):
     assert cf["wait"] == 0.5 and R.permits(f, cf["state"], "slow")
 
 
-def test_a_wait_alone(tmp_path):
+def test_a_wait_alone():
     """With nothing to change, why-not and counterfactual say how long to wait (docs/time.md)."""
     f = R.FAMILY["time"]
     s = dict(SITE, t=0.0)
@@ -49,12 +49,3 @@ def test_a_wait_alone(tmp_path):
     assert [d.behaviour for d in R.run(f, run)] == ["slow", "slow", "continue"]
     env = envelope("time")
     assert (env.why_not(s, "continue").to_json()["wait"], env.counterfactual(s, "continue").to_json()["wait"]) == (0.5, 0.5)
-
-
-def test_proof_notes_do_not_contradict_the_runs(tmp_path):
-    _, report, _ = cli("prove", R.FAMILY["all"].spec, "--no-certificates", "--timeout", "120", "--json", ok=(0, 1))
-    status = {o["id"]: o for o in report["obligations"]}
-    prop = R.FALSE_PROPERTY["all"]
-    assert status[prop]["status"] == "refuted"
-    note = status["robust." + prop].get("note") or ""
-    assert "property is proved" not in note, note

@@ -111,6 +111,20 @@ def test_parquet_trace_and_dask_replay(name, traces, tmp_path, dask_client):
     assert local["changed"] == 0, local["changes"][:3]
 
 
+@pytest.mark.parametrize("name", ["time", "all"])
+def test_decide_a_tick_with_its_memory(name, traces, tmp_path):
+    """A state file carrying a trace record's memory judges that tick of the run
+    (docs/time.md): each decision is the reference's at that tick, continue included."""
+    _, _, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    picked = [i for i, d in enumerate(ref) if d.behaviour == "continue"][:3] + [i for i, d in enumerate(ref) if d.behaviour == "slow"][1:3]
+    assert len(picked) == 5
+    for i in picked:
+        state = dict(records[i]["state"], t=records[i]["t"], memory=records[i]["memory"])
+        _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", state), "--json")
+        assert (out["behaviour"], out["binding"]) == (ref[i].behaviour, ref[i].binding), (i, records[i]["t"])
+
+
 # ---------------------------------------------------------------- ask
 
 WHY = {"slow": "why did you slow down?", "stop": "why did you stop?", "pause": "why did you pause?"}
@@ -139,6 +153,22 @@ def test_ask_why_on_a_trace(name, traces):
     _, out, _ = cli("ask", fam(name).spec, "--trace", trace, "--at", records[tick]["t"], "why did you stop?", "--json")
     assert out["behaviour"] == "stop" and out["t"] == records[tick]["t"], out
     assert out["grounding"]["constraints"] == ref[tick].binding, out
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_chat_on_a_trace(name, traces):
+    """chat --json over the trace: each question one JSON line; `:at T` moves to the tick, and
+    the why there is grounded on the reference's binding constraints."""
+    _, trace, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    stop = next(i for i, d in enumerate(ref) if d.behaviour == "stop" and i > 0)
+    slow = next(i for i, d in enumerate(ref) if d.behaviour == "slow" and d.binding)
+    lines = [f":at {records[stop]['t']}", "why did you stop?", f":at {records[slow]['t']}", "why did you slow down?"]
+    _, text, _ = cli("chat", fam(name).spec, "--trace", trace, "--json", process=True, stdin="\n".join(lines) + "\n")
+    turns = [json.loads(x) for x in text.splitlines() if x.strip()]
+    answers = [t for t in turns if "said" in t]
+    assert [a["behaviour"] for a in answers] == ["stop", "slow"], turns
+    assert [a["grounding"]["constraints"] for a in answers] == [ref[stop].binding, ref[slow].binding], turns
 
 
 @pytest.mark.parametrize("name", FAMILIES)
