@@ -118,8 +118,6 @@ def test_counterfactual(name):
     assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
 
 
-@pytest.mark.xfail(strict=True, reason="counterfactual crashes (ValueError: could not convert string to float: 'aisle', "
-                   "explain/separate.py _balanced) where the worker's zone and two crew members must change")
 def test_counterfactual_with_members_and_an_enum_to_change():
     s = {"human.x": 1.0, "human.y": 0.0, "human.zone": "cell", "robot.x": 0.5, "robot.y": 0.0, "env.visibility": 0.657,
          "env.door_closed": False, "crew": [{"x": 0.5, "y": -1.941, "role": "visitor", "id": "w0"},

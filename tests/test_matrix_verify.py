@@ -132,8 +132,6 @@ def test_prove_robust_refutation(name, proofs):
     assert R.claim_fails(f, R.FALSE_PROPERTY[name], cx["true_state"], d)
 
 
-@pytest.mark.xfail(strict=True, reason="a proof note says 'over runs the property is proved' of a property that "
-                   "prove refutes over runs")
 def test_proof_notes_do_not_contradict_the_runs(proofs):
     report = proofs("all")[1]
     status = {o["id"]: o for o in report["obligations"]}
