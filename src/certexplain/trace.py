@@ -86,6 +86,13 @@ class TraceWriter:
     def __new__(cls, path, envelope, *args, force: bool = False, **kwargs):
         """A path ending in .parquet gets the columnar writer (certexplain.fleet.columnar),
         under the same rule: a file that is not a trace is never overwritten unless force."""
+        if cls is TraceWriter and str(path).lower().endswith(".mcap"):
+            from .fleet.mcap_trace import MCAPTraceWriter, is_mcap_trace
+            try:
+                check_target(Path(path), what="trace", force=force, ours=is_mcap_trace)
+            except OutputError as e:
+                raise TraceError(str(e)) from None
+            return MCAPTraceWriter(path, envelope, replace=bool(kwargs.get("replace")))
         if cls is TraceWriter and str(path).lower().endswith(".parquet"):
             from .fleet.columnar import ParquetTraceWriter, open_parquet_trace
 
@@ -552,6 +559,9 @@ def open_trace(path: str | Path, envelope=None) -> Trace:
     """Open a trace; with an envelope, refuse a trace recorded under a different digest and
     re-decide the records served for explanation."""
     path = Path(path)
+    if path.suffix.lower() == ".mcap":                # an MCAP trace (certexplain.fleet)
+        from .fleet.mcap_trace import open_mcap_trace
+        return open_mcap_trace(path, envelope)
     if path.suffix.lower() == ".parquet":             # a columnar trace (certexplain.fleet)
         from .fleet.columnar import open_parquet_trace
         return open_parquet_trace(path, envelope)

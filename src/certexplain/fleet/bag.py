@@ -124,6 +124,9 @@ def open_bag(path: str | Path, mapping: Mapping, spec) -> Bag:
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such bag")
+    from .mcap_trace import PROFILE, mcap_profile
+    if mcap_profile(path) == PROFILE:
+        raise BagError(f"{path}: a certexplain MCAP trace, not a ROS bag (ask, replay and view read it)")
     standard = _StandardTypes(path.suffix == ".bag")
     try:
         reader = AnyReader([path], default_typestore=standard)

@@ -133,7 +133,9 @@ def plan(paths: list[str], *, rows: int = SLICE_ROWS, size: int = SLICE_BYTES) -
     out = []
     for i, p in enumerate(paths):
         tr = open_trace(p)
-        if str(p).lower().endswith(".parquet"):
+        if str(p).lower().endswith(".mcap"):                  # read whole (fleet/mcap_trace.py)
+            out.append(Slice(i, str(p), "mcap", 0, 0, True))
+        elif str(p).lower().endswith(".parquet"):
             f = tr.file()
             groups = [f.metadata.row_group(g).num_rows for g in range(f.num_row_groups)]
             a, acc = 0, 0
@@ -163,6 +165,9 @@ def plan(paths: list[str], *, rows: int = SLICE_ROWS, size: int = SLICE_BYTES) -
 def read_slice(s: Slice, spec) -> Columns:
     if s.kind == "parquet":
         return _parquet(s, spec)
+    if s.kind == "mcap":
+        from .mcap_trace import read_columns
+        return read_columns(s, spec)
     return _jsonl(s, spec)
 
 
