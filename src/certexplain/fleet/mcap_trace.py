@@ -226,7 +226,7 @@ class MCAPTraceWriter:
                                      f"{str(existing.header.get('digest', '?'))[:12]}, not "
                                      f"{envelope.digest[:12]}; write a new trace")
             self._new = Replacement(target, what="trace", binary=True, suffix=".mcap")
-            self._w = Writer(self._new.file, compression=CompressionType.ZSTD)
+            self._w = Writer(self._new.file, compression=CompressionType.ZSTD, enable_data_crcs=True)
             self._w.start(profile=PROFILE, library="certexplain")
             self._w.add_metadata(META, {k: str(v) for k, v in header(envelope).items()})
             self._channels = {}
@@ -250,11 +250,15 @@ class MCAPTraceWriter:
 
     def _copy(self, existing: "MCAPTrace") -> None:
         """The existing trace's messages, channel by channel as they were written."""
-        from mcap.reader import make_reader
+        from mcap.records import Channel, Message
+        from mcap.stream_reader import StreamReader
+        topics = {}
         with reading(existing.path), open(existing.path, "rb") as f:
-            for _, ch, msg in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
-                if ch.topic in self._channels:
-                    self._put(ch.topic, msg.log_time, msg.data)
+            for r in StreamReader(f, validate_crcs=True).records:
+                if isinstance(r, Channel):
+                    topics[r.id] = r.topic
+                elif isinstance(r, Message) and topics.get(r.channel_id) in self._channels:
+                    self._put(topics[r.channel_id], r.log_time, r.data)
         last = existing.records_list[-1] if existing.records_list else None
         if last is not None:
             self._last_t, self._last_b = last["t"], last["behaviour"]
@@ -368,27 +372,62 @@ def reading(path):
         raise TraceError(f"{path}: a corrupt MCAP trace (cannot read it: {first[:200]})") from None
 
 
-def read_header(path: Path) -> dict:
-    """The trace header of an MCAP file (TraceError when it is not a certexplain trace)."""
+def _scan(path: Path) -> tuple[dict, list[dict]]:
+    """One pass over the file, every record read in file order (never by the summary's
+    offsets), the chunk and data-section CRCs checked: the trace header and the records of
+    the tick channel, shape-checked, in time order. TraceError for anything else."""
+    from mcap.records import Channel, DataEnd, Message, Metadata
+    from mcap.stream_reader import StreamReader
     profile = mcap_profile(path)
     if profile is None:
         raise TraceError(f"{path}: not a certexplain trace (not an MCAP file)")
     if profile != PROFILE:
         hint = ": a ROS 2 bag; `certexplain ingest` reads it" if profile == "ros2" else ""
         raise TraceError(f"{path}: an MCAP file but not a certexplain trace (profile {profile!r}{hint})")
-    from mcap.reader import make_reader
+    metas, ticks, out, prev, ended = [], set(), [], -math.inf, False
     with reading(path), open(path, "rb") as f:
-        metas = [m for m in make_reader(f, validate_crcs=True).iter_metadata() if m.name == META]
+        for r in StreamReader(f, validate_crcs=True).records:
+            if isinstance(r, Channel) and r.topic == TICK:
+                if r.message_encoding != "json":
+                    raise TraceError(f"{path}: {TICK} has encoding {r.message_encoding!r}, not json")
+                ticks.add(r.id)
+            elif isinstance(r, Metadata) and r.name == META:
+                metas.append(dict(r.metadata))
+            elif isinstance(r, DataEnd):
+                ended = True
+            elif isinstance(r, Message) and r.channel_id in ticks:
+                rec = _tick(path, len(out), r)
+                if rec["t"] < prev:
+                    raise TraceError(f"{path}: {TICK} message {len(out)}: record at t = {rec['t']:g} "
+                                     f"follows one at t = {prev:g}: records must be in time order")
+                prev = rec["t"]
+                out.append(rec)
+    if not ended:
+        raise TraceError(f"{path}: a corrupt MCAP trace (it ends before its data section does)")
     if len(metas) != 1:
         raise TraceError(f"{path}: not a certexplain trace (it has {len(metas)} {META!r} metadata "
                          "records, not one)")
-    h = dict(metas[0].metadata)
+    h = metas[0]
     if h.get("format") not in FORMATS:
         raise TraceError(f"{path}: not a certexplain trace (format {h.get('format')!r})")
     bad = [k for k in ("envelope", "version", "digest") if not h.get(k)]
     if bad:
         raise TraceError(f"{path}: not a certexplain trace (its header has no {bad[0]})")
-    return {k: h[k] for k in ("format", "envelope", "version", "digest")}
+    return {k: h[k] for k in ("format", "envelope", "version", "digest")}, out
+
+
+def _tick(path: Path, k: int, msg) -> dict:
+    try:
+        rec = json_value(msg.data)
+    except (ValueError, RecursionError, StateError):
+        raise TraceError(f"{path}: {TICK} message {k}: corrupt record (not JSON)") from None
+    problem = record_problem(rec)
+    if problem:
+        raise TraceError(f"{path}: {TICK} message {k}: not a decision record: {problem}")
+    if msg.log_time != round(rec["t"] * 1e9):
+        raise TraceError(f"{path}: {TICK} message {k}: log time {msg.log_time} ns is not its "
+                         f"record's t = {rec['t']:g} s")
+    return rec
 
 
 class MCAPTrace:
@@ -439,33 +478,6 @@ class MCAPTrace:
         return None
 
 
-def _ticks(path: Path) -> list[dict]:
-    """Every record of the tick channel, shape-checked, in time order."""
-    from mcap.reader import make_reader
-    out, prev = [], -math.inf
-    with reading(path), open(path, "rb") as f:
-        for k, (_, ch, msg) in enumerate(make_reader(f, validate_crcs=True).iter_messages(
-                topics=[TICK], log_time_order=False)):
-            if ch.message_encoding != "json":
-                raise TraceError(f"{path}: {TICK} message {k}: encoding {ch.message_encoding!r}, not json")
-            try:
-                rec = json_value(msg.data)
-            except (ValueError, RecursionError, StateError):
-                raise TraceError(f"{path}: {TICK} message {k}: corrupt record (not JSON)") from None
-            problem = record_problem(rec)
-            if problem:
-                raise TraceError(f"{path}: {TICK} message {k}: not a decision record: {problem}")
-            if rec["t"] < prev:
-                raise TraceError(f"{path}: {TICK} message {k}: record at t = {rec['t']:g} follows one at "
-                                 f"t = {prev:g}: records must be in time order")
-            if msg.log_time != round(rec["t"] * 1e9):
-                raise TraceError(f"{path}: {TICK} message {k}: log time {msg.log_time} ns is not its "
-                                 f"record's t = {rec['t']:g} s")
-            prev = rec["t"]
-            out.append(rec)
-    return out
-
-
 def is_mcap_trace(path: Path) -> bool:
     """Whether `path` is a readable certexplain MCAP trace (a writer may replace it)."""
     try:
@@ -483,13 +495,13 @@ def open_mcap_trace(path: str | Path, envelope=None) -> MCAPTrace:
         raise TraceError(f"{path}: no such trace file")
     if not path.is_file():
         raise TraceError(f"{path}: is not a regular file, not a trace file")
-    h = read_header(path)
+    h, recs = _scan(path)
     if envelope is not None and h.get("digest") != envelope.digest:
         raise TraceError(f"{path}: recorded under envelope {h.get('envelope')!r} "
                          f"{h.get('version')} (digest {str(h.get('digest'))[:12]}), but the loaded "
                          f"envelope {envelope.id!r} {envelope.version} has digest "
                          f"{envelope.digest[:12]}: explanations would not be grounded in the P it ran under")
-    return MCAPTrace(path, h, _ticks(path), envelope)
+    return MCAPTrace(path, h, recs, envelope)
 
 
 def read_columns(s, spec):
