@@ -262,3 +262,28 @@ def test_appending_keeps_the_trace_and_adds_ticks(tmp_path):
                     w.append(env.decide(states[k]), k * 0.5)
     assert open_trace(tmp_path / "a.mcap").records() == open_trace(tmp_path / "a.jsonl").records()
     assert len(open_trace(tmp_path / "a.mcap").records()) == 20
+
+
+def test_ingest_writes_the_same_trace_in_mcap(tmp_path, capsys):
+    pytest.importorskip("rosbags")
+    from test_fleet_ingest import MAPPING, messages as bag_messages
+    from fleetbags import write
+    from conftest import CONSTRUCTION
+    bag = write(tmp_path / "bag", "mcap", bag_messages(False))
+    (tmp_path / "map.toml").write_text(MAPPING)
+    for out in ("t.jsonl", "t.mcap"):
+        rc, _, err = run_cli(capsys, "ingest", CONSTRUCTION, bag, "--map", tmp_path / "map.toml",
+                             "--trace", tmp_path / out)
+        assert rc == 0, err
+    env = load(CONSTRUCTION)
+    recs = open_trace(tmp_path / "t.jsonl", env).records()
+    assert open_trace(tmp_path / "t.mcap", env).records() == recs and len(recs) == 60
+    assert any(r["margins"].get("proximity") == "-Infinity" for r in recs)   # ±inf kept as JSON Lines has it
+
+
+def test_view_shows_an_mcap_trace_as_its_twin(twins):
+    from certexplain.view.model import View
+    spec, jl, mc = twins["crowded_site"]
+    env = load(spec)
+    a, b = View(env, jl).overview(), View(env, mc).overview()
+    assert json.dumps(b, sort_keys=True).replace(mc.name, jl.name) == json.dumps(a, sort_keys=True)
