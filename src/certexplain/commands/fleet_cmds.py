@@ -26,12 +26,12 @@ def register(sub) -> None:
     p.add_argument("bag", metavar="BAG", help="ROS 2 bag (directory, .mcap or .db3) or ROS 1 .bag")
     p.add_argument("--map", required=True, metavar="MAPPING", help="mapping of topics to variables (TOML)")
     p.add_argument("--trace", required=True, metavar="OUT",
-                   help="trace to write: JSON Lines, or columnar when it ends in .parquet")
+                   help="trace to write: JSON Lines, columnar when it ends in .parquet, MCAP when .mcap")
     p.set_defaults(run=run_ingest)
 
     p = sub.add_parser("replay", help="re-decide recorded traces under SPEC: which decisions change")
     add_spec(p)
-    p.add_argument("traces", nargs="+", metavar="TRACE", help="traces (.jsonl or .parquet)")
+    p.add_argument("traces", nargs="+", metavar="TRACE", help="traces (.jsonl, .parquet or .mcap)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on the Dask cluster at ADDRESS (tcp://host:8786); default: here, all cores")
     p.add_argument("--explain", type=_count, default=0, metavar="N",
