@@ -153,8 +153,8 @@ def _ros_bag(tmp_path):
     pytest.importorskip("rosbags")
     from fleetbags import scalar, store, write
     ts = store(False)
-    d = write(tmp_path / "bag", "mcap", {"/x": ("std_msgs/msg/Float64",
-                                                [(i * 10**8, scalar(ts, "std_msgs/msg/Float64", 1.0)) for i in range(5)])})
+    msgs = [(i * 10**8, scalar(ts, "std_msgs/msg/Float64", 1.0)) for i in range(5)]
+    d = write(tmp_path / "bag", "mcap", {"/x": ("std_msgs/msg/Float64", msgs)})
     [mc] = list(d.glob("*.mcap"))
     return d, mc
 

@@ -15,7 +15,8 @@ def register(sub) -> None:
     p = sub.add_parser("simulate", help="run the controller over a scenario and record the trace")
     add_spec(p)
     p.add_argument("scenario", metavar="SCENARIO", help="scenario (TOML)")
-    p.add_argument("--trace", metavar="OUT", required=True, help="trace file to write (JSON Lines; Parquet or MCAP by a .parquet or .mcap name)")
+    p.add_argument("--trace", metavar="OUT", required=True,
+                   help="trace file to write (JSON Lines; Parquet or MCAP by a .parquet or .mcap name)")
     p.add_argument("--force", action="store_true",
                    help="replace OUT even if it is not a certexplain trace")
     p.add_argument("--role", default="worker", help="role for the scenario's dialogue turns")
