@@ -287,3 +287,13 @@ def test_view_shows_an_mcap_trace_as_its_twin(twins):
     env = load(spec)
     a, b = View(env, jl).overview(), View(env, mc).overview()
     assert json.dumps(b, sort_keys=True).replace(mc.name, jl.name) == json.dumps(a, sort_keys=True)
+
+
+def test_replay_under_another_spec_finds_the_same_changes(twins, capsys):
+    _, jl, mc = twins["forklift_occlusion"]
+    _, other, _ = twins["forklift_clears"]
+    v2 = ROOT / "specs" / "construction-v2.toml"
+    a = json.loads(_cli(capsys, "replay", v2, jl, other, "--json"))
+    b = json.loads(_cli(capsys, "replay", v2, mc, other, "--json"))
+    assert a["changed"] > 0
+    assert json.dumps(b, sort_keys=True).replace(mc.name, jl.name) == json.dumps(a, sort_keys=True)
