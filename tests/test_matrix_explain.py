@@ -60,11 +60,7 @@ def _after_wait(f: R.Family, a: dict, target: str, exact: bool) -> bool:
     return all(ds[-1].status[c] == "holds" for c in f.requires[target])
 
 
-MEMBER_WORDS = pytest.mark.xfail(strict=True, reason="why-not on a spec with members, time and uncertainty "
-                                  "names no member: members {} and '(? is ? m^2 away)' for a per-member says")
-
-
-@pytest.mark.parametrize("name", ["collections", pytest.param("all", marks=MEMBER_WORDS)])
+@pytest.mark.parametrize("name", ["collections", "all"])
 def test_why_and_why_not_name_the_members(name):
     """The members that violate crew_clear (the reference's), by id, in why-not's `members`
     and in the words of its `says` (docs/collections.md: `{w}` is the binding member)."""
@@ -120,6 +116,16 @@ def _counterfactuals(name: str, seed: int, n: int, **options) -> dict:
 def test_counterfactual(name):
     seen = _counterfactuals(name, 23, 30)
     assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 1, seen
+
+
+def test_counterfactual_with_members_and_an_enum_to_change():
+    s = {"human.x": 1.0, "human.y": 0.0, "human.zone": "cell", "robot.x": 0.5, "robot.y": 0.0, "env.visibility": 0.657,
+         "env.door_closed": False, "crew": [{"x": 0.5, "y": -1.941, "role": "visitor", "id": "w0"},
+                                             {"x": 1.0, "y": 1.5, "role": "picker"}, {"x": 3.0, "y": 2.5, "role": "picker", "id": "w2"}]}
+    assert reachable(fam("collections"), s, "continue") is not None
+    a = envelope("collections").counterfactual(s, "continue").to_json()
+    assert a["status"] == "optimal"
+    _check_counterfactual("collections", s, "continue", a)
 
 
 @pytest.mark.parametrize("name", ["uncertainty", "all"])

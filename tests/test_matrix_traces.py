@@ -50,16 +50,9 @@ def test_simulate_records_the_reference_run(name, traces):
     assert sim["decisions"] == counts
 
 
-REPLAY_TIME = pytest.mark.xfail(strict=True, reason="replay ignores a trace's t and memory (ignored_variables "
-                                "['t']): every tick of a spec with time is re-decided as a first tick")
-REPLAY_MEMBERS = pytest.mark.xfail(strict=True, reason="replay ignores the recorded member lists (ignored_variables "
-                                   "['crew']): a tick stopped for a crew member replays as if nobody were there")
-REPLAY_BOTH = pytest.mark.xfail(strict=True, reason="replay ignores a trace's t, memory and member lists "
-                                "(ignored_variables ['crew', 't']): ticks re-decided as first ticks with nobody there")
-REPLAY = {"plain": [], "uncertainty": [], "collections": [REPLAY_MEMBERS], "time": [REPLAY_TIME], "all": [REPLAY_BOTH]}
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
+@pytest.mark.parametrize("name", FAMILIES)
 def test_replay_under_the_same_spec_changes_nothing(name, traces):
     _, trace, records = traces[name]
     _, out, _ = cli("replay", fam(name).spec, trace, "--json")
@@ -68,7 +61,7 @@ def test_replay_under_the_same_spec_changes_nothing(name, traces):
     assert out["changed"] == 0, out["changes"][:3]
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
+@pytest.mark.parametrize("name", FAMILIES)
 def test_replay_under_a_changed_spec_lists_the_reference_changes(name, traces, tmp_path, monkeypatch):
     """Replayed under the spec with v_min = 0.85 (a changed envelope), the ticks that change
     are the ones the reference, re-decided with that threshold, decides differently."""
@@ -97,7 +90,7 @@ def dask_client():
     cluster.close()
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=REPLAY[n]) for n in FAMILIES])
+@pytest.mark.parametrize("name", FAMILIES)
 def test_parquet_trace_and_dask_replay(name, traces, tmp_path, dask_client):
     """The scenario simulated to a Parquet trace records the reference's run too, and its
     replay under the same spec, locally and on a Dask cluster, changes nothing."""
@@ -116,6 +109,20 @@ def test_parquet_trace_and_dask_replay(name, traces, tmp_path, dask_client):
     remote = replay(env, [str(trace)], client=dask_client, spec_text=f.spec.read_text()).to_json()
     assert remote["changed"] == local["changed"] and remote["changes"] == local["changes"]
     assert local["changed"] == 0, local["changes"][:3]
+
+
+@pytest.mark.parametrize("name", ["time", "all"])
+def test_decide_a_tick_with_its_memory(name, traces, tmp_path):
+    """A state file carrying a trace record's memory judges that tick of the run
+    (docs/time.md): each decision is the reference's at that tick, continue included."""
+    _, _, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    picked = [i for i, d in enumerate(ref) if d.behaviour == "continue"][:3] + [i for i, d in enumerate(ref) if d.behaviour == "slow"][1:3]
+    assert len(picked) == 5
+    for i in picked:
+        state = dict(records[i]["state"], t=records[i]["t"], memory=records[i]["memory"])
+        _, out, _ = cli("decide", fam(name).spec, "--state", write_state(tmp_path / "s.json", state), "--json")
+        assert (out["behaviour"], out["binding"]) == (ref[i].behaviour, ref[i].binding), (i, records[i]["t"])
 
 
 # ---------------------------------------------------------------- ask
@@ -146,6 +153,22 @@ def test_ask_why_on_a_trace(name, traces):
     _, out, _ = cli("ask", fam(name).spec, "--trace", trace, "--at", records[tick]["t"], "why did you stop?", "--json")
     assert out["behaviour"] == "stop" and out["t"] == records[tick]["t"], out
     assert out["grounding"]["constraints"] == ref[tick].binding, out
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_chat_on_a_trace(name, traces):
+    """chat --json over the trace: each question one JSON line; `:at T` moves to the tick, and
+    the why there is grounded on the reference's binding constraints."""
+    _, trace, records = traces[name]
+    ref = R.run(fam(name), [dict(r["state"], t=r["t"]) for r in records])
+    stop = next(i for i, d in enumerate(ref) if d.behaviour == "stop" and i > 0)
+    slow = next(i for i, d in enumerate(ref) if d.behaviour == "slow" and d.binding)
+    lines = [f":at {records[stop]['t']}", "why did you stop?", f":at {records[slow]['t']}", "why did you slow down?"]
+    _, text, _ = cli("chat", fam(name).spec, "--trace", trace, "--json", process=True, stdin="\n".join(lines) + "\n")
+    turns = [json.loads(x) for x in text.splitlines() if x.strip()]
+    answers = [t for t in turns if "said" in t]
+    assert [a["behaviour"] for a in answers] == ["stop", "slow"], turns
+    assert [a["grounding"]["constraints"] for a in answers] == [ref[stop].binding, ref[slow].binding], turns
 
 
 @pytest.mark.parametrize("name", FAMILIES)

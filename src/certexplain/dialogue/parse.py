@@ -16,12 +16,14 @@ from .relative import Same, Vague, relative
 from .spelling import tidy
 from .steps import steps_of
 from .understand import Query, analyse, understand
-from .words import normalise
+from .words import normalise, tokens
 
 _SPLIT = re.compile(r"\s*(?:[,;:]+|\.(?=\s)|\b(?:and|but|plus|while|then)\b(?! a half| one half| a quarter))\s*")
 _LEAD = re.compile(r"^(?:(?:just|please|now|ok|okay|alright|right|so|then|come on|go ahead and|"
                    r"and|but|also|plus)\s+)+")
-_FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|then|so|yes|no|sure|"
+_FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|then|so|yes|no|sure|what|what then|"
+                     r"then what|what happens|what happens then|what would happen|what would you do|what do you do|"
+                     r"and then|what would you do then|how about that|what about that|"
                      r"well|hey|hi|hello|robot|buddy|mate|pal|man|just|too|as well|also|again|"
                      r"really|quickly|[?!.])*$")
 _CLAIM = re.compile(r"\b(is|are|was|am|has|have|seems?|looks?) (fine|ok|okay|gone|clear|safe|away|"
@@ -39,7 +41,8 @@ _HOWS = re.compile(r"\bhows (?=(?:far|fast|close|near|long|much|many|soon|quick)
 _DOING = re.compile(r"^what (?:are )?you (?:doing|doin|up to)\b")
 _BLOCKING = re.compile(r"\b(who|what) (is|was|are|were) (blocking|in the way|obstructing|covering|hiding|"
                        r"holding (you|things|us|it) up)\b|\bwhat is (the )?(hold ?up|problem|issue|matter|deal)\b|"
-                       r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b")
+                       r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b|"
+                       r"\b(is|was) (something|anything) (wrong|up|the matter)\b|\bwhat is the (hold|catch)\b")
 
 
 @dataclass
@@ -83,6 +86,8 @@ def _rewrite(text: str, lex) -> str:
     text = _NO_LONGER.sub(lambda m: f"no longer {m.group(1)}" if phrase(m.group(1)) else m.group(0), text)
     text = _HOWS.sub("how ", text)
     text = _DOING.sub("what are you doing", text)
+    if re.match(r"^(?:and|so|ok|okay|well|but|what about) now\s*\??$", text):
+        text = "what are you doing now?"                 # "and now?": the decision as it is
     if _TOO_CLOSE.search(text):
         text = "why? " + text
     return text
@@ -119,7 +124,8 @@ def read(text: str, lex, names: frozenset = frozenset()) -> Reading:
 def _unknown_words(r: Reading, lex, names=frozenset()) -> None:
     """Words of a what-if or a request that no vocabulary knows ("what if the forklift was
     purple?"): the answer must not decide as if they were not said."""
-    if r.query.intent not in ("what_if",) or r.missing:
+    q = r.query
+    if not (q.intent == "what_if" or (q.intent == "clarify" and not q.entities and not q.variables)) or r.missing:
         return
     from .spelling import vocabulary
     vocab = vocabulary(lex)
@@ -130,7 +136,7 @@ def _unknown_words(r: Reading, lex, names=frozenset()) -> None:
     if left:
         r.missing.append(" ".join(left))
         for p in r.parts:
-            if any(w in p.text.split() for w in left):
+            if any(w in tokens(p.text) for w in left):
                 p.understood = False
 
 
