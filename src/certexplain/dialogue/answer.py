@@ -124,6 +124,10 @@ def why(s, q: Query, rec: dict) -> Answer:
     mem.discuss(rec)
     if same and (q.deeper or asked is None or asked == rec["behaviour"]):
         mem.depth = min(mem.depth + 1, 2)
+    if re.search(r"\bmargins?\b|\bin numbers\b|\bthe numbers\b|\ball (the )?values\b", q.text.lower()):
+        mem.depth = max(mem.depth, 1)                # "show me the margins"
+    if re.search(r"\bsufficient\b|\bminimal reason\b|\bprove it\b|\bproof\b", q.text.lower()):
+        mem.depth = 2                                # "sufficient reason?"
     level = mem.depth
     state = rec["state"]
     w = env.why(state, rec.get("request"), sufficient=level >= 2)
@@ -156,10 +160,13 @@ def clarify(s, q: Query, rec: dict) -> Answer:
     state = rec["state"]
     values = env.values(state)
     cids = mem.constraints or list(rec.get("binding") or rec.get("active") or [])
-    if not q.entities and q.variables and any(v in env.spec.variables for v in q.variables):
+    if not q.entities and not q.parameters and q.variables and any(v in env.spec.variables for v in q.variables):
         return _clarify_readings(s, q, rec, cids)   # "was it the door?": a reading, not an entity
     if not q.entities:                              # "what threshold?": the constraint in full
         params = {f"P.{p}": env.spec.parameters[p].value for c in cids for p in sorted(env.spec.constraints[c].parameters)}
+        if q.parameters:                            # "what is v_slow?": that parameter
+            params = {f"P.{p}": env.spec.parameters[p].value for p in q.parameters}
+            cids = [c for c in env.spec.constraints if set(q.parameters) & set(env.spec.constraints[c].parameters)]
         return Answer("clarify", rec["t"], rec["behaviour"],
                       {"verdict": None, "parameters": params, "values": values, "focus": cids}, cids, dict(params))
     relevant = set()
@@ -445,6 +452,16 @@ def status(s, q: Query, rec: dict) -> Answer:
     env = s.env
     state = rec["state"]
     values = env.values(state)
+    named = _constraints_named(env, q.text)
+    if named:                                       # "is proximity satisfied?"
+        m = rec.get("margins") or env.margins(state)
+        s.memory.discuss(rec)
+        s.memory.constraints = named
+        return Answer("status", rec["t"], rec["behaviour"],
+                      {"asked": [], "constraints_asked": {c: m.get(c) for c in named}, "values": values,
+                       "request": rec.get("request"), "candidate": rec.get("candidate"),
+                       "binding": list(rec.get("binding") or []), "active": list(rec.get("active") or [])},
+                      named, grounding(env.why(state, rec.get("request"), sufficient=False).constraints[c] for c in named))
     asked = [v for v in dict.fromkeys(q.variables) if v in values or v in env.spec.variables]
     if not asked:
         text = q.text.lower()
@@ -462,6 +479,16 @@ def status(s, q: Query, rec: dict) -> Answer:
                   {"asked": asked, "values": values, "request": rec.get("request"),
                    "candidate": rec.get("candidate"), "binding": cids, "active": list(rec.get("active") or [])},
                   cids, facts)
+
+
+def _constraints_named(env, text: str) -> list[str]:
+    """Constraints named by id ("visibility_slow", "visibility slow") in a question about
+    whether they hold."""
+    t = text.lower()
+    if not re.search(r"\b(satisf\w*|violat\w*|hold|holds|holding|met|ok|okay|fine|margin|margins|status|pass\w*|fail\w*)\b", t):
+        return []
+    ids = [c for c in env.spec.constraints if re.search(r"(?<![\w.])" + re.escape(c) + r"\b", t)]
+    return ids or [c for c in env.spec.constraints if "_" in c and re.search(r"\b" + re.escape(c.replace("_", " ")) + r"\b", t)]
 
 
 def when(s, q: Query, rec: dict) -> Answer:

@@ -102,6 +102,10 @@ def read(text: str, lex, names: frozenset = frozenset()) -> Reading:
     r = Reading(text, tidied, q, fixes=fixes)
     if _BLOCKING.search(normalise(tidied)) and q.intent in ("who", "unknown", "status", "clarify") and not q.steps:
         q.intent = "why"                     # "what is blocking you?", "what's the holdup?"
+    if q.intent in ("unknown", "clarify", "why") and not q.steps:
+        from .answer import _constraints_named
+        if _constraints_named(lex.env, tidied) and not re.search(r"\bwhy\b", tidied):
+            q.intent = "status"              # "is proximity satisfied?"
     cs = clauses(tidied)
     for c in cs or [tidied]:
         r.parts.append(_part(c, lex))

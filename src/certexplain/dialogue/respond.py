@@ -139,6 +139,9 @@ class Speaker:
 
     def _engineer_status(self, a: Answer) -> str:
         c = a.content
+        if c.get("constraints_asked"):
+            return "; ".join(self.constraint_line(x, c["values"], m if m is not None else float("-inf"))
+                             for x, m in c["constraints_asked"].items()) + "."
         txt = (f"decision {a.behaviour}, candidate {c['candidate']}, request {c['request'] or '-'}, "
                f"binding {', '.join(c['binding']) or '-'}, active {', '.join(c['active']) or '-'}")
         if c["asked"]:
@@ -356,6 +359,10 @@ class Speaker:
     def _worker_status(self, a: Answer) -> str:
         c, v = a.content, self.v
         values = c["values"]
+        if c.get("constraints_asked"):
+            return join([("yes: " if m is not None and m >= 0 else "no: ") + self._margin_words(x, values, m if m is not None
+                                                                                            else float("-inf"))
+                         for x, m in c["constraints_asked"].items()], "and") + "."
         when = f"at t = {a.t:g} s" if a.t else "now"
         if c["asked"]:
             return f"{when}, " + join(v.state_words(c["asked"], values)) + "."

@@ -65,7 +65,8 @@ guiding following moving blocking waiting doing stopping going slowing past way 
 signals pretend same stayed stays remained remains unchanged usual normal open opened closed shut
 locked unlocked released pressed held holding pushed pulled bit tad slightly touch couple few lot
 little more less much further farther nearer closer quick quickly slow slowly fine improve improved
-improves improving climbed jumped changed worsened worsen gone gotten went stayed""".split())
+improves improving climbed jumped changed worsened worsen gone gotten went stayed fixable fixability
+core cores margin margins digest candidate satisfied violated sufficient binding active""".split())
 # past forms people use in what-ifs, as the base forms the lexicon's phrases have
 PAST_BASE = {"came": "come", "stood": "stand", "took": "take", "drove": "drive", "held": "hold"}
 
@@ -171,6 +172,7 @@ class Vocabulary:
             if var.type.kind == "enum":
                 texts += [x.replace("_", " ") for x in var.type.values]
         texts += list(_strings(spec.lexicon or {}))
+        texts += [x.replace("_", " ") for x in list(spec.parameters) + list(spec.constraints)]
         for t in texts:
             words.update(x for x in tokens(t) if x.isalpha())
         self.words = {w for w in words if w.isalpha()}
@@ -180,7 +182,7 @@ class Vocabulary:
             self._by_len.setdefault(len(w), []).append(w)
 
     def known(self, word: str) -> bool:
-        return word in self.words or stem(word) in self.stems
+        return len(word) < 2 or word in self.words or stem(word) in self.stems
 
     def correct(self, word: str) -> str | None:
         """The one vocabulary word a misspelled `word` means, else None."""

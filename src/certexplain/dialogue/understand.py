@@ -71,7 +71,7 @@ _WHY = re.compile(r"\bwhy\b|\bwhat BEH (you|it)\b|\bhow come\b|\bwhat (made|make
                   r"happened|went wrong|is wrong|is the problem|is up)\w*|\breasons?\b|\bexplain\w*\b|"
                   r"\bhow so\b|\bbecause of what\b|\bwhat for\b|\bhuh\b|\bcause\b|\bmore detail\w*\b|"
                   r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b|"
-                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bfired\b|\bkicked in\b|\bwhich (constraint|rule|check)s? (is |are )?"
+                  r"\bbind\w*\b|\bactive set\b|\bmargins?\b|\bsufficient\b|\bin numbers\b|\bminimal reason\b|\btripp?\w*\b|\btrigger\w*\b|\bfired\b|\bkicked in\b|\bwhich (constraint|rule|check)s? (is |are )?"
                   r"(violated|failing|failed|broken)\b")
 _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (state|status|mode|situation|"
                      r"decision|behaviour|behavior)\b|\bwhat mode\b|\bwhere are you\b|\bwhere am i\b|"
@@ -202,7 +202,11 @@ _RULES = [
     _what_if,
     ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
     ("when", lambda q, u: _WHEN.search(u.plain) or re.search(r"\bwhen (can|will|could|would|does|do|is|may) (the )?BEH\b", u.coded)),
-    ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
+    ("why_not", lambda q, u: _WHY_NOT.search(u.coded) or (q.behaviours and re.search(
+        r"\b(blocking )?cores?\b|\bfixable\b|\bfixability\b|\bviolated for\b", u.plain))),
+    ("status", lambda q, u: re.search(r"\b(candidate|digest|version|envelope id|which envelope|requested|request)\b",
+                                      u.plain) and not q.steps),
+    ("clarify", lambda q, u: q.parameters and not q.steps and not re.search(r"\bif\b", u.plain)),
     ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
     ("clarify", lambda q, u: q.variables and re.match(r"^(and |so |but |oh |ok |okay )*(was|is|were) (it|that|this) "
                                                       r"(the |my |your )?VAR( \?)?$", u.coded)),
