@@ -227,7 +227,7 @@ def why_not(s, q: Query, rec: dict) -> Answer:
     if q.behaviours:
         opts = q.behaviours[0]
         b = next((x for x in opts if x != current), opts[0])
-        if b == current and re.search(r"\bstill\b", q.text.lower()):
+        if current in opts and re.search(r"\bstill\b", q.text.lower()):
             return why(s, q, rec)                    # "why are you still slow?": why slow
         if b == current:                             # "why slow instead of full speed?": the other one
             b = next((x for opts in q.behaviours[1:] for x in opts if x != current), b)

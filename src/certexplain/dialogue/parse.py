@@ -18,7 +18,9 @@ from .steps import steps_of
 from .understand import Query, analyse, understand
 from .words import normalise, tokens
 
-_SPLIT = re.compile(r"\s*(?:[,;:]+|\.(?=\s)|\b(?:and|but|plus|while|then)\b(?! a half| one half| a quarter))\s*")
+_SPLIT = re.compile(r"\s*(?:[,;:]+|\.(?=\s)|\b(?:and|but|plus|while|then)\b(?! a half| one half| a quarter)|"
+                    r"(?<=\w )so(?= (?:i|you|we|he|she|it|they|the|go|please|let|can|could|would|now|just|keep|carry|"
+                    r"continue|resume|start|move)\b))\s*")
 _LEAD = re.compile(r"^(?:(?:just|please|now|ok|okay|alright|right|so|then|come on|go ahead and|"
                    r"and|but|also|plus)\s+)+")
 _FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|then|so|yes|no|sure|what|what then|"
@@ -26,7 +28,13 @@ _FILLER = re.compile(r"^(?:please|thanks|thank you|ok|okay|alright|right|now|the
                      r"and then|what would you do then|how about that|what about that|"
                      r"well|hey|hi|hello|robot|buddy|mate|pal|man|just|too|as well|also|again|"
                      r"really|quickly|[?!.])*$")
-_CLAIM = re.compile(r"\b(is|are|was|am|has|have|seems?|looks?) (fine|ok|okay|gone|clear|safe|away|"
+# "you're clear to go", "you can go now": permission, i.e. a request to resume the task
+_PERMIT = re.compile(r"^(?:ok |okay |alright |right |so )*(?:you are|you're|youre) (?:clear|good|free|ok|okay|fine|safe) "
+                     r"to (?:go|move|continue|proceed|carry on|resume)\b|^(?:ok |okay |alright |so )*you (?:can|may|could) "
+                     r"(?:go|move|continue|proceed|carry on|resume|start)(?: again| now| ahead)*$|^(?:ok |okay |so )*go now$")
+_CLAIM = re.compile(r"^(?:all clear|its (?:safe|clear|fine|ok|okay)|it is safe|it is clear|coast is clear|clear|safe|"
+                    r"i am (?:out of the way|clear|away|"
+                    r"safe|back|gone|done)|everything is (?:fine|ok|okay|clear))$|"r"\b(is|are|was|am|has|have|seems?|looks?) (fine|ok|okay|gone|clear|safe|away|"
                     r"out of the way|not there|no problem|parked|moved|not moving|stopped|done|here|back|"
                     r"good|alright)\b|\b(i am|i will be|i am going to be|i have been) \w+ing\b|"
                     r"\b(is|are) (fine|safe)\b|\bdo not worry\b|\btrust me\b")
@@ -113,6 +121,10 @@ def read(text: str, lex, names: frozenset = frozenset()) -> Reading:
     if orders:
         r.order = order(_LEAD.sub("", orders[0].text), lex)
         return r
+    if len(cs) <= 1 and _PERMIT.search(normalise(_LEAD.sub("", tidied)).strip(" ?!.")):
+        r.query = _resume(lex, tidied)    # "you're clear to go": a request the controller judges
+        r.parts[0].intent = "command"
+        return r
     if len(cs) <= 1:
         _relative_steps(r, lex, [tidied])
         if r.parts:
@@ -144,15 +156,27 @@ def _unknown_words(r: Reading, lex, names=frozenset()) -> None:
                 p.understood = False
 
 
+def _resume(lex, text: str) -> Query:
+    """A request for the task's behaviour (the envelope's nominal one), judged by the controller."""
+    nominal = lex.env.spec.nominal
+    return Query(text=text, intent="command", behaviours=[(nominal,)])
+
+
 def _part(c: str, lex) -> Part:
     bare = _LEAD.sub("", c)
     if not bare.strip(" ?!.") or _FILLER.match(bare):
         return Part(c, "filler", True)
+    if _PERMIT.search(normalise(bare).strip(" ?!.")):
+        return Part(c, "command", True)
     if order(bare, lex) is not None:
         return Part(c, "order", True)
     toks, mentions, qty, _ = analyse(bare, lex)
-    if _CLAIM.search(bare) and not _QUESTION.search(bare) and not re.search(r"\bif\b", bare):
+    said = normalise(bare).strip(" ?!.")
+    if (_CLAIM.search(bare) or _CLAIM.search(said)) and not _QUESTION.search(bare) and not re.search(r"\bif\b", bare):
         return Part(c, "claim", True)
+    if not _QUESTION.search(bare) and any(m.kind == "entity" for m in mentions) and \
+            any(st.clear is not None or st.facts is not None for st in steps_of(lex, toks, mentions, qty)):
+        return Part(c, "claim", True)     # "the forklift left": said, not asked
     sub = understand(bare, lex)
     if sub.intent != "unknown":
         return Part(c, sub.intent, True)
@@ -199,18 +223,23 @@ def _compose(r: Reading, lex, cs: list[str]) -> None:
     if commands and not any(p.intent in ("what_if",) for p in parts):
         sub = understand(_LEAD.sub("", commands[0].text), lex)
         sub.text = q.text
+        if _PERMIT.search(normalise(_LEAD.sub("", commands[0].text)).strip(" ?!.")) or \
+                (sub.go_ahead and r.claims and not sub.behaviours):
+            sub = _resume(lex, q.text)    # "the forklift is gone, so go ahead": the task, judged
         r.query = q = sub                 # "just keep going, the forklift is fine": the order
     elif q.intent == "what_if" or any(p.intent in ("what_if", "change") for p in parts) and \
             not any(p.intent in ("why", "why_not", "status", "who", "when", "sure") for p in parts):
         if q.intent != "what_if" and any(p.intent == "what_if" for p in parts):
             q.intent = "what_if"
         if q.intent == "what_if":
-            body = [p.text for p in parts if p.intent in ("what_if", "change", "unknown", "clarify", "status")]
+            body = [p.text for p in parts if p.intent in ("what_if", "change", "unknown", "clarify", "status", "claim")]
             _relative_steps(r, lex, body)
             for p in parts:
-                if p.intent in ("clarify", "status"):
-                    p.intent = "change"
-    elif len({p.intent for p in asked}) > 1 or len(asked) > 1:
+                if p.intent in ("clarify", "status", "claim"):
+                    p.intent = "change"           # "what if I step back, and the forklift is gone"
+            r.claims = []
+    elif len({p.intent for p in asked}) > 1 or len(asked) > 1 or \
+            (asked and r.claims and asked[0].intent != q.intent):   # "the forklift left, so can you continue?"
         first = asked[0]
         q2 = [understand(_LEAD.sub("", p.text), lex) for p in asked]
         r.query, r.questions = q2[0], q2[1:]
