@@ -236,3 +236,50 @@ def test_when_will_you_go_again_while_at_full_speed(env, trace):
     a = s.ask("when will you go again?")
     assert a.intent == "when" and a.content["permitted"] is True
     assert a.text == "I am already in full speed mode, so there is nothing to wait for."
+
+
+# permission, claims and follow-ups --------------------------------------------------------
+@pytest.mark.parametrize("said", ["you're clear to go", "ok you can go now", "the forklift is gone, so go ahead",
+                                  "all clear, carry on", "its safe, continue", "dont stop", "go go go"])
+def test_permission_is_a_request_the_controller_judges(env, trace, said):
+    s = at(env, trace, 17)
+    a = s.ask(said)
+    assert a.intent == "command" and a.request == "continue" and a.content["accepted"] is False
+    assert a.decision.behaviour == env.decide(s.record()["state"], request="continue").behaviour == "pause"
+    assert not a.text.lower().startswith(("yes", "switching"))
+
+
+def test_a_claim_before_a_question_answers_the_question(env, trace):
+    a = at(env, trace, 17).ask("the forklift left, so can you continue?")
+    assert [p.intent for p in a.parts] == ["claim", "why_not"]
+    assert a.intent == "why_not" and a.content["behaviour_asked"] == "continue"
+    assert "not by what I am told" in a.text
+
+
+def test_follow_ups_compose_with_the_last_what_if(env, trace):
+    s = at(env, trace, 24)
+    d0 = separation(s.record()["state"])
+    s.ask("what if i step back 1 m")
+    for said, extra in (("and another?", 2.0), ("is that enough?", 2.0), ("and 3 more?", 5.0)):
+        a = s.ask(said)
+        moved = {**s.record()["state"], **{k: v["to"] for k, v in a.content["changes"].items()}}
+        assert separation(moved) == pytest.approx(d0 + extra, abs=1e-4), said
+    assert s.ask("and now?").intent == "status"
+
+
+def test_after_why_not_a_what_if_on_its_readings_is_judged_for_it(env, trace):
+    s = at(env, trace, 17, role="engineer")
+    s.ask("why not manual_follow?")
+    a = s.ask("what if human.guiding = true?")
+    assert a.content["target"] == "manual_follow" and a.content["target_permitted"] is False
+    assert "guidance_zone" in a.text
+
+
+@pytest.mark.parametrize("said,cid,holds", [("is proximity satisfied?", "proximity", True),
+                                            ("what is the margin on visibility_slow", "visibility_slow", False)])
+def test_an_engineer_asks_one_constraint(env, trace, said, cid, holds):
+    s = at(env, trace, 17, role="engineer")
+    a = s.ask(said)
+    m = env.decide(s.record()["state"]).margins[cid]
+    assert a.intent == "status" and a.constraints == [cid] and (m >= 0) == holds
+    assert f"{cid}: {env.spec.constraints[cid].text} -> {'holds' if holds else 'VIOLATED'}, margin {m:+.3g} (" in a.text
