@@ -46,7 +46,7 @@ _NO_LONGER = re.compile(r"\b(?:stop|stopped|stops|quit|quits|ceased|cease) (\w+i
 _TOO_CLOSE = re.compile(r"^(?:am i|are we|is (?:he|she|the worker|someone|anyone|the operator)) (?:too|very|that|so) "
                         r"(?:close|near)\b")
 _HOWS = re.compile(r"\bhows (?=(?:far|fast|close|near|long|much|many|soon|quick)\b)")
-_DOING = re.compile(r"^what (?:are )?you (?:doing|doin|up to)\b")
+_DOING = re.compile(r"^what (?:are )?you (?:doing|doin|up to)\b|^what is (?:the arm|the robot|it|the machine) (?:doing|up to)\b")
 _BLOCKING = re.compile(r"\b(who|what) (is|was|are|were) (blocking|in the way|obstructing|covering|hiding|"
                        r"holding (you|things|us|it) up)\b|\bwhat is (the )?(hold ?up|problem|issue|matter|deal)\b|"
                        r"\bwhat gives\b|\bwhat is wrong\b|\bwhy the (hold ?up|wait|delay|stop)\b|"
@@ -200,6 +200,11 @@ def _relative_steps(r: Reading, lex, cs: list[str]) -> None:
             continue
         if isinstance(rel, Same):
             continue
+        if not rel and not plain and any(m.kind in ("entity", "variable", "action") for m in mentions) and len(cs) > 1:
+            r.missing.append(c)               # names something, changes nothing we can tell
+            for p in r.parts:
+                if p.text == c:
+                    p.understood = False
         if rel:
             said = {s.var for s in rel} | {o for s in rel for o in s.options}
             plain = [s for s in plain if s.var not in said and not (s.var and "distance" in said

@@ -47,7 +47,7 @@ ASSIGN_WORDS = {"=", "is", "was", "were", "to", "at", "of", "becomes", "became",
                 "stayed", "stays", "remained", "remains", "kept", "keeps", "held", "holds", "stood"}
 TRUTH = {"true": True, "yes": True, "on": True, "false": False, "off": False}
 PRONOUNS = {"it", "that", "they", "this"}
-CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|"
+CLEAR = re.compile(r"\b(leav\w*|left|gone|go away|goes away|drive\w* (off|away)|clear\w*|no longer|out of|removed|"
                    r"not there|was not there|were not there|without|mov\w* away|mov\w* off|no)\b")
 PRESENT = re.compile(r"\b(is|are|was|were|be|there|present|back|here|comes?|came|enters?|entered|"
                      r"arrives?|arrived|returns?|returned|shows? up|appears?|appeared)\b")

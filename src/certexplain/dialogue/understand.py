@@ -218,7 +218,7 @@ _RULES = [
      re.match(r"^(and |so |but |oh |ok |okay )*(was|is) (it|that) (because of |due to |about )?(the |my |your |a |an )", u.plain)),
     ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
     ("command", lambda q, u: q.behaviours and _COMMAND.search(u.coded)),
-    ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
+    ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b|^(and|also|plus) ", u.plain))),
     ("clarify", lambda q, u: q.entities),
 ]
 
