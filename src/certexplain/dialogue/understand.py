@@ -58,6 +58,8 @@ _WHY_NOT = re.compile(r"\bwhy\b( \w+){0,3} not\b|\bhow come\b( \w+){0,3} not\b|"
                       r"^(and |so |but )?(can|could|will|would|may) (you|it|not you|you not) (please |still |now |just )*(not )?BEH\b|"
                       r"\bare you (able|allowed|permitted) to\b|"
                       r"\b(is|are) (it |BEH |BEH mode )?(possible|allowed|permitted|ok|okay|safe)\b|"
+                      r"\b(would|will|could) (it|that) be (possible|allowed|ok|okay|safe|fine) to\b|"
+                      r"\bshould (you|it) (be )?(moving|going|working|BEH)\b|"
                       r"\bwhy (is|are) (not )?BEH (mode )?(not )?(possible|allowed|permitted)\b|"
                       r"^(so |and |but )?why not\b|\bwhy( \w+){0,2} (still|only) BEH\b|\bwhy( \w+){0,2} instead\b|"
                       r"\bwhat would it take\b|\bwhat do (i|you) need\b|\bhow (can|could|do) (i|we) (get|make) you\b|"
@@ -71,7 +73,7 @@ _WHY = re.compile(r"\bwhy\b|\bwhat BEH (you|it)\b|\bhow come\b|\bwhat (made|make
                   r"happened|went wrong|is wrong|is the problem|is up)\w*|\breasons?\b|\bexplain\w*\b|"
                   r"\bhow so\b|\bbecause of what\b|\bwhat for\b|\bhuh\b|\bcause\b|\bmore detail\w*\b|"
                   r"\btell me more\b|\bgo on\b|\bdetails?\b|\bwhat exactly\b|\belaborate\b|\band then\b|"
-                  r"\bbind\w*\b|\bactive set\b|\btripp?\w*\b|\btrigger\w*\b|\bfired\b|\bkicked in\b|\bwhich (constraint|rule|check)s? (is |are )?"
+                  r"\bbind\w*\b|\bactive set\b|\bmargins?\b|\bsufficient\b|\bin numbers\b|\bminimal reason\b|\btripp?\w*\b|\btrigger\w*\b|\bfired\b|\bkicked in\b|\bwhich (constraint|rule|check)s? (is |are )?"
                   r"(violated|failing|failed|broken)\b")
 _STATUS = re.compile(r"\bwhat are you doing\b|\bstatus\b|\bwhat is (your|the) (state|status|mode|situation|"
                      r"decision|behaviour|behavior)\b|\bwhat mode\b|\bwhere are you\b|\bwhere am i\b|"
@@ -202,7 +204,11 @@ _RULES = [
     _what_if,
     ("who", lambda q, u: re.match(r"(who|which (one|member|person|people|worker|workers|human|humans))\b", u.plain)),
     ("when", lambda q, u: _WHEN.search(u.plain) or re.search(r"\bwhen (can|will|could|would|does|do|is|may) (the )?BEH\b", u.coded)),
-    ("why_not", lambda q, u: _WHY_NOT.search(u.coded)),
+    ("why_not", lambda q, u: _WHY_NOT.search(u.coded) or (q.behaviours and re.search(
+        r"\b(blocking )?cores?\b|\bfixable\b|\bfixability\b|\bviolated for\b", u.plain))),
+    ("status", lambda q, u: re.search(r"\b(candidate|digest|version|envelope id|which envelope|requested|request)\b",
+                                      u.plain) and not q.steps),
+    ("clarify", lambda q, u: q.parameters and not q.steps and not re.search(r"\bif\b", u.plain)),
     ("clarify", lambda q, u: q.entities and _CLARIFY.search(u.coded)),
     ("clarify", lambda q, u: q.variables and re.match(r"^(and |so |but |oh |ok |okay )*(was|is|were) (it|that|this) "
                                                       r"(the |my |your )?VAR( \?)?$", u.coded)),
@@ -212,7 +218,7 @@ _RULES = [
      re.match(r"^(and |so |but |oh |ok |okay )*(was|is) (it|that) (because of |due to |about )?(the |my |your |a |an )", u.plain)),
     ("status", lambda q, u: _STATUS.search(u.coded) or _HOW.search(u.plain)),
     ("command", lambda q, u: q.behaviours and _COMMAND.search(u.coded)),
-    ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b", u.plain))),
+    ("what_if", lambda q, u: q.steps and ("?" in u.toks or re.search(r"\bif\b|^(and|also|plus) ", u.plain))),
     ("clarify", lambda q, u: q.entities),
 ]
 
