@@ -39,12 +39,7 @@ def test_why_and_why_not_many(name):
             assert [v["constraint"] for v in env.why_not(s, b).to_json()["violated"]] == R.violated(f, s, b), (s, b)
 
 
-SEPARATE_CRASH = pytest.mark.xfail(strict=True, reason="counterfactual crashes (ValueError: could not convert string "
-                                   "to float: 'aisle', explain/separate.py _balanced) where the worker's zone and crew "
-                                   "members must change")
-
-
-@pytest.mark.parametrize("name", ["plain", pytest.param("collections", marks=SEPARATE_CRASH), "time"])
+@pytest.mark.parametrize("name", ["plain", "collections", "time"])
 def test_counterfactual_many(name):
     seen = E._counterfactuals(name, 1023, 150)
     assert seen.get("optimal", 0) >= 5, seen
@@ -56,7 +51,7 @@ def test_counterfactual_robust_many(name):
     assert seen.get("optimal", 0) + seen.get("feasible", 0) >= 3, seen
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=[SEPARATE_CRASH] if n == "collections" else []) for n in FAMILIES])
+@pytest.mark.parametrize("name", FAMILIES)
 def test_what_if_many(name):
     for s, changes, a, r in E._what_ifs(name, 1024, 300):
         assert a["behaviour"] == r.behaviour, (s, changes)
