@@ -15,6 +15,13 @@ COBOT = ENVELOPES / "palletiser.toml"          # a palletising cell: see the fil
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+HEAVY = frozenset({"ssm_multi_human.toml"})    # shipped specs whose every check takes tens of seconds
+
+
+def slow_heavy(paths):
+    """Test parameters over spec files, the heavy ones in the slow tier (`-m slow`)."""
+    return [pytest.param(p, marks=pytest.mark.slow) if p.name in HEAVY else p for p in paths]
+
 
 @pytest.fixture(scope="session")
 def construction():

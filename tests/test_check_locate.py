@@ -10,7 +10,7 @@ import certexplain
 from certexplain.envelope import Envelope
 from certexplain.loader import load_text
 from certexplain.verify.check import check
-from conftest import COBOT, SPECS
+from conftest import COBOT, SPECS, slow_heavy
 
 FAULTY = """[envelope]
 id = "faulty"
@@ -106,7 +106,7 @@ def test_a_constraint_written_as_a_key_of_its_section():
 LOCATION = re.compile(r"^(?P<file>.+):(?P<line>\d+):(?P<col>\d+)$")
 
 
-@pytest.mark.parametrize("path", sorted(SPECS.glob("*.toml")) + [COBOT])
+@pytest.mark.parametrize("path", slow_heavy(sorted(SPECS.glob("*.toml"))) + [COBOT])
 def test_every_finding_of_the_shipped_envelopes_is_located(path):
     env = certexplain.load(path, lenient=True)
     r = check(env, timeout_ms=1)          # inconclusive findings too: located by what they stand for

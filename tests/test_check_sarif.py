@@ -7,7 +7,7 @@ import json
 import pytest
 
 from certexplain.cli import main
-from conftest import CONSTRUCTION, SPECS
+from conftest import CONSTRUCTION, SPECS, slow_heavy
 from test_check_locate import FAULTY
 
 
@@ -66,7 +66,7 @@ def test_errors_under_sarif_are_json_objects(capsys, tmp_path):
     assert rc == 2 and json.loads(capsys.readouterr().out)["error"]["kind"] == "spec"
 
 
-@pytest.mark.parametrize("path", sorted(SPECS.glob("*.toml")))
+@pytest.mark.parametrize("path", slow_heavy(sorted(SPECS.glob("*.toml"))))
 def test_shipped_specs(capsys, path):
     rc, log = sarif(capsys, path)
     assert all(r["locations"][0]["physicalLocation"]["region"]["startLine"] > 1

@@ -356,7 +356,9 @@ def test_the_crowded_site_scenario_stops_for_ana_and_talks_about_her(tmp_path, c
     assert {"continue", "slow", "stop"} <= set(seen)
 
 
-@pytest.mark.parametrize("name", ["construction-crowd.toml", "ssm_multi_human.toml"])
+# ssm_multi_human takes about a minute (its Euclidean pairs): the slow tier; .ci/run checks it too
+@pytest.mark.parametrize("name", ["construction-crowd.toml",
+                                  pytest.param("ssm_multi_human.toml", marks=pytest.mark.slow)])
 def test_the_new_specs_are_consistent(name):
     # 60 s per question: on a loaded machine the multi-human property question (4 s alone)
     # came back inconclusive at the default 10 s

@@ -159,6 +159,7 @@ def test_prove_verify(name, proofs):
             assert o["ok"], o
 
 
+@pytest.mark.slow                    # about a minute: three solver runs over members and time
 def test_prove_verify_with_members_in_a_refuting_run(proofs):
     code, out = _verify(proofs("all")[2])
     assert code == 1 and not out["stale"]
