@@ -163,6 +163,9 @@ class CCodegen:
         elif op == "implies":
             expr = f"!{a[0]} || {a[1]}"
         elif op in ("min", "max"):
+            if any(x.type.kind != n.type.kind for x in n.args):
+                raise Unsupported(f"{op} over int and real operands ({n!r}): the runtime keeps the "
+                                  "Python type of the operand it picks")
             expr = a[0]
             for b in a[1:]:
                 self.lines.append(f"{ind}{t} = ({expr} {'<=' if op == 'min' else '>='} {b}) ? {expr} : {b};")
