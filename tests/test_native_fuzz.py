@@ -35,10 +35,13 @@ def _cache(tmp_path_factory):
 
 
 def unsigned_zero(spec, s: dict) -> dict:
-    """An int variable read as the float -0.0 as 0.0 (the one reading whose float sign the
-    C's int64 cannot keep: test_an_int_read_as_minus_zero pins that difference)."""
+    """The readings whose Python type the runtime computes with (the two pinned differences
+    below): an int variable read as the float -0.0 as 0.0, a real variable read as an int
+    as its float."""
     ints = {v for v, x in spec.variables.items() if x.type.kind == "int"}
-    return {k: 0.0 if k in ints and type(v) is float and v == 0 else v for k, v in s.items()}
+    reals = {v for v, x in spec.variables.items() if x.type.kind == "real"}
+    return {k: 0.0 if k in ints and type(v) is float and v == 0 else
+            float(v) if k in reals and type(v) is int and abs(v) < 2 ** 53 else v for k, v in s.items()}
 
 
 def agree(text: str, states: list[dict], seed: int) -> int:
@@ -81,8 +84,6 @@ def test_random_envelopes_bit_identical(env, states, seed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="open: one deep random envelope gives a margin -0.0 in the C where the "
-                          "runtime gives 0.0 (readings g.a = -0.0, k.n = 0); not yet traced", strict=False)
 @settings(FUZZ, max_examples=150)
 @given(envelopes(max_constraints=6, depth=4), st.lists(readings(), min_size=50, max_size=100),
        st.integers(0, 2**31))
@@ -179,3 +180,29 @@ nominal = "b0"
     assert want.values == got.values == (0.0,) and want.behaviour == got.behaviour == "b0"
     assert str(want.values[0]) == "-0.0" and str(got.values[0]) == "0.0"
     assert key(nat.decide({"k.n": 0.0})) == key(env.decide({"k.n": 0.0}))
+
+
+def test_a_real_read_as_an_int():
+    """The runtime computes with a reading's Python value: a real variable read as an int
+    is computed in Python's integer arithmetic where only ints meet, so `x - x` is the int
+    0 and its margin `-abs(x - x)` is 0, where float64 (the C, and the float model of
+    prove) gives -0.0. Equal numbers, the same decision; read as a float, bit for bit."""
+    text = """[envelope]
+id = "int-reading"
+version = "1"
+[state.g]
+a = { type = "real", range = [-10, 10] }
+[constraints.c0]
+holds = "g.a == g.a"
+[behaviours]
+b0 = { requires = ["c0"], fallback = "stop" }
+stop = { requires = [], terminal = true }
+[policy]
+nominal = "b0"
+"""
+    env = Envelope(load_text(text, "int-reading.toml"))
+    nat = env.native()
+    want, got = env.decide({"g.a": 3}), nat.decide({"g.a": 3})
+    assert want.values == got.values == (0.0,) and want.behaviour == got.behaviour == "b0"
+    assert str(want.values[0]) == "0" and str(got.values[0]) == "-0.0"
+    assert key(nat.decide({"g.a": 3.0})) == key(env.decide({"g.a": 3.0}))
