@@ -13,6 +13,7 @@ from ..errors import CertexplainError
 from ..ir import QUANTIFIERS, Node, iter_nodes
 from .templates import CTYPE, FAILS, INIT, INT_TABLE, NONFINITE, STEP, TABLE, literal_int, literal_real
 
+_SELF = {"le": "1", "ge": "1", "eq": "1", "lt": "0", "gt": "0", "ne": "0"}
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max", "qmin", "qmax"})
 
 
@@ -158,6 +159,9 @@ class CCodegen:
             self.check(a[1], n.args[1], ind)
         if op in FAILS:
             self.jump(FAILS[op].format(*a), ind)
+        if op in _SELF and len(a) == 2 and a[0] == a[1] and n.args[0].type.kind != "real":
+            self.lines.append(f"{ind}{t} = {_SELF[op]};")      # no NaN: x op x is known (and C warns)
+            return t
         if op in ("and", "or"):
             expr = f" {'&&' if op == 'and' else '||'} ".join(a)
         elif op == "implies":
