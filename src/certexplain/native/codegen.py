@@ -13,6 +13,7 @@ from ..errors import CertexplainError
 from ..ir import QUANTIFIERS, Node, iter_nodes
 from .templates import CTYPE, FAILS, INIT, INT_TABLE, NONFINITE, STEP, TABLE, literal_int, literal_real
 
+_SELF = {"le": "1", "ge": "1", "eq": "1", "lt": "0", "gt": "0", "ne": "0"}
 _ABSORBING = frozenset({"lt", "le", "gt", "ge", "eq", "ne", "min", "max", "qmin", "qmax"})
 
 
@@ -158,11 +159,17 @@ class CCodegen:
             self.check(a[1], n.args[1], ind)
         if op in FAILS:
             self.jump(FAILS[op].format(*a), ind)
+        if op in _SELF and len(a) == 2 and a[0] == a[1] and n.args[0].type.kind != "real":
+            self.lines.append(f"{ind}{t} = {_SELF[op]};")      # no NaN: x op x is known (and C warns)
+            return t
         if op in ("and", "or"):
             expr = f" {'&&' if op == 'and' else '||'} ".join(a)
         elif op == "implies":
             expr = f"!{a[0]} || {a[1]}"
         elif op in ("min", "max"):
+            if any(x.type.kind != n.type.kind for x in n.args):
+                raise Unsupported(f"{op} over int and real operands ({n!r}): the runtime keeps the "
+                                  "Python type of the operand it picks")
             expr = a[0]
             for b in a[1:]:
                 self.lines.append(f"{ind}{t} = ({expr} {'<=' if op == 'min' else '>='} {b}) ? {expr} : {b};")
