@@ -84,7 +84,6 @@ def test_random_envelopes_bit_identical(env, states, seed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason='not re-run since the int self-comparison fix (x >= x on ints failed to compile)', strict=False)
 @settings(FUZZ, max_examples=150)
 @given(envelopes(max_constraints=6, depth=4), st.lists(readings(), min_size=50, max_size=100),
        st.integers(0, 2**31))
@@ -151,7 +150,6 @@ def test_random_envelopes_with_time_bit_identical(env, seed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason='not re-run since the int self-comparison fix (x >= x on ints failed to compile)', strict=False)
 @settings(FUZZ, max_examples=100)
 @given(envelopes(max_constraints=4, depth=3), st.integers(0, 2**31))
 def test_random_envelopes_with_time_bit_identical_slow(env, seed):

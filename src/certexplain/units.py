@@ -178,7 +178,7 @@ class UnitWalker(Walker):
     def walk_neg(self, n, a):
         return a
 
-    walk_abs = walk_neg
+    walk_abs = walk_to_real = walk_neg          # an int read as a real keeps its unit
 
     def walk_ite(self, n, c, a, b):
         if not n.type.numeric:
