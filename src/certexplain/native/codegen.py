@@ -167,11 +167,18 @@ class CCodegen:
         elif op == "implies":
             expr = f"!{a[0]} || {a[1]}"
         elif op in ("min", "max"):
-            if any(x.type.kind != n.type.kind for x in n.args):
+            # a strict margin of an int is a double in C (-5e-324 at 0), as in the runtime
+            if any(x.type.kind != n.type.kind or (x.op == "strict" and n.type.kind != "real")
+                   for x in n.args):
                 raise Unsupported(f"{op} over int and real operands ({n!r}): the runtime keeps the "
                                   "Python type of the operand it picks")
             expr = a[0]
-            for b in a[1:]:
+            rest = list(a[1:])
+            while rest and rest[0] == expr:     # min(x, x) is x (and C warns of x <= x)
+                rest.pop(0)
+            if not rest:
+                self.lines.append(f"{ind}{t} = {expr};")
+            for b in rest:
                 self.lines.append(f"{ind}{t} = ({expr} {'<=' if op == 'min' else '>='} {b}) ? {expr} : {b};")
                 expr = t
             return t
