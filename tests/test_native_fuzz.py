@@ -18,7 +18,16 @@ from certexplain.loader import load_text
 from certexplain.native import Unsupported
 
 from fuzzkit.envelopes import columns, envelopes, random_state, readings
-from test_native_agree import key
+from test_native_agree import key as exact_key
+
+
+def key(d) -> tuple:
+    """As test_native_agree.key, with a zero margin's sign left out: on random envelopes a margin
+    of 0 computed from readings whose Python type the runtime keeps (an int) is +0 in Python and
+    may be -0 in float64 (docs/native.md, "Where the C and the runtime differ"); every other bit
+    is compared. The shipped specs are compared with the sign (test_native_agree.py)."""
+    k = exact_key(d)
+    return k[:6] + (tuple(b"\x00" * 8 if b == b"\x00" * 7 + b"\x80" else b for b in k[6]),) + k[7:]
 
 FUZZ = settings(deadline=None, derandomize=True, database=None, max_examples=12,
                 suppress_health_check=list(HealthCheck))
@@ -40,8 +49,11 @@ def unsigned_zero(spec, s: dict) -> dict:
     as its float."""
     ints = {v for v, x in spec.variables.items() if x.type.kind == "int"}
     reals = {v for v, x in spec.variables.items() if x.type.kind == "real"}
-    return {k: 0.0 if k in ints and type(v) is float and v == 0 else
-            float(v) if k in reals and type(v) is int and abs(v) < 2 ** 53 else v for k, v in s.items()}
+
+    def integral(v) -> bool:                    # a Python or numpy integer, not a bool
+        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+    return {k: 0.0 if k in ints and isinstance(v, float) and v == 0 else
+            float(v) if k in reals and integral(v) and abs(int(v)) < 2 ** 53 else v for k, v in s.items()}
 
 
 def agree(text: str, states: list[dict], seed: int) -> int:
@@ -73,7 +85,8 @@ def agree(text: str, states: list[dict], seed: int) -> int:
         assert np.array_equal(got.behaviour, want.behaviour), text
         for cid in want.margins:      # (the Python batch gives a constant margin as a 0-d array)
             w = np.broadcast_to(np.asarray(want.margins[cid], dtype=float), got.margins[cid].shape)
-            assert np.array_equal(w.view(np.uint64), got.margins[cid].view(np.uint64)), (text, cid)
+            w, g = w + 0.0, got.margins[cid] + 0.0          # -0 + 0 is +0: a zero's sign left out
+            assert np.array_equal(w.view(np.uint64), g.view(np.uint64)), (text, cid)
     return 1
 
 
